@@ -1,0 +1,64 @@
+//! Walker benchmark (a bench binary, not a timed test): dynamics evaluations per second
+//! and simulated seconds per wall second under π0, single thread. Median of 9 runs.
+//!
+//! `cargo bench --bench walker`
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use gaitreach::control::{IoLin, RolloutOptions, rollout};
+use gaitreach::gait::Library;
+use gaitreach::walker::{Sim, State};
+
+fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[0], v[v.len() - 1])
+}
+
+fn main() {
+    let lib = Library::embedded().expect("embedded gait library");
+    let params = lib.params();
+    let gait = lib.gait(0.13).expect("gait 0.13");
+
+    // Dynamics evaluations.
+    let n = 2_000_000;
+    let runs: Vec<f64> = (0..9)
+        .map(|_| {
+            let mut x = State::new(0.1, -0.2, -0.6, 0.3);
+            let t0 = Instant::now();
+            for i in 0..n {
+                let d = params.derivative(black_box(&x), (i % 7) as f64 * 0.1);
+                x[2] += d[2] * 1e-12;
+            }
+            black_box(x);
+            n as f64 / t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    let (m, lo, hi) = median(runs);
+    println!("dynamics evaluations: {m:.3e}/s (min {lo:.3e}, max {hi:.3e})");
+
+    // Closed loop under π0.
+    let sim_s = 20.0;
+    let runs: Vec<f64> = (0..9)
+        .map(|_| {
+            let mut sim = Sim::new(params, lib.sim_config(), gait.fixed_point);
+            let mut ctrl = IoLin::new(params, gait.vc, lib.gains());
+            let t0 = Instant::now();
+            let r = rollout(
+                &mut sim,
+                &mut ctrl,
+                &[],
+                RolloutOptions {
+                    duration_s: sim_s,
+                    max_steps: None,
+                    record: false,
+                },
+                |_, _| {},
+            );
+            assert!(r.fall.is_none(), "the gait fell in the benchmark");
+            sim_s / t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    let (m, lo, hi) = median(runs);
+    println!("closed loop under π0 (1 ms hold): {m:.0}x real time (min {lo:.0}x, max {hi:.0}x)");
+}

@@ -1,0 +1,75 @@
+//! The command line (native only): one file per subcommand; `main.rs` only dispatches.
+
+mod gaits;
+mod parse;
+mod simulate;
+
+use clap::{Parser, Subcommand};
+
+/// gaitreach: certify and steer a compass-gait walker with learned reachability.
+#[derive(Parser, Debug)]
+#[command(name = "gaitreach", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Regenerate the gait library by trajectory optimisation.
+    Gaits(gaits::Args),
+    /// Simulate the walker in closed loop.
+    Simulate(simulate::Args),
+}
+
+/// An error meant for the user: printed as it is, exit status 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+pub fn usage(msg: impl Into<String>) -> anyhow::Error {
+    anyhow::Error::new(UsageError(msg.into()))
+}
+
+/// Runs a subcommand.
+pub fn run(cmd: Command) -> anyhow::Result<()> {
+    match cmd {
+        Command::Gaits(a) => gaits::run(a),
+        Command::Simulate(a) => simulate::run(a),
+    }
+}
+
+/// The current commit (short), with `-dirty` when the work tree has changes, or "unknown".
+pub fn git_commit() -> String {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output();
+    let Ok(out) = out else {
+        return "unknown".into();
+    };
+    let hash = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    if hash.is_empty() {
+        return "unknown".into();
+    }
+    let dirty = std::process::Command::new("git")
+        .args(["status", "--porcelain", "--untracked-files=no"])
+        .output()
+        .map(|o| !o.stdout.is_empty())
+        .unwrap_or(false);
+    if dirty { format!("{hash}-dirty") } else { hash }
+}
+
+/// The command line as typed.
+pub fn command_line() -> String {
+    let args: Vec<String> = std::env::args().collect();
+    let mut v = vec!["gaitreach".to_string()];
+    v.extend(args.into_iter().skip(1));
+    v.join(" ")
+}

@@ -1,0 +1,133 @@
+//! π0: input-output linearisation of the virtual constraint with the closed-form min-norm
+//! rapidly-exponentially-stabilising CLF (or a plain PD law), saturated at the torque bound.
+
+use nalgebra::Matrix2;
+use serde::{Deserialize, Serialize};
+
+use super::{Controller, Observation};
+use crate::gait::VirtualConstraint;
+use crate::walker::{Params, State};
+
+/// Which outer law produces the virtual input `μ = ddy`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OuterLaw {
+    /// Min-norm RES-CLF (the reference's default).
+    #[default]
+    Clf,
+    /// `μ = -Kp y/ε² - Kd dy/ε`.
+    Pd,
+}
+
+/// Gains of the outer loop.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IoGains {
+    pub kp: f64,
+    pub kd: f64,
+    pub eps: f64,
+    pub law: OuterLaw,
+}
+
+impl Default for IoGains {
+    fn default() -> Self {
+        Self {
+            kp: 3.1623,
+            kd: 5.5968,
+            eps: 0.1,
+            law: OuterLaw::Clf,
+        }
+    }
+}
+
+/// The CLF quantities derived once from the gains.
+#[derive(Clone, Copy, Debug)]
+pub struct Clf {
+    /// Solution of `Aᵀ P + P A = -I`, `A = [[0, 1], [-Kp, -Kd]]`.
+    pub p: Matrix2<f64>,
+    /// Decay rate `λmin(I)/λmax(P)/ε`.
+    pub gamma: f64,
+    /// `Fᵀ P + P F` with `F = [[0, 1/ε], [0, 0]]`.
+    pub fp: Matrix2<f64>,
+}
+
+impl Clf {
+    pub fn new(g: &IoGains) -> Self {
+        let (a, b) = (g.kp, g.kd);
+        let p2 = 1.0 / (2.0 * a);
+        let p3 = (p2 + 0.5) / b;
+        let p1 = a * p3 + b * p2;
+        let p = Matrix2::new(p1, p2, p2, p3);
+        let tr = p1 + p3;
+        let det = p1 * p3 - p2 * p2;
+        let lmax = 0.5 * (tr + (tr * tr - 4.0 * det).max(0.0).sqrt());
+        let f = Matrix2::new(0.0, 1.0 / g.eps, 0.0, 0.0);
+        Self {
+            p,
+            gamma: 1.0 / lmax / g.eps,
+            fp: f.transpose() * p + p * f,
+        }
+    }
+}
+
+/// The baseline controller for one gait.
+#[derive(Clone, Copy, Debug)]
+pub struct IoLin {
+    pub params: Params,
+    pub vc: VirtualConstraint,
+    pub gains: IoGains,
+    pub clf: Clf,
+}
+
+impl IoLin {
+    pub fn new(params: Params, vc: VirtualConstraint, gains: IoGains) -> Self {
+        Self {
+            params,
+            vc,
+            gains,
+            clf: Clf::new(&gains),
+        }
+    }
+
+    /// The virtual input `μ` for output `y` and rate `dy`.
+    pub fn mu(&self, y: f64, dy: f64) -> f64 {
+        let g = &self.gains;
+        match g.law {
+            OuterLaw::Pd => -g.kp * y / (g.eps * g.eps) - g.kd * dy / g.eps,
+            OuterLaw::Clf => {
+                let eta = nalgebra::Vector2::new(y / g.eps, dy);
+                let v = eta.dot(&(self.clf.p * eta));
+                let lfv = eta.dot(&(self.clf.fp * eta));
+                let lgv = 2.0 * (self.clf.p[(1, 0)] * eta[0] + self.clf.p[(1, 1)] * eta[1]);
+                let psi = lfv + self.clf.gamma * v;
+                if psi <= 0.0 || lgv.abs() < 1e-12 {
+                    0.0
+                } else {
+                    -psi / lgv
+                }
+            }
+        }
+    }
+
+    /// Unsaturated torque `(L_g L_f y)^-1 (-L_f² y + μ)`.
+    pub fn torque_unsaturated(&self, x: &State) -> f64 {
+        let d = self.vc.derivatives(&self.params, x);
+        (-d.lf2 + self.mu(d.y, d.dy)) / d.lglf
+    }
+
+    /// Torque clipped to the bound; zero where the law is undefined (non-finite).
+    pub fn torque(&self, x: &State) -> f64 {
+        let lim = self.params.torque_limit_nm;
+        let u = self.torque_unsaturated(x);
+        if u.is_finite() { u.clamp(-lim, lim) } else { 0.0 }
+    }
+}
+
+impl Controller for IoLin {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.torque(&obs.x)
+    }
+
+    fn name(&self) -> &'static str {
+        "io"
+    }
+}

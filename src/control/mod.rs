@@ -1,0 +1,141 @@
+//! Controllers and the closed loop: one [`Controller`] trait that the simulator, the app
+//! and the evaluation all drive, and [`rollout`], the closed-loop run with pushes.
+
+mod io_lin;
+
+pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
+
+use nalgebra::Vector2;
+use serde::Serialize;
+
+use crate::walker::{Fall, ImpactEvent, Sim, State};
+
+/// What a controller sees at a control instant.
+#[derive(Clone, Copy, Debug)]
+pub struct Observation {
+    /// Absolute time (s).
+    pub t: f64,
+    /// Time since the last foot strike (s).
+    pub t_in_step: f64,
+    /// Foot strikes so far.
+    pub step: usize,
+    pub x: State,
+}
+
+/// A feedback law evaluated at every hold instant of the simulator.
+pub trait Controller {
+    /// Torque (N m) to hold until the next instant.
+    fn control(&mut self, obs: &Observation) -> f64;
+    /// Called after each foot strike with the post-impact state and the new step count.
+    fn on_impact(&mut self, _post: &State, _step: usize) {}
+    /// Gait the controller currently stabilises, if it has one.
+    fn active_beta(&self) -> Option<f64> {
+        None
+    }
+    fn name(&self) -> &'static str;
+}
+
+/// A constant torque (or none).
+#[derive(Clone, Copy, Debug)]
+pub struct ConstantTorque(pub f64);
+
+impl Controller for ConstantTorque {
+    fn control(&mut self, _obs: &Observation) -> f64 {
+        self.0
+    }
+    fn name(&self) -> &'static str {
+        "constant"
+    }
+}
+
+/// An instantaneous velocity jump at a given time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Push {
+    pub t: f64,
+    pub ddq: [f64; 2],
+}
+
+/// A recorded closed-loop run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Rollout {
+    /// Times of the recorded samples (s): every hold instant.
+    pub times: Vec<f64>,
+    pub states: Vec<[f64; 4]>,
+    pub torques: Vec<f64>,
+    pub impacts: Vec<ImpactEvent>,
+    pub fall: Option<Fall>,
+    pub final_state: [f64; 4],
+    pub final_time: f64,
+}
+
+/// Options of [`rollout`].
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutOptions {
+    pub duration_s: f64,
+    /// Stop after this many foot strikes.
+    pub max_steps: Option<usize>,
+    /// Record the trajectory (states and torques at every hold).
+    pub record: bool,
+}
+
+/// Runs `ctrl` in closed loop on `sim`; pushes are applied at their times (a hold is split
+/// at a push). Stops at the duration, at `max_steps` strikes, or at a fall.
+pub fn rollout<C: Controller + ?Sized>(
+    sim: &mut Sim,
+    ctrl: &mut C,
+    pushes: &[Push],
+    opts: RolloutOptions,
+    mut on_sample: impl FnMut(&Sim, f64),
+) -> Rollout {
+    let mut out = Rollout::default();
+    let mut pushes: Vec<Push> = pushes.to_vec();
+    pushes.sort_by(|a, b| a.t.total_cmp(&b.t));
+    let mut next_push = 0;
+    let hold = sim.cfg.hold_s;
+    let t_end = sim.t + opts.duration_s;
+    while sim.fall.is_none() && sim.t < t_end - 1e-12 {
+        let obs = Observation {
+            t: sim.t,
+            t_in_step: sim.t_in_step,
+            step: sim.steps,
+            x: sim.x,
+        };
+        let u = ctrl.control(&obs);
+        if opts.record {
+            out.times.push(sim.t);
+            out.states.push(sim.x.into());
+            out.torques.push(u);
+        }
+        on_sample(sim, u);
+        let mut remaining = hold.min(t_end - sim.t);
+        while remaining > 1e-15 && sim.fall.is_none() {
+            let until_push = pushes
+                .get(next_push)
+                .map(|p| p.t - sim.t)
+                .unwrap_or(f64::INFINITY);
+            let dt = if until_push <= remaining { until_push.max(0.0) } else { remaining };
+            let t0 = sim.t;
+            for ev in sim.advance(u, dt) {
+                out.impacts.push(ev);
+                ctrl.on_impact(&State::from(ev.post), sim.steps);
+            }
+            remaining -= sim.t - t0;
+            if sim.t - t0 < dt - 1e-15 {
+                break; // fell
+            }
+            if until_push <= dt + 1e-15 {
+                if let Some(p) = pushes.get(next_push) {
+                    sim.apply_velocity_jump(Vector2::new(p.ddq[0], p.ddq[1]));
+                }
+                next_push += 1;
+            }
+        }
+        if opts.max_steps.is_some_and(|m| sim.steps >= m) {
+            break;
+        }
+    }
+    out.fall = sim.fall;
+    out.final_state = sim.x.into();
+    out.final_time = sim.t;
+    out
+}

@@ -1,0 +1,237 @@
+//! The gait library file (`assets/gaits.json`): format, validating loader, and a gait for
+//! any β in range by interpolation between neighbours.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use super::VirtualConstraint;
+use crate::control::IoGains;
+use crate::walker::{Params, SimConfig, State};
+
+/// Schema version written and accepted.
+pub const GAITS_SCHEMA: u32 = 1;
+
+/// The library shipped with the crate.
+pub const EMBEDDED_GAITS: &str = include_str!("../../assets/gaits.json");
+
+/// How the library was made.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Provenance {
+    pub command: String,
+    pub commit: String,
+    pub objective: String,
+    pub wall_time_s: f64,
+}
+
+/// One gait: the constraint and its closed-loop periodic orbit under π0.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct GaitRecord {
+    /// `|q1|` at the strike (rad).
+    pub beta: f64,
+    /// Constraint parameter θ (close to β; π0's transient moves the strike slightly).
+    pub theta: f64,
+    pub coeffs: [f64; 4],
+    /// Closed-loop post-impact state `(q1, q2, dq1, dq2)`.
+    pub fixed_point: [f64; 4],
+    pub period: f64,
+    pub peak_torque: f64,
+    pub spectral_radius: f64,
+    #[serde(default)]
+    pub saturated_fraction: f64,
+    #[serde(default)]
+    pub min_grf: f64,
+    /// Output rate just after the strike (0 for an HZD-invariant gait).
+    #[serde(default)]
+    pub dy_post: f64,
+    #[serde(default)]
+    pub residual: f64,
+    #[serde(default)]
+    pub cost: f64,
+    /// Closed-loop orbit every hold period, from the post-impact state to the pre-impact one.
+    pub orbit: Vec<[f64; 4]>,
+}
+
+/// The file.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct GaitFile {
+    pub schema: u32,
+    pub generator: Provenance,
+    pub params: Params,
+    pub sim: SimConfig,
+    pub gains: IoGains,
+    pub gaits: Vec<GaitRecord>,
+}
+
+#[derive(Debug, Error)]
+pub enum LibraryError {
+    #[error("gait library is not valid JSON for schema {GAITS_SCHEMA}: {0}")]
+    Parse(#[from] serde_json::Error),
+    #[error("gait library has schema {found}, this build reads schema {GAITS_SCHEMA}; regenerate it with `gaitreach gaits`")]
+    Schema { found: u32 },
+    #[error("gait library holds {0} gaits; at least 2 are needed to interpolate")]
+    TooFew(usize),
+    #[error("gait {index}: {what}")]
+    Invalid { index: usize, what: String },
+    #[error("β = {beta} is outside the library's range [{lo}, {hi}]")]
+    OutOfRange { beta: f64, lo: f64, hi: f64 },
+}
+
+/// A gait ready to use (interpolated or a library entry).
+#[derive(Clone, Debug)]
+pub struct Gait {
+    pub beta: f64,
+    pub vc: VirtualConstraint,
+    pub fixed_point: State,
+    pub period: f64,
+    pub orbit: Vec<State>,
+}
+
+/// The validated library.
+#[derive(Clone, Debug)]
+pub struct Library {
+    pub file: GaitFile,
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl Library {
+    /// The embedded default library.
+    pub fn embedded() -> Result<Self, LibraryError> {
+        Self::from_json(EMBEDDED_GAITS)
+    }
+
+    /// Parses and validates a library file.
+    pub fn from_json(text: &str) -> Result<Self, LibraryError> {
+        let file: GaitFile = serde_json::from_str(text)?;
+        Self::from_file(file)
+    }
+
+    pub fn from_file(file: GaitFile) -> Result<Self, LibraryError> {
+        if file.schema != GAITS_SCHEMA {
+            return Err(LibraryError::Schema { found: file.schema });
+        }
+        if file.gaits.len() < 2 {
+            return Err(LibraryError::TooFew(file.gaits.len()));
+        }
+        let bad = |index: usize, what: &str| LibraryError::Invalid {
+            index,
+            what: what.to_string(),
+        };
+        let p = &file.params;
+        if !(finite(&[p.leg_length_m, p.leg_mass_kg, p.hip_mass_kg, p.gravity, p.torque_limit_nm])
+            && p.leg_length_m > 0.0
+            && p.leg_mass_kg > 0.0
+            && p.hip_mass_kg > 0.0
+            && p.torque_limit_nm > 0.0)
+        {
+            return Err(bad(0, "robot parameters must be finite and positive"));
+        }
+        if !(file.sim.hold_s > 0.0 && file.sim.hold_s.is_finite()) {
+            return Err(bad(0, "hold period must be positive"));
+        }
+        let mut last_beta = f64::NEG_INFINITY;
+        for (i, g) in file.gaits.iter().enumerate() {
+            if !finite(&[g.beta, g.theta, g.period, g.peak_torque, g.spectral_radius]) {
+                return Err(bad(i, "non-finite field"));
+            }
+            if !(0.0..0.5).contains(&g.beta) || g.beta <= 0.0 {
+                return Err(bad(i, "beta must lie in (0, 0.5) rad"));
+            }
+            if g.beta <= last_beta {
+                return Err(bad(i, "gaits must be sorted by strictly increasing beta"));
+            }
+            last_beta = g.beta;
+            if !finite(&g.coeffs) || !finite(&g.fixed_point) {
+                return Err(bad(i, "coeffs and fixed_point must be finite"));
+            }
+            if !(g.period > 0.0 && g.period < 5.0) {
+                return Err(bad(i, "period must lie in (0, 5) s"));
+            }
+            if g.orbit.len() < 2 || g.orbit.iter().any(|s| !finite(s)) {
+                return Err(bad(i, "orbit needs at least 2 finite samples"));
+            }
+        }
+        Ok(Self { file })
+    }
+
+    pub fn params(&self) -> Params {
+        self.file.params
+    }
+
+    pub fn sim_config(&self) -> SimConfig {
+        self.file.sim
+    }
+
+    pub fn gains(&self) -> IoGains {
+        self.file.gains
+    }
+
+    pub fn records(&self) -> &[GaitRecord] {
+        &self.file.gaits
+    }
+
+    /// Library β values.
+    pub fn betas(&self) -> Vec<f64> {
+        self.file.gaits.iter().map(|g| g.beta).collect()
+    }
+
+    /// `(β_min, β_max)`.
+    pub fn range(&self) -> (f64, f64) {
+        let g = &self.file.gaits;
+        (g[0].beta, g[g.len() - 1].beta)
+    }
+
+    /// The neighbouring entries of `beta` and the blend weight of the upper one.
+    pub fn bracket(&self, beta: f64) -> Result<(usize, usize, f64), LibraryError> {
+        let (lo, hi) = self.range();
+        let tol = 1e-9;
+        if !beta.is_finite() || beta < lo - tol || beta > hi + tol {
+            return Err(LibraryError::OutOfRange { beta, lo, hi });
+        }
+        let b = beta.clamp(lo, hi);
+        let g = &self.file.gaits;
+        let j = g.partition_point(|r| r.beta < b).clamp(1, g.len() - 1);
+        let i = j - 1;
+        let w = (b - g[i].beta) / (g[j].beta - g[i].beta);
+        Ok((i, j, w.clamp(0.0, 1.0)))
+    }
+
+    /// A gait for any β in range: coefficients, θ, fixed point and period interpolated
+    /// linearly; orbits blended at equal phase.
+    pub fn gait(&self, beta: f64) -> Result<Gait, LibraryError> {
+        let (i, j, w) = self.bracket(beta)?;
+        let (a, b) = (&self.file.gaits[i], &self.file.gaits[j]);
+        let lerp = |x: f64, y: f64| x + w * (y - x);
+        let coeffs = std::array::from_fn(|k| lerp(a.coeffs[k], b.coeffs[k]));
+        let fp: [f64; 4] = std::array::from_fn(|k| lerp(a.fixed_point[k], b.fixed_point[k]));
+        let n = lerp(a.orbit.len() as f64, b.orbit.len() as f64).round().max(2.0) as usize;
+        let orbit = (0..n)
+            .map(|k| {
+                let s = k as f64 / (n - 1) as f64;
+                let pa = sample_at_phase(&a.orbit, s);
+                let pb = sample_at_phase(&b.orbit, s);
+                State::from_fn(|r, _| lerp(pa[r], pb[r]))
+            })
+            .collect();
+        Ok(Gait {
+            beta,
+            vc: VirtualConstraint {
+                theta: lerp(a.theta, b.theta),
+                coeffs,
+            },
+            fixed_point: State::from(fp),
+            period: lerp(a.period, b.period),
+            orbit,
+        })
+    }
+}
+
+/// Linear interpolation along an orbit at phase `s ∈ [0, 1]` (by sample index).
+fn sample_at_phase(orbit: &[[f64; 4]], s: f64) -> [f64; 4] {
+    let f = s.clamp(0.0, 1.0) * (orbit.len() - 1) as f64;
+    let k = (f.floor() as usize).min(orbit.len() - 2);
+    let w = f - k as f64;
+    std::array::from_fn(|r| orbit[k][r] + w * (orbit[k + 1][r] - orbit[k][r]))
+}

@@ -1,0 +1,271 @@
+//! The compass-gait walker's continuous dynamics `D(q) ddq + C(q, dq) dq + G(q) = B u`,
+//! kinematics and energies. f64 throughout; state order `(q1, q2, dq1, dq2)`.
+
+use nalgebra::{Matrix2, Vector2, Vector4};
+use serde::{Deserialize, Serialize};
+
+/// State `(q1, q2, dq1, dq2)`: stance-leg angle from the downward vertical, swing-leg angle
+/// relative to the stance leg, and their rates (rad, rad/s).
+pub type State = Vector4<f64>;
+
+/// Physical parameters of the walker (SI units). Defaults are the published model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// Leg length `l` (m).
+    pub leg_length_m: f64,
+    /// Point mass at the middle of each leg `mL` (kg).
+    pub leg_mass_kg: f64,
+    /// Point mass at the hip `mH` (kg).
+    pub hip_mass_kg: f64,
+    /// Gravity (m/s²).
+    pub gravity: f64,
+    /// Hip torque bound `|u| <= torque_limit_nm` (N m).
+    pub torque_limit_nm: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            leg_length_m: 1.0,
+            leg_mass_kg: 1.0,
+            hip_mass_kg: 1.0,
+            gravity: 9.81,
+            torque_limit_nm: 4.0,
+        }
+    }
+}
+
+/// The drift and input parts of `ddq = a0(x) + b(x) u` (accelerations only).
+#[derive(Clone, Copy, Debug)]
+pub struct AccelSplit {
+    pub drift: Vector2<f64>,
+    pub input: Vector2<f64>,
+}
+
+impl Params {
+    /// Inertia matrix `D(q)`; depends on `q2` only.
+    pub fn inertia(&self, q2: f64) -> Matrix2<f64> {
+        let (l, ml, mh) = (self.leg_length_m, self.leg_mass_kg, self.hip_mass_kg);
+        let c2 = q2.cos();
+        let d11 = l * l * (mh + 1.5 * ml - ml * c2);
+        let d12 = ml * l * l * (0.25 - 0.5 * c2);
+        let d22 = ml * l * l * 0.25;
+        Matrix2::new(d11, d12, d12, d22)
+    }
+
+    /// Coriolis and centrifugal terms `C(q, dq) dq`.
+    pub fn coriolis(&self, x: &State) -> Vector2<f64> {
+        let (l, ml) = (self.leg_length_m, self.leg_mass_kg);
+        let s2 = x[1].sin();
+        let (dq1, dq2) = (x[2], x[3]);
+        Vector2::new(
+            ml * l * l * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2),
+            -0.5 * ml * l * l * s2 * dq1 * dq1,
+        )
+    }
+
+    /// Gravity terms `G(q)`.
+    pub fn gravity_terms(&self, q1: f64, q2: f64) -> Vector2<f64> {
+        let (l, ml, mh, g) = (
+            self.leg_length_m,
+            self.leg_mass_kg,
+            self.hip_mass_kg,
+            self.gravity,
+        );
+        let s1 = q1.sin();
+        let s12 = (q1 + q2).sin();
+        Vector2::new(
+            -g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12),
+            0.5 * ml * g * l * s12,
+        )
+    }
+
+    /// Input matrix `B`: the hip torque acts on the relative angle `q2`.
+    pub fn input_matrix(&self) -> Vector2<f64> {
+        Vector2::new(0.0, 1.0)
+    }
+
+    /// `ddq = drift + input * u`, fused: one `sin_cos` of `q2`, one `sin` each of `q1`
+    /// and `q1 + q2`. This is the simulator's hot path.
+    #[inline]
+    pub fn accel_split(&self, x: &State) -> AccelSplit {
+        let (l, ml, mh, g) = (
+            self.leg_length_m,
+            self.leg_mass_kg,
+            self.hip_mass_kg,
+            self.gravity,
+        );
+        let (s2, c2) = x[1].sin_cos();
+        let s1 = x[0].sin();
+        let s12 = (x[0] + x[1]).sin();
+        let (dq1, dq2) = (x[2], x[3]);
+        let l2 = l * l;
+        let d11 = l2 * (mh + 1.5 * ml - ml * c2);
+        let d12 = ml * l2 * (0.25 - 0.5 * c2);
+        let d22 = ml * l2 * 0.25;
+        let det = d11 * d22 - d12 * d12;
+        let rhs1 =
+            -(ml * l2 * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2)) + g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12);
+        let rhs2 = 0.5 * ml * l2 * s2 * dq1 * dq1 - 0.5 * ml * g * l * s12;
+        // D^-1 = [[d22, -d12], [-d12, d11]] / det.
+        let drift = Vector2::new(
+            (d22 * rhs1 - d12 * rhs2) / det,
+            (-d12 * rhs1 + d11 * rhs2) / det,
+        );
+        let input = Vector2::new(-d12 / det, d11 / det);
+        AccelSplit { drift, input }
+    }
+
+    /// Control-affine split of the full state derivative, `dx = f0(x) + g(x) u`.
+    pub fn control_affine(&self, x: &State) -> (State, State) {
+        let a = self.accel_split(x);
+        (
+            State::new(x[2], x[3], a.drift[0], a.drift[1]),
+            State::new(0.0, 0.0, a.input[0], a.input[1]),
+        )
+    }
+
+    /// State derivative under a held torque `u` (N m).
+    #[inline]
+    pub fn derivative(&self, x: &State, u: f64) -> State {
+        let a = self.accel_split(x);
+        State::new(
+            x[2],
+            x[3],
+            a.drift[0] + a.input[0] * u,
+            a.drift[1] + a.input[1] * u,
+        )
+    }
+
+    /// Hip position with the stance foot at the origin (m).
+    pub fn hip_position(&self, q1: f64) -> Vector2<f64> {
+        let l = self.leg_length_m;
+        Vector2::new(-l * q1.sin(), l * q1.cos())
+    }
+
+    /// Swing-foot position with the stance foot at the origin (m).
+    pub fn swing_foot_position(&self, q1: f64, q2: f64) -> Vector2<f64> {
+        let l = self.leg_length_m;
+        self.hip_position(q1) + Vector2::new(l * (q1 + q2).sin(), -l * (q1 + q2).cos())
+    }
+
+    /// Swing-foot height above the ground, `l (cos q1 - cos(q1 + q2))` (m).
+    pub fn swing_foot_height(&self, q1: f64, q2: f64) -> f64 {
+        self.leg_length_m * (q1.cos() - (q1 + q2).cos())
+    }
+
+    /// Kinetic energy `dq^T D dq / 2` (J).
+    pub fn kinetic_energy(&self, x: &State) -> f64 {
+        let dq = Vector2::new(x[2], x[3]);
+        0.5 * dq.dot(&(self.inertia(x[1]) * dq))
+    }
+
+    /// Potential energy with the ground at zero height (J).
+    pub fn potential_energy(&self, q1: f64, q2: f64) -> f64 {
+        let (l, ml, mh, g) = (
+            self.leg_length_m,
+            self.leg_mass_kg,
+            self.hip_mass_kg,
+            self.gravity,
+        );
+        g * l * ((mh + 1.5 * ml) * q1.cos() - 0.5 * ml * (q1 + q2).cos())
+    }
+
+    /// Total mechanical energy (J).
+    pub fn energy(&self, x: &State) -> f64 {
+        self.kinetic_energy(x) + self.potential_energy(x[0], x[1])
+    }
+
+    /// Angular momentum of the whole robot about a point on the ground `(px, 0)`, with the
+    /// stance foot at the origin (kg m²/s, counter-clockwise positive).
+    pub fn angular_momentum_about(&self, x: &State, px: f64) -> f64 {
+        self.point_masses(x)
+            .iter()
+            .map(|(m, p, v)| m * ((p[0] - px) * v[1] - p[1] * v[0]))
+            .sum()
+    }
+
+    /// Total linear momentum (kg m/s).
+    pub fn linear_momentum(&self, x: &State) -> Vector2<f64> {
+        self.point_masses(x).iter().map(|(m, _, v)| *m * v).sum()
+    }
+
+    /// The three point masses: (mass, position, velocity), stance foot at the origin.
+    pub fn point_masses(&self, x: &State) -> [(f64, Vector2<f64>, Vector2<f64>); 3] {
+        let (l, ml, mh) = (self.leg_length_m, self.leg_mass_kg, self.hip_mass_kg);
+        let (q1, q2, dq1, dq2) = (x[0], x[1], x[2], x[3]);
+        let (s1, c1) = q1.sin_cos();
+        let (s12, c12) = (q1 + q2).sin_cos();
+        let hip = Vector2::new(-l * s1, l * c1);
+        let hip_v = Vector2::new(-l * c1 * dq1, -l * s1 * dq1);
+        let stance = 0.5 * hip;
+        let stance_v = 0.5 * hip_v;
+        let swing = hip + 0.5 * l * Vector2::new(s12, -c12);
+        let swing_v = hip_v + 0.5 * l * (dq1 + dq2) * Vector2::new(c12, s12);
+        [(ml, stance, stance_v), (mh, hip, hip_v), (ml, swing, swing_v)]
+    }
+
+    /// Jacobian of a point on the robot w.r.t. `(q1, q2)`, with the stance foot fixed.
+    /// `along` is the distance from the hip along the named leg (m); `on_stance_leg`
+    /// chooses the leg.
+    pub fn point_jacobian(&self, q1: f64, q2: f64, on_stance_leg: bool, along: f64) -> Matrix2<f64> {
+        let l = self.leg_length_m;
+        let (s1, c1) = q1.sin_cos();
+        let (s12, c12) = (q1 + q2).sin_cos();
+        // Hip: (-l s1, l c1); d/dq1 = (-l c1, -l s1).
+        let mut jac = Matrix2::new(-l * c1, 0.0, -l * s1, 0.0);
+        if on_stance_leg {
+            // Point at hip + along (s1, -c1).
+            jac[(0, 0)] += along * c1;
+            jac[(1, 0)] += along * s1;
+        } else {
+            // Point at hip + along (s12, -c12).
+            jac[(0, 0)] += along * c12;
+            jac[(0, 1)] += along * c12;
+            jac[(1, 0)] += along * s12;
+            jac[(1, 1)] += along * s12;
+        }
+        jac
+    }
+
+    /// Velocity jump from an impulse `impulse_ns` (N s, world frame) applied at a point of
+    /// the robot, with the stance foot pinned: `Δdq = D(q)^-1 J(q)^T P`.
+    pub fn push_velocity_jump(
+        &self,
+        x: &State,
+        on_stance_leg: bool,
+        along: f64,
+        impulse_ns: Vector2<f64>,
+    ) -> Vector2<f64> {
+        let jac = self.point_jacobian(x[0], x[1], on_stance_leg, along);
+        let d = self.inertia(x[1]);
+        let rhs = jac.transpose() * impulse_ns;
+        d.lu().solve(&rhs).unwrap_or_else(Vector2::zeros)
+    }
+
+    /// Vertical ground reaction at the stance foot (N) at state `x` with torque `u`:
+    /// total weight plus the vertical acceleration of the mass centre.
+    pub fn stance_vertical_force(&self, x: &State, u: f64) -> f64 {
+        let ddq = {
+            let a = self.accel_split(x);
+            a.drift + a.input * u
+        };
+        let (l, ml, mh, g) = (
+            self.leg_length_m,
+            self.leg_mass_kg,
+            self.hip_mass_kg,
+            self.gravity,
+        );
+        let (q1, q2, dq1, dq2) = (x[0], x[1], x[2], x[3]);
+        let (s1, c1) = q1.sin_cos();
+        let (s12, c12) = (q1 + q2).sin_cos();
+        let w12 = dq1 + dq2;
+        let dw12 = ddq[0] + ddq[1];
+        // Vertical accelerations of the point masses.
+        let hip_ay = -l * (c1 * dq1 * dq1 + s1 * ddq[0]);
+        let stance_ay = 0.5 * hip_ay;
+        let swing_ay = hip_ay + 0.5 * l * (c12 * w12 * w12 + s12 * dw12);
+        (mh + 2.0 * ml) * g + mh * hip_ay + ml * stance_ay + ml * swing_ay
+    }
+}

@@ -1,0 +1,285 @@
+//! Event-located simulation of the hybrid walker: zero-order-hold torque, RK4 flow, the
+//! foot strike located on the RK4 arc and applied inside the hold, pushes, named falls.
+//!
+//! Integrator: classical RK4 with `substeps` steps per hold (default one step of 1 ms). Its
+//! global error over a 0.4 s stance is below 1e-9 rad against a 64-substep reference
+//! (test `rk4_matches_a_fine_reference`). The impact instant is found by Illinois false
+//! position on `τ ↦ 2 q1 + q2` of the RK4 step of length `τ` from the last accepted state,
+//! to `|2 q1 + q2| <= 1e-10`; the rest of the hold continues from the post-impact state
+//! under the same held torque.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use super::impact::{IMPACT_Q1_THRESHOLD, guard, guard_rate};
+use super::model::{Params, State};
+
+/// Settings of the simulator (SI units).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Zero-order-hold period of the torque (s).
+    pub hold_s: f64,
+    /// RK4 steps per hold.
+    pub substeps: usize,
+    /// A hip lower than this is a fall (m).
+    pub hip_min_height_m: f64,
+    /// A step lasting longer than this is a fall (s).
+    pub max_step_s: f64,
+    /// A state whose Euclidean norm exceeds this is a fall.
+    pub state_bound: f64,
+    /// Event location tolerance on `|2 q1 + q2|`.
+    pub event_tol: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            hold_s: 1e-3,
+            substeps: 1,
+            hip_min_height_m: 0.5,
+            max_step_s: 1.2,
+            state_bound: 50.0,
+            event_tol: 1e-10,
+        }
+    }
+}
+
+/// Why the walker is considered fallen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fall {
+    NonFinite,
+    HipTooLow,
+    /// `q1` passed the impact threshold with the swing foot already under the ground, so
+    /// no foot strike can happen any more.
+    SwingFootBelowGround,
+    StepTooLong,
+    StateOutOfBounds,
+}
+
+impl Fall {
+    pub fn name(self) -> &'static str {
+        match self {
+            Fall::NonFinite => "non_finite",
+            Fall::HipTooLow => "hip_too_low",
+            Fall::SwingFootBelowGround => "swing_foot_below_ground",
+            Fall::StepTooLong => "step_too_long",
+            Fall::StateOutOfBounds => "state_out_of_bounds",
+        }
+    }
+}
+
+impl std::fmt::Display for Fall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A foot strike during a simulation.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ImpactEvent {
+    /// Absolute time of the strike (s).
+    pub t: f64,
+    pub pre: [f64; 4],
+    pub post: [f64; 4],
+    /// Ground impulse on the striking foot (N s).
+    pub impulse: [f64; 2],
+}
+
+/// What happened during one call to [`flow`].
+#[derive(Clone, Debug, Default)]
+pub struct FlowOutcome {
+    /// Offsets into the interval and the impacts there.
+    pub impacts: Vec<(f64, super::impact::Impact, State)>,
+    pub fall: Option<Fall>,
+    /// Time actually flowed (less than asked when a fall stopped it).
+    pub flowed_s: f64,
+}
+
+/// One classical RK4 step of the continuous dynamics under the held torque `u`.
+#[inline]
+pub fn rk4(params: &Params, x: &State, u: f64, h: f64) -> State {
+    let k1 = params.derivative(x, u);
+    let k2 = params.derivative(&(x + k1 * (0.5 * h)), u);
+    let k3 = params.derivative(&(x + k2 * (0.5 * h)), u);
+    let k4 = params.derivative(&(x + k3 * h), u);
+    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+}
+
+/// Checks the fall conditions at `x` after `t_in_step` seconds of the current step.
+pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -> Option<Fall> {
+    if !x.iter().all(|v| v.is_finite()) {
+        return Some(Fall::NonFinite);
+    }
+    if x.norm() > cfg.state_bound {
+        return Some(Fall::StateOutOfBounds);
+    }
+    if params.leg_length_m * x[0].cos() < cfg.hip_min_height_m {
+        return Some(Fall::HipTooLow);
+    }
+    if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && params.swing_foot_height(x[0], x[1]) < 0.0
+    {
+        return Some(Fall::SwingFootBelowGround);
+    }
+    if t_in_step > cfg.max_step_s {
+        return Some(Fall::StepTooLong);
+    }
+    None
+}
+
+/// Locates the foot strike on the RK4 arc from `x0` (guard > 0) over `(0, h]`, where the
+/// full step ends with guard <= 0. Returns the offset and the state there.
+fn locate_impact(params: &Params, x0: &State, u: f64, h: f64, tol: f64) -> (f64, State) {
+    let (mut a, mut fa) = (0.0, guard(x0));
+    let x_end = rk4(params, x0, u, h);
+    let (mut b, mut fb) = (h, guard(&x_end));
+    let mut best = (h, x_end);
+    if fb.abs() <= tol {
+        return best;
+    }
+    let mut side = 0i8;
+    for _ in 0..100 {
+        let c = (a * fb - b * fa) / (fb - fa);
+        let xc = rk4(params, x0, u, c);
+        let fc = guard(&xc);
+        best = (c, xc);
+        if fc.abs() <= tol || (b - a) < 1e-15 {
+            break;
+        }
+        if fc * fb > 0.0 {
+            b = c;
+            fb = fc;
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        } else {
+            a = c;
+            fa = fc;
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    best
+}
+
+/// Flows the hybrid system from `x` for `duration` seconds under the held torque `u`,
+/// applying foot strikes where they occur. `t_in_step` is the time since the last strike
+/// and is advanced in place; `x` is updated in place.
+pub fn flow(
+    params: &Params,
+    cfg: &SimConfig,
+    x: &mut State,
+    t_in_step: &mut f64,
+    u: f64,
+    duration: f64,
+) -> FlowOutcome {
+    let mut out = FlowOutcome::default();
+    let n = cfg.substeps.max(1);
+    let h_nominal = cfg.hold_s / n as f64;
+    let mut remaining = duration;
+    let mut elapsed = 0.0;
+    while remaining > 1e-15 {
+        let h = h_nominal.min(remaining);
+        let next = rk4(params, x, u, h);
+        let g0 = guard(x);
+        let g1 = guard(&next);
+        let mut advanced = h;
+        if g0 > 0.0 && g1 <= 0.0 {
+            let (tau, x_hit) = locate_impact(params, x, u, h, cfg.event_tol);
+            if x_hit[0] < IMPACT_Q1_THRESHOLD && guard_rate(&x_hit) < 0.0 {
+                let imp = params.impact(&x_hit);
+                out.impacts.push((elapsed + tau, imp, x_hit));
+                *x = imp.post;
+                *t_in_step = 0.0;
+                advanced = tau;
+            } else {
+                *x = next;
+                *t_in_step += h;
+            }
+        } else {
+            *x = next;
+            *t_in_step += h;
+        }
+        elapsed += advanced;
+        remaining -= advanced;
+        if let Some(f) = check_fall(params, cfg, x, *t_in_step) {
+            out.fall = Some(f);
+            break;
+        }
+    }
+    out.flowed_s = elapsed;
+    out
+}
+
+/// A simulation in progress: the state, the clock, the step count and whether it fell.
+#[derive(Clone, Debug)]
+pub struct Sim {
+    pub params: Params,
+    pub cfg: SimConfig,
+    pub x: State,
+    /// Absolute time (s).
+    pub t: f64,
+    /// Time since the last foot strike (s).
+    pub t_in_step: f64,
+    /// Foot strikes so far.
+    pub steps: usize,
+    pub fall: Option<Fall>,
+}
+
+impl Sim {
+    pub fn new(params: Params, cfg: SimConfig, x0: State) -> Self {
+        let fall = check_fall(&params, &cfg, &x0, 0.0);
+        Self {
+            params,
+            cfg,
+            x: x0,
+            t: 0.0,
+            t_in_step: 0.0,
+            steps: 0,
+            fall,
+        }
+    }
+
+    /// Advances by `duration` under the held torque `u`. Returns the strikes on the way.
+    pub fn advance(&mut self, u: f64, duration: f64) -> Vec<ImpactEvent> {
+        if self.fall.is_some() {
+            return Vec::new();
+        }
+        let out = flow(
+            &self.params,
+            &self.cfg,
+            &mut self.x,
+            &mut self.t_in_step,
+            u,
+            duration,
+        );
+        let events = out
+            .impacts
+            .iter()
+            .map(|(dt, imp, pre)| ImpactEvent {
+                t: self.t + dt,
+                pre: (*pre).into(),
+                post: imp.post.into(),
+                impulse: imp.impulse_ns.into(),
+            })
+            .collect::<Vec<_>>();
+        self.steps += events.len();
+        self.t += out.flowed_s;
+        self.fall = out.fall;
+        events
+    }
+
+    /// Applies an instantaneous velocity jump `(Δdq1, Δdq2)` (a push).
+    pub fn apply_velocity_jump(&mut self, ddq: Vector2<f64>) {
+        if self.fall.is_some() {
+            return;
+        }
+        self.x[2] += ddq[0];
+        self.x[3] += ddq[1];
+        self.fall = check_fall(&self.params, &self.cfg, &self.x, self.t_in_step);
+    }
+}
