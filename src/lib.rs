@@ -3,4 +3,5 @@
 
 pub mod control;
 pub mod gait;
+pub mod reach;
 pub mod walker;

@@ -198,6 +198,23 @@ impl Library {
         Ok((i, j, w.clamp(0.0, 1.0)))
     }
 
+    /// Number of samples of the orbit blended between entries `i` and `j` with weight `w`.
+    pub fn orbit_len(&self, i: usize, j: usize, w: f64) -> usize {
+        let (a, b) = (&self.file.gaits[i], &self.file.gaits[j]);
+        let n = a.orbit.len() as f64 + w * (b.orbit.len() as f64 - a.orbit.len() as f64);
+        n.round().max(2.0) as usize
+    }
+
+    /// Sample `k` of `n` of the orbit blended at equal phase between entries `i` and `j`
+    /// with weight `w` on `j`: the one definition of an interpolated orbit.
+    #[inline]
+    pub fn orbit_sample(&self, i: usize, j: usize, w: f64, n: usize, k: usize) -> [f64; 4] {
+        let s = k as f64 / (n - 1).max(1) as f64;
+        let pa = sample_at_phase(&self.file.gaits[i].orbit, s);
+        let pb = sample_at_phase(&self.file.gaits[j].orbit, s);
+        std::array::from_fn(|r| pa[r] + w * (pb[r] - pa[r]))
+    }
+
     /// A gait for any β in range: coefficients, θ, fixed point and period interpolated
     /// linearly; orbits blended at equal phase.
     pub fn gait(&self, beta: f64) -> Result<Gait, LibraryError> {
@@ -206,14 +223,9 @@ impl Library {
         let lerp = |x: f64, y: f64| x + w * (y - x);
         let coeffs = std::array::from_fn(|k| lerp(a.coeffs[k], b.coeffs[k]));
         let fp: [f64; 4] = std::array::from_fn(|k| lerp(a.fixed_point[k], b.fixed_point[k]));
-        let n = lerp(a.orbit.len() as f64, b.orbit.len() as f64).round().max(2.0) as usize;
+        let n = self.orbit_len(i, j, w);
         let orbit = (0..n)
-            .map(|k| {
-                let s = k as f64 / (n - 1) as f64;
-                let pa = sample_at_phase(&a.orbit, s);
-                let pb = sample_at_phase(&b.orbit, s);
-                State::from_fn(|r, _| lerp(pa[r], pb[r]))
-            })
+            .map(|k| State::from(self.orbit_sample(i, j, w, n, k)))
             .collect();
         Ok(Gait {
             beta,
