@@ -2,6 +2,7 @@
 //! Hamilton–Jacobi reachability, and the controllers and app built on them.
 
 pub mod control;
+pub mod eval;
 pub mod gait;
 pub mod reach;
 pub mod walker;

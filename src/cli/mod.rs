@@ -1,5 +1,6 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
+mod eval;
 mod gaits;
 mod parse;
 mod simulate;
@@ -20,6 +21,8 @@ pub enum Command {
     Gaits(gaits::Args),
     /// Simulate the walker in closed loop.
     Simulate(simulate::Args),
+    /// Run an evaluation suite (the paper's success table, hit maps, experiments).
+    Eval(eval::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -43,6 +46,7 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
     match cmd {
         Command::Gaits(a) => gaits::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }
 

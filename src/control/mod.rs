@@ -2,8 +2,12 @@
 //! and the evaluation all drive, and [`rollout`], the closed-loop run with pushes.
 
 mod io_lin;
+#[cfg(not(target_arch = "wasm32"))]
+mod nmpc;
 
 pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
+#[cfg(not(target_arch = "wasm32"))]
+pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
 
 use nalgebra::Vector2;
 use serde::Serialize;
@@ -113,7 +117,11 @@ pub fn rollout<C: Controller + ?Sized>(
                 .get(next_push)
                 .map(|p| p.t - sim.t)
                 .unwrap_or(f64::INFINITY);
-            let dt = if until_push <= remaining { until_push.max(0.0) } else { remaining };
+            let dt = if until_push <= remaining {
+                until_push.max(0.0)
+            } else {
+                remaining
+            };
             let t0 = sim.t;
             for ev in sim.advance(u, dt) {
                 out.impacts.push(ev);

@@ -1,0 +1,132 @@
+//! `gaitreach eval`: the paper's evaluation suite and its report.
+
+use std::path::PathBuf;
+
+use gaitreach::eval::{
+    ControllerEntry, SuiteOptions, builtin_controller, presets, run_experiments, run_suite,
+    write_report,
+};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Suite {
+    /// Section V of the paper: 6,600-state success table, hit maps, Figs. 6–7 scenarios.
+    Paper,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[arg(long, value_enum, default_value = "paper")]
+    suite: Suite,
+    /// Output folder.
+    #[arg(long, default_value = "reports/paper")]
+    out: PathBuf,
+    /// Evaluate a random subset of this many grid states.
+    #[arg(long)]
+    subsample: Option<usize>,
+    /// Seed of the subsample.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Comma-separated controllers (known: io, nmpc).
+    #[arg(long, value_delimiter = ',', default_value = "io,nmpc")]
+    controllers: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the experiment scenarios.
+    #[arg(long)]
+    no_experiments: bool,
+    /// BRT level δ reported beside V <= 0 (when a value function is available).
+    #[arg(long, default_value_t = 0.05)]
+    delta: f64,
+    /// Gait library file (default: the embedded one).
+    #[arg(long)]
+    gaits: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Suite::Paper = a.suite;
+    if a.subsample == Some(0) {
+        return Err(super::usage("--subsample must be at least 1"));
+    }
+    if !a.delta.is_finite() {
+        return Err(super::usage("--delta must be finite"));
+    }
+    if let Some(t) = a.threads {
+        if t == 0 {
+            return Err(super::usage("--threads must be at least 1"));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("thread pool: {e}"))?;
+    }
+    let lib = super::simulate::load_library(a.gaits.as_ref())?;
+    let mut entries: Vec<ControllerEntry> = Vec::new();
+    for name in &a.controllers {
+        let name = name.trim();
+        match builtin_controller(name, &lib) {
+            Some(e) => entries.push(e),
+            None => {
+                return Err(super::usage(format!(
+                    "unknown controller `{name}` (known: io, nmpc)"
+                )));
+            }
+        }
+    }
+    let opts = SuiteOptions {
+        subsample: a.subsample,
+        seed: a.seed,
+        delta: a.delta,
+        progress: true,
+        ..SuiteOptions::default()
+    };
+    // No value function is loaded yet: the learned one plugs in here as `Some(&vf)`.
+    let res = run_suite(&lib, &entries, None, &opts);
+    let scenarios = presets(&lib);
+    let t0 = std::time::Instant::now();
+    let runs = if a.no_experiments {
+        Vec::new()
+    } else {
+        run_experiments(&lib, &scenarios, &entries)
+    };
+    let exp_s = t0.elapsed().as_secs_f64();
+    let commit = super::git_commit();
+    write_report(
+        &res,
+        &scenarios,
+        &runs,
+        &super::command_line(),
+        &commit,
+        &a.out,
+    )?;
+    println!(
+        "grid: {} states, {} filtered out, {} valid, {} evaluated",
+        res.grid_total, res.grid_filtered_out, res.grid_valid, res.evaluated
+    );
+    for c in &res.controllers {
+        println!(
+            "{:>10}: success {}  ({:.1} s)",
+            c.name,
+            c.success.pretty(),
+            c.wall_s
+        );
+        if let Some(n) = &c.nmpc {
+            println!(
+                "{:>10}  {} solves, median {:.3} ms, p95 {:.3} ms, converged {}, fallbacks {}",
+                "",
+                n.solves,
+                n.solve_ms_median,
+                n.solve_ms_p95,
+                n.converged.pretty(),
+                n.fallbacks_to_pi0
+            );
+        }
+    }
+    println!(
+        "suite {:.1} s, experiments {:.1} s; report in {}",
+        res.wall_s,
+        exp_s,
+        a.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,34 @@
+//! Evaluation that reproduces the paper's Section V: the 6,600-state test grid, one
+//! success definition for every controller, Wilson intervals, replayable experiment
+//! scenarios, hand-written SVG plots and (native only) the parallel suite with its report.
+//!
+//! Plug-in points: a controller is a [`Factory`] `Fn(β) -> Box<dyn Controller>` under a
+//! name ([`ControllerEntry`]); the suite evaluates any list of them and, given a
+//! [`crate::reach::ValueFunction`], the BRT coverage and each controller's success inside
+//! and outside the BRT.
+
+mod grid;
+mod scenario;
+mod stats;
+mod success;
+#[cfg(not(target_arch = "wasm32"))]
+mod suite;
+pub mod svg;
+
+pub use grid::{Grid, GridSpec};
+pub use scenario::{PUSH_0096, PUSH_0145, PushAt, Scenario, ScenarioRun, presets, run_scenario};
+pub use stats::{Rate, wilson};
+pub use success::{EntryPhase, Outcome, SuccessSpec, evaluate_state, in_target};
+#[cfg(not(target_arch = "wasm32"))]
+pub use suite::{
+    BrtSummary, ControllerEntry, ControllerResult, NmpcSummary, SUCCESS_TEXT, SuiteOptions,
+    SuiteResult, builtin_controller, hit_map, run_experiments, run_suite, scenario_svg,
+    write_report,
+};
+
+use std::sync::Arc;
+
+use crate::control::Controller;
+
+/// Builds the controller that stabilises (or is commanded) gait β.
+pub type Factory = Arc<dyn Fn(f64) -> Box<dyn Controller> + Send + Sync>;

@@ -1,0 +1,219 @@
+//! The paper's experiments (Figs. 6–7) as named, replayable scenarios: a commanded gait
+//! per step and pushes given by step and time into the step. The controller comes from a
+//! [`Factory`]: it is rebuilt with the commanded β whenever the command changes at a foot
+//! strike (a gait-switching controller receives the *commanded* β and reports the gait it
+//! actually tracks through `active_beta`).
+
+use serde::Serialize;
+
+use super::Factory;
+use crate::control::Controller;
+use crate::gait::{Library, LibraryError};
+use crate::walker::{Fall, Params, Sim, SimConfig, State};
+
+/// A velocity jump during step `step` (0 = the first), `t_in_step` seconds after its
+/// start (applied at the first hold instant at or after it).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PushAt {
+    pub step: usize,
+    pub t_in_step: f64,
+    pub ddq: [f64; 2],
+}
+
+/// A replayable experiment.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    /// Commanded β for step k (the last value holds afterwards).
+    pub beta_cmd: Vec<f64>,
+    /// Initial state (None: the post-impact fixed point of `beta_cmd[0]`).
+    pub x0: Option<[f64; 4]>,
+    pub pushes: Vec<PushAt>,
+    /// Foot strikes to simulate.
+    pub steps: usize,
+}
+
+impl Scenario {
+    /// Commanded β during step `k`.
+    pub fn beta_at(&self, k: usize) -> f64 {
+        self.beta_cmd
+            .get(k)
+            .or(self.beta_cmd.last())
+            .copied()
+            .unwrap_or(0.13)
+    }
+}
+
+/// The presets. β = 0.1485 of the paper lies outside our library's range
+/// [0.072, 0.145]; its push scenarios use 0.145.
+pub fn presets(lib: &Library) -> Vec<Scenario> {
+    let (lo, hi) = lib.range();
+    let n = 12;
+    let ramp: Vec<f64> = (0..n)
+        .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
+        .collect();
+    let mut down = ramp.clone();
+    down.reverse();
+    let minmax: Vec<f64> = (0..n)
+        .map(|k| if (k / 2) % 2 == 0 { hi } else { lo })
+        .collect();
+    let push = |beta: f64, after: Option<f64>, ddq: [f64; 2], name: &str, what: &str| Scenario {
+        name: name.into(),
+        description: what.into(),
+        beta_cmd: match after {
+            None => vec![beta],
+            Some(b) => vec![beta, beta, beta, beta, b],
+        },
+        x0: None,
+        pushes: vec![PushAt {
+            step: 3,
+            t_in_step: 0.1,
+            ddq,
+        }],
+        steps: 10,
+    };
+    let b2 = hi.min(0.1485);
+    vec![
+        Scenario {
+            name: "seq_increasing".into(),
+            description: format!("β commanded from {lo:.3} up to {hi:.3} in {n} steps (Fig. 6a)"),
+            beta_cmd: ramp,
+            x0: None,
+            pushes: vec![],
+            steps: n + 2,
+        },
+        Scenario {
+            name: "seq_decreasing".into(),
+            description: format!("β commanded from {hi:.3} down to {lo:.3} in {n} steps (Fig. 6b)"),
+            beta_cmd: down,
+            x0: None,
+            pushes: vec![],
+            steps: n + 2,
+        },
+        Scenario {
+            name: "seq_minmax".into(),
+            description: format!(
+                "β commanded between {hi:.3} and {lo:.3}, switching every two steps (Fig. 6c)"
+            ),
+            beta_cmd: minmax,
+            x0: None,
+            pushes: vec![],
+            steps: n + 2,
+        },
+        push(
+            0.096,
+            None,
+            PUSH_0096,
+            "push_0096",
+            "tracking β = 0.096, a push Δdq = (-0.5, -1.0) rad/s 0.1 s into step 3, no gait switch (Fig. 7)",
+        ),
+        push(
+            0.096,
+            Some(0.13),
+            PUSH_0096,
+            "push_0096_switch",
+            "the same push; the command switches to β = 0.13 at the next strike (a scripted switch: π0 of 0.096 falls, π0 of any β >= 0.127 recovers)",
+        ),
+        push(
+            b2,
+            None,
+            PUSH_0145,
+            "push_0145",
+            "tracking β = 0.145 (the paper's 0.1485 is outside our library), a push Δdq = (-0.5, 1.0) rad/s 0.1 s into step 3, no gait switch (Fig. 7)",
+        ),
+    ]
+}
+
+/// The push of the β = 0.096 scenarios (rad/s): π0 of 0.096 falls after it, π0 of any
+/// library gait with β >= 0.127 taken over at the next strike walks on.
+pub const PUSH_0096: [f64; 2] = [-0.5, -1.0];
+/// The push of the β = 0.145 scenario (rad/s): π0 of 0.145 falls two steps later; in our
+/// scan no π0 gait taken over at the next strike recovers from it.
+pub const PUSH_0145: [f64; 2] = [-0.5, 1.0];
+
+/// A recorded scenario run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ScenarioRun {
+    pub name: String,
+    pub controller: String,
+    pub times: Vec<f64>,
+    pub states: Vec<[f64; 4]>,
+    pub torques: Vec<f64>,
+    pub beta_cmd: Vec<f64>,
+    /// Gait the controller tracks (its `active_beta`, else the command).
+    pub beta_active: Vec<f64>,
+    pub strike_times: Vec<f64>,
+    pub push_times: Vec<f64>,
+    pub fall: Option<Fall>,
+    pub steps: usize,
+}
+
+/// Runs a scenario with controllers from `factory`.
+pub fn run_scenario(
+    sc: &Scenario,
+    lib: &Library,
+    params: Params,
+    cfg: SimConfig,
+    name: &str,
+    factory: &Factory,
+) -> Result<ScenarioRun, LibraryError> {
+    let x0 = match sc.x0 {
+        Some(x) => State::from(x),
+        None => lib.gait(sc.beta_at(0))?.fixed_point,
+    };
+    let mut sim = Sim::new(params, cfg, x0);
+    let mut cmd = sc.beta_at(0);
+    let mut ctrl: Box<dyn Controller> = factory(cmd);
+    let mut out = ScenarioRun {
+        name: sc.name.clone(),
+        controller: name.into(),
+        ..Default::default()
+    };
+    let mut pushed = vec![false; sc.pushes.len()];
+    let t_max = sc.steps as f64 * cfg.max_step_s + 1.0;
+    while sim.fall.is_none() && sim.steps < sc.steps && sim.t < t_max {
+        for (p, done) in sc.pushes.iter().zip(pushed.iter_mut()) {
+            if !*done && p.step == sim.steps && sim.t_in_step >= p.t_in_step - 1e-12 {
+                sim.apply_velocity_jump(nalgebra::Vector2::new(p.ddq[0], p.ddq[1]));
+                out.push_times.push(sim.t);
+                *done = true;
+            }
+        }
+        if sim.fall.is_some() {
+            break;
+        }
+        let obs = crate::control::Observation {
+            t: sim.t,
+            t_in_step: sim.t_in_step,
+            step: sim.steps,
+            x: sim.x,
+        };
+        let u = ctrl.control(&obs);
+        out.times.push(sim.t);
+        out.states.push(sim.x.into());
+        out.torques.push(u);
+        out.beta_cmd.push(cmd);
+        out.beta_active.push(ctrl.active_beta().unwrap_or(cmd));
+        let before = sim.steps;
+        for (i, ev) in sim.advance(u, cfg.hold_s).iter().enumerate() {
+            out.strike_times.push(ev.t);
+            let k = before + i + 1;
+            let next = sc.beta_at(k);
+            if next != cmd {
+                cmd = next;
+                ctrl = factory(cmd);
+            } else {
+                ctrl.on_impact(&State::from(ev.post), k);
+            }
+        }
+    }
+    out.times.push(sim.t);
+    out.states.push(sim.x.into());
+    out.torques.push(0.0);
+    out.beta_cmd.push(cmd);
+    out.beta_active.push(ctrl.active_beta().unwrap_or(cmd));
+    out.fall = sim.fall;
+    out.steps = sim.steps;
+    Ok(out)
+}
