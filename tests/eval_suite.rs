@@ -323,3 +323,46 @@ fn eval_command_writes_the_report_on_a_small_subsample() {
     assert_eq!(bad.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn nmpc_forward_difference_gradient_matches_central_differences() {
+    let lib = lib();
+    let g = lib.gait(0.13).unwrap();
+    let nmpc = Nmpc::new(
+        lib.params(),
+        lib.sim_config(),
+        g.vc,
+        lib.gains(),
+        NmpcConfig::default(),
+    );
+    // A perturbed state whose 0.35 s prediction crosses a foot strike.
+    let k = g.orbit.len() * 3 / 4;
+    let x = g.orbit[k] + State::new(0.0, 0.0, -0.05, 0.2);
+    let t_in_step = 0.75 * g.period;
+    let u = [1.0, 0.5, -0.5, 0.8, 1.5, 0.0, -1.0];
+    let grad = nmpc.predicted_gradient(&x, t_in_step, &u);
+    let h = 1e-4;
+    for s in 0..u.len() {
+        let (mut up, mut dn) = (u, u);
+        up[s] += h;
+        dn[s] -= h;
+        let c = (nmpc.predicted_cost(&x, t_in_step, &up) - nmpc.predicted_cost(&x, t_in_step, &dn))
+            / (2.0 * h);
+        assert!(
+            (grad[s] - c).abs() <= 1e-3 * (1.0 + c.abs()),
+            "segment {s}: fd {} vs central {c}",
+            grad[s]
+        );
+    }
+    // The prediction does cross a strike (checked with the same flow at 10 ms steps).
+    let mut cfg = lib.sim_config();
+    cfg.hold_s = 0.01;
+    let (mut xs, mut tis, mut strikes) = (x, t_in_step, 0);
+    for &us in &u {
+        let out = gaitreach::walker::flow(&lib.params(), &cfg, &mut xs, &mut tis, us, 0.05);
+        strikes += out.impacts.len();
+        assert!(out.fall.is_none());
+    }
+    assert!(strikes >= 1);
+    assert!(grad.iter().any(|v| v.abs() > 1e-6));
+}

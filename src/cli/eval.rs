@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use gaitreach::eval::{
-    ControllerEntry, SuiteOptions, builtin_controller, presets, run_experiments, run_suite,
-    write_report,
+    ControllerEntry, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller, presets,
+    run_experiments, run_suite, write_report,
 };
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -35,6 +35,9 @@ pub struct Args {
     /// Skip the experiment scenarios.
     #[arg(long)]
     no_experiments: bool,
+    /// Also report io's success with entry allowed by these later strikes (sensitivity).
+    #[arg(long, value_delimiter = ',', default_value = "3,4")]
+    sensitivity: Vec<usize>,
     /// BRT level δ reported beside V <= 0 (when a value function is available).
     #[arg(long, default_value_t = 0.05)]
     delta: f64,
@@ -45,6 +48,9 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Suite::Paper = a.suite;
+    if a.sensitivity.iter().any(|k| *k == 0 || *k > 20) {
+        return Err(super::usage("--sensitivity strikes must be in 1..=20"));
+    }
     if a.subsample == Some(0) {
         return Err(super::usage("--subsample must be at least 1"));
     }
@@ -89,12 +95,32 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         run_experiments(&lib, &scenarios, &entries)
     };
-    let exp_s = t0.elapsed().as_secs_f64();
+    let experiments_wall_s = t0.elapsed().as_secs_f64();
+    let mut extras = ReportExtras {
+        sensitivity: Vec::new(),
+        experiments_wall_s,
+    };
+    if let Some(io) = entries.iter().find(|e| e.name == "io") {
+        for &k in &a.sensitivity {
+            let o = SuiteOptions {
+                spec: SuccessSpec {
+                    entry_strikes: k,
+                    ..SuccessSpec::paper()
+                },
+                ..opts.clone()
+            };
+            let r = run_suite(&lib, std::slice::from_ref(io), None, &o);
+            if let Some(c) = r.controllers.first() {
+                extras.sensitivity.push((k, c.name.clone(), c.success));
+            }
+        }
+    }
     let commit = super::git_commit();
     write_report(
         &res,
         &scenarios,
         &runs,
+        &extras,
         &super::command_line(),
         &commit,
         &a.out,
@@ -125,7 +151,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     println!(
         "suite {:.1} s, experiments {:.1} s; report in {}",
         res.wall_s,
-        exp_s,
+        experiments_wall_s,
         a.out.display()
     );
     Ok(())

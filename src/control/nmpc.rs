@@ -97,6 +97,11 @@ pub struct NmpcStats {
     /// Fell back to π0 (solver error or an iterate worse than the warm start).
     pub fallbacks: usize,
     pub iterations: usize,
+    /// Cost evaluations (full rollouts) and gradient evaluations inside PANOC.
+    pub cost_evals: usize,
+    pub grad_evals: usize,
+    /// Total time in gradient evaluations (µs).
+    pub grad_us_total: f64,
     /// Wall time of every solve (µs), warm-start choice included.
     pub solve_us: Vec<f32>,
 }
@@ -108,6 +113,9 @@ impl NmpcStats {
         self.not_converged_used += o.not_converged_used;
         self.fallbacks += o.fallbacks;
         self.iterations += o.iterations;
+        self.cost_evals += o.cost_evals;
+        self.grad_evals += o.grad_evals;
+        self.grad_us_total += o.grad_us_total;
         self.solve_us.extend_from_slice(&o.solve_us);
     }
 
@@ -191,6 +199,31 @@ impl Nmpc {
         self.cfg.horizon_s / self.cfg.segments.max(1) as f64
     }
 
+    fn predictor(&self, x: &State, t_in_step: f64) -> Predictor<'_> {
+        Predictor {
+            params: &self.params,
+            pred: &self.pred,
+            vc: &self.vc,
+            cfg: &self.cfg,
+            seg_dt: self.seg_dt(),
+            x0: *x,
+            t0_in_step: t_in_step,
+        }
+    }
+
+    /// The predicted cost of plan `u` from `x` (`t_in_step` into the step).
+    pub fn predicted_cost(&self, x: &State, t_in_step: f64, u: &[f64]) -> f64 {
+        self.predictor(x, t_in_step).cost(u, None)
+    }
+
+    /// The forward-difference gradient PANOC receives.
+    pub fn predicted_gradient(&self, x: &State, t_in_step: f64, u: &[f64]) -> Vec<f64> {
+        let mut g = vec![0.0; u.len()];
+        self.predictor(x, t_in_step)
+            .gradient(u, &mut g, &mut Memo::default());
+        g
+    }
+
     /// Solves from `x` (`t_in_step` into the current step) and stores the plan; false
     /// when the solve failed (the caller falls back to π0).
     fn solve(&mut self, x: &State, t_in_step: f64, elapsed: Option<f64>) -> bool {
@@ -204,6 +237,7 @@ impl Nmpc {
             x0: *x,
             t0_in_step: t_in_step,
         };
+        let counters = RefCell::new((0usize, 0usize, 0.0f64));
         let n = self.plan.len();
         let lim = self.params.torque_limit_nm;
         // Warm starts.
@@ -228,6 +262,7 @@ impl Nmpc {
         let memo: RefCell<Memo> = RefCell::new(Memo::default());
         let cost = |v: &[f64], c: &mut f64| -> Result<(), SolverError> {
             let j = pb.cost(v, Some(&mut memo.borrow_mut()));
+            counters.borrow_mut().0 += 1;
             if !j.is_finite() {
                 return Err(SolverError::NotFiniteComputation("NMPC cost"));
             }
@@ -235,7 +270,13 @@ impl Nmpc {
             Ok(())
         };
         let grad = |v: &[f64], g: &mut [f64]| -> Result<(), SolverError> {
+            let tg = Instant::now();
             pb.gradient(v, g, &mut memo.borrow_mut());
+            {
+                let mut c = counters.borrow_mut();
+                c.1 += 1;
+                c.2 += tg.elapsed().as_secs_f64() * 1e6;
+            }
             if g.iter().all(|x| x.is_finite()) {
                 Ok(())
             } else {
@@ -246,6 +287,10 @@ impl Nmpc {
         let mut opt =
             PANOCOptimizer::new(problem, &mut self.cache).with_max_iter(self.cfg.max_iter.max(1));
         let res = opt.solve(&mut u);
+        let (ce, ge, gt) = counters.into_inner();
+        self.stats.cost_evals += ce;
+        self.stats.grad_evals += ge;
+        self.stats.grad_us_total += gt;
         self.stats.solves += 1;
         let ok = match res {
             Ok(status) => {

@@ -144,6 +144,8 @@ pub struct ScenarioRun {
     /// Gait the controller tracks (its `active_beta`, else the command).
     pub beta_active: Vec<f64>,
     pub strike_times: Vec<f64>,
+    /// Strikes before each sample (plots break their lines at a strike).
+    pub step_of: Vec<usize>,
     pub push_times: Vec<f64>,
     pub fall: Option<Fall>,
     pub steps: usize,
@@ -195,6 +197,7 @@ pub fn run_scenario(
         out.torques.push(u);
         out.beta_cmd.push(cmd);
         out.beta_active.push(ctrl.active_beta().unwrap_or(cmd));
+        out.step_of.push(sim.steps);
         let before = sim.steps;
         for (i, ev) in sim.advance(u, cfg.hold_s).iter().enumerate() {
             out.strike_times.push(ev.t);
@@ -213,6 +216,7 @@ pub fn run_scenario(
     out.torques.push(0.0);
     out.beta_cmd.push(cmd);
     out.beta_active.push(ctrl.active_beta().unwrap_or(cmd));
+    out.step_of.push(sim.steps);
     out.fall = sim.fall;
     out.steps = sim.steps;
     Ok(out)

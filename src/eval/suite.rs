@@ -118,6 +118,10 @@ pub struct NmpcSummary {
     pub not_converged_used_last_iterate: usize,
     pub fallbacks_to_pi0: usize,
     pub mean_iterations: f64,
+    pub mean_cost_evals_per_solve: f64,
+    pub mean_grad_evals_per_solve: f64,
+    /// Mean time of one forward-difference gradient (µs).
+    pub grad_us_mean: f64,
     pub solve_ms_median: f64,
     pub solve_ms_p95: f64,
     pub solve_ms_max: f64,
@@ -132,6 +136,8 @@ pub struct ControllerResult {
     pub fell_before_entry: usize,
     pub no_entry: usize,
     pub fell_after_entry: usize,
+    /// Falls by reason (before or after entry).
+    pub fall_reasons: Vec<(String, usize)>,
     /// Among successes: `l <= 0` still holds at the last confirmation strike.
     pub in_target_after_confirmation: Rate,
     /// Gaits entered (for a switching controller) and how often.
@@ -295,6 +301,14 @@ fn summarise(
         }
     }
     betas.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut fall_reasons: Vec<(String, usize)> = Vec::new();
+    for f in outcomes.iter().filter_map(|o| o.fall) {
+        match fall_reasons.iter_mut().find(|(n, _)| n == f.name()) {
+            Some(slot) => slot.1 += 1,
+            None => fall_reasons.push((f.name().to_string(), 1)),
+        }
+    }
+    fall_reasons.sort_by_key(|b| std::cmp::Reverse(b.1));
     let split = brt.map(|b| {
         let (mut ki, mut ni, mut ko, mut no) = (0, 0, 0, 0);
         for (o, v) in outcomes.iter().zip(&b.values) {
@@ -317,6 +331,9 @@ fn summarise(
             not_converged_used_last_iterate: s.not_converged_used,
             fallbacks_to_pi0: s.fallbacks,
             mean_iterations: s.iterations as f64 / s.solves.max(1) as f64,
+            mean_cost_evals_per_solve: s.cost_evals as f64 / s.solves.max(1) as f64,
+            mean_grad_evals_per_solve: s.grad_evals as f64 / s.solves.max(1) as f64,
+            grad_us_mean: s.grad_us_total / s.grad_evals.max(1) as f64,
             solve_ms_median: med,
             solve_ms_p95: p95,
             solve_ms_max: max,
@@ -329,6 +346,7 @@ fn summarise(
         fell_before_entry: count(EntryPhase::FellBeforeEntry),
         no_entry: count(EntryPhase::NoEntry),
         fell_after_entry: count(EntryPhase::FellAfterEntry),
+        fall_reasons,
         in_target_after_confirmation: Rate::new(
             outcomes
                 .iter()
@@ -440,16 +458,27 @@ pub fn scenario_svg(runs: &[&ScenarioRun], sc: &Scenario) -> String {
                 .collect(),
             markers: false,
         });
+        // Lines break at each strike (the impact map jumps the state).
+        let broken = |f: &dyn Fn(&[f64; 4]) -> (f64, f64)| {
+            let mut v = Vec::with_capacity(r.states.len() + r.steps + 1);
+            for (i, x) in r.states.iter().enumerate() {
+                if i > 0 && r.step_of.get(i) != r.step_of.get(i - 1) {
+                    v.push((f64::NAN, f64::NAN));
+                }
+                v.push(f(x));
+            }
+            v
+        };
         path.series.push(Series {
             name: format!("{}{fell}", r.controller),
             color: color.clone(),
-            points: r.states.iter().map(|x| (x[0], x[1])).collect(),
+            points: broken(&|x| (x[0], x[1])),
             markers: false,
         });
         phase.series.push(Series {
             name: format!("{}{fell}", r.controller),
             color,
-            points: r.states.iter().map(|x| (x[0], x[2])).collect(),
+            points: broken(&|x| (x[0], x[2])),
             markers: false,
         });
     }
@@ -461,6 +490,15 @@ pub fn scenario_svg(runs: &[&ScenarioRun], sc: &Scenario) -> String {
     )
 }
 
+/// Extra lines of the report: the success rate under a longer entry window (how much the
+/// "within two steps" cut decides), and the experiments' wall time.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ReportExtras {
+    /// `(entry_strikes, controller, success)`.
+    pub sensitivity: Vec<(usize, String, Rate)>,
+    pub experiments_wall_s: f64,
+}
+
 /// The paper's numbers.
 const PAPER_BRT: f64 = 13.74;
 const PAPER_OSP: f64 = 25.7;
@@ -470,6 +508,7 @@ pub fn write_report(
     res: &SuiteResult,
     scenarios: &[Scenario],
     runs: &[ScenarioRun],
+    extras: &ReportExtras,
     command: &str,
     commit: &str,
     out: &Path,
@@ -500,6 +539,8 @@ pub fn write_report(
             "valid": res.grid_valid, "evaluated": res.evaluated },
         "success_definition": SUCCESS_TEXT,
         "suite": res,
+        "sensitivity_entry_window": extras.sensitivity,
+        "experiments_wall_s": extras.experiments_wall_s,
         "scenarios": {"definitions": scenarios, "runs": scen_json},
     });
     std::fs::write(
@@ -523,7 +564,7 @@ pub fn write_report(
     }
     std::fs::write(
         out.join("report.md"),
-        report_md(res, scenarios, runs, command, commit),
+        report_md(res, scenarios, runs, extras, command, commit),
     )?;
     Ok(())
 }
@@ -534,6 +575,7 @@ fn report_md(
     res: &SuiteResult,
     scenarios: &[Scenario],
     runs: &[ScenarioRun],
+    extras: &ReportExtras,
     command: &str,
     commit: &str,
 ) -> String {
@@ -631,6 +673,33 @@ fn report_md(
             c.wall_s
         );
     }
+    let _ = writeln!(s, "\nFalls by reason:\n");
+    for c in &res.controllers {
+        let r: Vec<String> = c
+            .fall_reasons
+            .iter()
+            .map(|(n, k)| format!("{n} {k}"))
+            .collect();
+        let _ = writeln!(s, "- {}: {}", c.name, r.join(", "));
+    }
+    if !extras.sensitivity.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nSensitivity to the entry window (same confirmation, more strikes allowed before entry):\n\n| controller | entry by strike | success |\n|---|---|---|"
+        );
+        for c in &res.controllers {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} |",
+                c.name,
+                res.options.spec.entry_strikes,
+                c.success.pretty()
+            );
+        }
+        for (k, n, r) in &extras.sensitivity {
+            let _ = writeln!(s, "| {n} | {k} | {} |", r.pretty());
+        }
+    }
     for c in &res.controllers {
         if c.entered_betas.len() > 1 {
             let _ = writeln!(s, "\n{} entered gaits: {:?}", c.name, c.entered_betas);
@@ -663,6 +732,11 @@ fn report_md(
                 "- solve time per re-plan: median {:.3} ms, p95 {:.3} ms, max {:.3} ms; mean {:.1} PANOC iterations (one thread of {})",
                 n.solve_ms_median, n.solve_ms_p95, n.solve_ms_max, n.mean_iterations, res.threads
             );
+            let _ = writeln!(
+                s,
+                "- per solve: {:.1} cost evaluations, {:.1} gradients; one forward-difference gradient takes {:.1} µs on average (about (N+1)/2 = 4 rollouts: each perturbed rollout restarts at its segment)",
+                n.mean_cost_evals_per_solve, n.mean_grad_evals_per_solve, n.grad_us_mean
+            );
         }
     }
     let _ = writeln!(s, "\n## Hit maps\n");
@@ -671,7 +745,7 @@ fn report_md(
     }
     let _ = writeln!(
         s,
-        "\n## Experiments (paper Figs. 6–7)\n\nβ = 0.1485 of the paper lies outside our library's range [0.072, 0.145]; its push scenario tracks 0.145. Gait switching is not merged yet: the runs below use the controllers of this suite (the commanded β is given to the factory at each strike).\n"
+        "\n## Experiments (paper Figs. 6–7)\n\nβ = 0.1485 of the paper lies outside our library's range [0.072, 0.145]; its push scenario tracks 0.145. Gait switching (OSP + Algorithm 1) is not merged yet: the runs below use the controllers of this suite; the commanded β is given to the controller factory at each strike, and `push_0096_switch` is a *scripted* switch to β = 0.13 at the strike after the push. With the switching controller added to `--controllers`, the same scenarios run with it.\n"
     );
     let _ = writeln!(
         s,

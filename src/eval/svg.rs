@@ -252,8 +252,7 @@ impl CellMap {
         );
         let _ = writeln!(
             out,
-            r#"<rect width="100%" height="100%" fill="white"/><text x="{:.1}" y="20" font-size="13" text-anchor="middle">{}</text>"#,
-            ml + pw / 2.0,
+            r#"<rect width="100%" height="100%" fill="white"/><text x="8" y="20" font-size="12">{}</text>"#,
             esc(&self.title)
         );
         for (ix, col) in self.values.iter().enumerate() {
