@@ -16,7 +16,11 @@ fn inertia_is_symmetric_positive_definite_over_the_domain() {
         let d = p.inertia(q2);
         assert_eq!(d[(0, 1)], d[(1, 0)]);
         assert!(d[(0, 0)] > 0.0);
-        assert!(d.determinant() > 1e-3, "det D = {} at q2 = {q2}", d.determinant());
+        assert!(
+            d.determinant() > 1e-3,
+            "det D = {} at q2 = {q2}",
+            d.determinant()
+        );
     }
 }
 
@@ -90,13 +94,20 @@ fn impact_impulse_equals_momentum_change_and_pushes_up() {
         let imp = p.impact(&x);
         // With the new stance foot pinned, all momentum change comes from the impulse.
         let dp = p.linear_momentum(&imp.post) - p.linear_momentum(&x);
-        assert!((dp - imp.impulse_ns).norm() < 1e-10, "{dp} vs {}", imp.impulse_ns);
+        assert!(
+            (dp - imp.impulse_ns).norm() < 1e-10,
+            "{dp} vs {}",
+            imp.impulse_ns
+        );
         assert!(imp.impulse_ns[1] > 0.0, "vertical impulse must push up");
         assert!(p.kinetic_energy(&imp.post) <= p.kinetic_energy(&x) + 1e-12);
         // Walking-like strikes (the body moving forward faster than the swing leg slams
         // down) lift the trailing foot; a slow body with a slamming leg need not.
         if x[2] <= -0.7 {
-            assert!(imp.trailing_foot_velocity[1] > 0.0, "trailing foot must lift off at {x:?}");
+            assert!(
+                imp.trailing_foot_velocity[1] > 0.0,
+                "trailing foot must lift off at {x:?}"
+            );
         }
         // The swing foot of the post-impact state is the old stance foot: same velocity.
         let swing_v = swing_foot_velocity(&p, &imp.post);
@@ -185,4 +196,83 @@ fn pre_impact_states() -> Vec<State> {
         }
     }
     v
+}
+
+#[test]
+fn strikes_are_located_on_the_surface_and_applied_inside_the_hold() {
+    use gaitreach::control::{IoLin, RolloutOptions, rollout};
+    let lib = gaitreach::gait::Library::embedded().unwrap();
+    let g = lib.gait(0.1).unwrap();
+    let mut sim = gaitreach::walker::Sim::new(lib.params(), lib.sim_config(), g.fixed_point);
+    let mut ctrl = IoLin::new(lib.params(), g.vc, lib.gains());
+    let opts = RolloutOptions {
+        duration_s: 5.0,
+        max_steps: None,
+        record: false,
+    };
+    let run = rollout(&mut sim, &mut ctrl, &[], opts, |_, _| {});
+    assert!(run.impacts.len() >= 8);
+    for ev in &run.impacts {
+        let pre = State::from(ev.pre);
+        assert!(
+            guard(&pre).abs() <= 1e-10,
+            "guard at strike {:e}",
+            guard(&pre)
+        );
+        assert!(gaitreach::walker::on_switching_surface(&pre, 1e-10));
+        // Strikes fall anywhere inside a hold, not only on the 1 ms grid.
+        assert!(((ev.t * 1e3).fract() - 0.5).abs() < 0.4999999);
+    }
+}
+
+#[test]
+fn swing_foot_already_under_the_ground_past_the_threshold_is_a_fall() {
+    use gaitreach::walker::{Fall, Sim};
+    let p = params();
+    // Mid-stance scuff: swing foot under the ground (2 q1 + q2 < 0, q2 > 0) while q1 is
+    // still above the threshold; when q1 passes -0.03 no strike can happen any more.
+    let x = State::new(-0.02, 0.025, -1.0, 0.0);
+    assert!(p.swing_foot_height(x[0], x[1]) < 0.0);
+    let mut sim = Sim::new(p, SimConfig::default(), x);
+    assert!(
+        sim.fall.is_none(),
+        "before the threshold a scuff is allowed"
+    );
+    let mut fell = None;
+    for _ in 0..100 {
+        sim.advance(0.0, 1e-3);
+        if sim.fall.is_some() {
+            fell = sim.fall;
+            break;
+        }
+    }
+    assert_eq!(fell, Some(Fall::SwingFootBelowGround));
+    assert!(sim.x[0] < -0.03 && sim.x[0] > -0.04);
+}
+
+#[test]
+fn falls_are_named() {
+    use gaitreach::walker::{Fall, SimConfig, check_fall};
+    let p = params();
+    let c = SimConfig::default();
+    assert_eq!(
+        check_fall(&p, &c, &State::new(f64::NAN, 0.0, 0.0, 0.0), 0.0),
+        Some(Fall::NonFinite)
+    );
+    assert_eq!(
+        check_fall(&p, &c, &State::new(1.2, -0.5, 0.0, 0.0), 0.0),
+        Some(Fall::HipTooLow)
+    );
+    assert_eq!(
+        check_fall(&p, &c, &State::new(0.1, -0.2, 30.0, 45.0), 0.0),
+        Some(Fall::StateOutOfBounds)
+    );
+    assert_eq!(
+        check_fall(&p, &c, &State::new(0.1, -0.2, -0.5, 0.0), 1.3),
+        Some(Fall::StepTooLong)
+    );
+    assert_eq!(
+        check_fall(&p, &c, &State::new(0.1, -0.2, -0.5, 0.0), 0.3),
+        None
+    );
 }

@@ -1,9 +1,15 @@
 //! Controllers and the closed loop: one [`Controller`] trait that the simulator, the app
 //! and the evaluation all drive, and [`rollout`], the closed-loop run with pushes.
 
+pub mod calibration;
 mod io_lin;
+pub mod osp;
+pub mod switching;
 
+pub use calibration::Calibration;
 pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
+pub use osp::{Osp, OspConfig, OspDecision, SharedValue};
+pub use switching::{Desired, GaitSwitching, Selection, SwitchEvent, feasible_gaits, select_gait};
 
 use nalgebra::Vector2;
 use serde::Serialize;
@@ -113,7 +119,11 @@ pub fn rollout<C: Controller + ?Sized>(
                 .get(next_push)
                 .map(|p| p.t - sim.t)
                 .unwrap_or(f64::INFINITY);
-            let dt = if until_push <= remaining { until_push.max(0.0) } else { remaining };
+            let dt = if until_push <= remaining {
+                until_push.max(0.0)
+            } else {
+                remaining
+            };
             let t0 = sim.t;
             for ev in sim.advance(u, dt) {
                 out.impacts.push(ev);

@@ -1,0 +1,370 @@
+//! Calibration of the learned BRT (scenario-based verification after Lin et al. 2023): a
+//! level `δ(β) ≤ 0` per gait such that rollouts of the deployed controller from
+//! `{V(T, x; β) ≤ δ}` reach the target with high confidence; `assets/calibration.json`.
+//!
+//! Procedure for one gait: draw `N` states uniformly in the test domain with
+//! `V(T, x; β) ≤ δ` (rejection sampling; the swing foot above the ground), roll each out
+//! under OSP for the horizon `T`, and count a violation when it does not reach
+//! `L(β) = {l ≤ 0}` (or falls). With more than `k` violations, lower δ below the
+//! `(k+1)`-th smallest violating value and repeat with fresh samples (at most `M` rounds).
+//! With at most `k` violations among `N ≥ (2/ε)(ln(1/conf) + 1 + k)` samples (the
+//! scenario bound with one decision variable and `k` discarded scenarios), the violating
+//! fraction of `{V ≤ δ}` is at most `ε` with confidence `1 − conf`.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Schema version of `calibration.json`.
+pub const CALIBRATION_SCHEMA: u32 = 1;
+
+/// The paper's test domain `(q1, q2, dq1, dq2)` from which calibration samples are drawn.
+pub const TEST_DOMAIN_LO: [f64; 4] = [-0.3, -1.0, -1.0, -2.5];
+/// Upper corner of the test domain.
+pub const TEST_DOMAIN_HI: [f64; 4] = [0.3, 1.0, 1.0, 2.5];
+
+/// One round of the procedure.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Round {
+    pub delta: f64,
+    pub samples: usize,
+    pub violations: usize,
+    /// Uniform draws needed to find the samples (acceptance = samples / draws).
+    pub draws: usize,
+}
+
+/// An empirical check on fresh samples at the final level.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Verification {
+    pub samples: usize,
+    pub successes: usize,
+    pub rate: f64,
+    /// Wilson 95 % interval.
+    pub ci95: [f64; 2],
+}
+
+/// The calibrated level of one gait.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Level {
+    pub beta: f64,
+    pub delta: f64,
+    /// Whether the last round met the bound (at most `k` violations among `N`).
+    pub certified: bool,
+    pub rounds: Vec<Round>,
+    pub verification: Option<Verification>,
+    pub wall_time_s: f64,
+}
+
+/// How the calibration was made.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct CalibrationProvenance {
+    pub command: String,
+    pub commit: String,
+    /// Which value asset was calibrated (its recorded identity).
+    pub value: String,
+    pub controller: String,
+    pub wall_time_s: f64,
+}
+
+/// δ(β) for the library, with the settings that produced it.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Calibration {
+    pub schema: u32,
+    pub eps: f64,
+    pub conf: f64,
+    pub outliers: usize,
+    pub samples_per_round: usize,
+    pub max_rounds: usize,
+    pub horizon_s: f64,
+    pub generator: CalibrationProvenance,
+    /// Sorted by β; empty means uncalibrated (δ = 0 everywhere).
+    pub levels: Vec<Level>,
+}
+
+#[derive(Debug, Error)]
+pub enum CalibrationError {
+    #[error("calibration file is not valid JSON for schema {CALIBRATION_SCHEMA}: {0}")]
+    Parse(#[from] serde_json::Error),
+    #[error(
+        "calibration file has schema {0}; this build reads {CALIBRATION_SCHEMA} (rerun `gaitreach calibrate --all`)"
+    )]
+    Schema(u32),
+    #[error("calibration level {index}: {what}")]
+    Invalid { index: usize, what: String },
+}
+
+/// Samples the scenario bound asks for: `⌈(2/ε)(ln(1/conf) + 1 + k)⌉`.
+pub fn required_samples(eps: f64, conf: f64, outliers: usize) -> usize {
+    ((2.0 / eps) * ((1.0 / conf).ln() + 1.0 + outliers as f64)).ceil() as usize
+}
+
+/// Wilson score interval (95 %) of `k` successes in `n`.
+pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let nf = n as f64;
+    let p = k as f64 / nf;
+    let denom = 1.0 + z * z / nf;
+    let centre = (p + z * z / (2.0 * nf)) / denom;
+    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / denom;
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
+}
+
+impl Calibration {
+    /// δ = 0 everywhere: the raw learned BRT.
+    pub fn uncalibrated(horizon_s: f64) -> Self {
+        Self {
+            schema: CALIBRATION_SCHEMA,
+            eps: 0.05,
+            conf: 1e-6,
+            outliers: 0,
+            samples_per_round: required_samples(0.05, 1e-6, 0),
+            max_rounds: 5,
+            horizon_s,
+            generator: CalibrationProvenance::default(),
+            levels: Vec::new(),
+        }
+    }
+
+    /// Parses and validates a calibration file.
+    pub fn from_json(text: &str) -> Result<Self, CalibrationError> {
+        let c: Calibration = serde_json::from_str(text)?;
+        if c.schema != CALIBRATION_SCHEMA {
+            return Err(CalibrationError::Schema(c.schema));
+        }
+        let mut last = f64::NEG_INFINITY;
+        for (index, l) in c.levels.iter().enumerate() {
+            let bad = |what: &str| CalibrationError::Invalid {
+                index,
+                what: what.into(),
+            };
+            if !(l.beta.is_finite() && l.delta.is_finite()) {
+                return Err(bad("beta and delta must be finite"));
+            }
+            if l.beta <= last {
+                return Err(bad("levels must be sorted by increasing beta"));
+            }
+            if l.delta > 0.0 {
+                return Err(bad("delta must be <= 0 (calibration only shrinks the BRT)"));
+            }
+            last = l.beta;
+        }
+        Ok(c)
+    }
+
+    /// δ(β): linear between calibrated gaits, constant beyond the ends, 0 if uncalibrated.
+    pub fn delta(&self, beta: f64) -> f64 {
+        let l = &self.levels;
+        match l.len() {
+            0 => 0.0,
+            1 => l[0].delta,
+            n => {
+                if beta <= l[0].beta {
+                    return l[0].delta;
+                }
+                if beta >= l[n - 1].beta {
+                    return l[n - 1].delta;
+                }
+                let j = l.partition_point(|v| v.beta < beta).clamp(1, n - 1);
+                let w = (beta - l[j - 1].beta) / (l[j].beta - l[j - 1].beta);
+                l[j - 1].delta + w * (l[j].delta - l[j - 1].delta)
+            }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+pub use native::{CalibrateConfig, calibrate_gait, reaches_target, scenario_levels};
+
+#[cfg(not(target_arch = "wasm32"))]
+mod native {
+    use std::sync::Arc;
+    use std::time::Instant;
+
+    use rand::{Rng, SeedableRng};
+    use rayon::prelude::*;
+
+    use super::{Level, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, wilson95};
+    use crate::control::osp::{Osp, OspConfig, SharedValue};
+    use crate::control::{Controller, Observation};
+    use crate::reach::TargetFamily;
+    use crate::walker::{Sim, State};
+
+    /// Settings of one gait's calibration.
+    #[derive(Clone, Copy, Debug)]
+    pub struct CalibrateConfig {
+        pub samples: usize,
+        pub outliers: usize,
+        pub max_rounds: usize,
+        pub verify_samples: usize,
+        pub osp: OspConfig,
+        pub seed: u64,
+        /// Give up a round after this many uniform draws.
+        pub max_draws: usize,
+    }
+
+    /// Whether OSP on gait β steers `x0` into `L(β)` within `horizon` s without falling.
+    pub fn reaches_target(
+        vf: &SharedValue,
+        targets: &Arc<TargetFamily>,
+        beta: f64,
+        osp_cfg: OspConfig,
+        x0: State,
+        horizon: f64,
+    ) -> bool {
+        let Ok(mut ctrl) = Osp::new(vf.clone(), targets.clone(), beta, osp_cfg) else {
+            return false;
+        };
+        let Ok(target) = targets.at(beta) else {
+            return false;
+        };
+        let lib = targets.library();
+        let mut sim = Sim::new(lib.params(), lib.sim_config(), x0);
+        let hold = sim.cfg.hold_s;
+        while sim.fall.is_none() && sim.t <= horizon + 1e-12 {
+            if target.value(&sim.x.into()) <= 0.0 {
+                return true;
+            }
+            let obs = Observation {
+                t: sim.t,
+                t_in_step: sim.t_in_step,
+                step: sim.steps,
+                x: sim.x,
+            };
+            let u = ctrl.control(&obs);
+            for ev in sim.advance(u, hold) {
+                ctrl.on_impact(&State::from(ev.post), sim.steps);
+            }
+        }
+        false
+    }
+
+    /// Draws `n` states of the test domain with `V(T, x; β) ≤ δ` (swing foot above the
+    /// ground); returns them with their values and the number of draws.
+    fn draw_inside(
+        vf: &SharedValue,
+        targets: &TargetFamily,
+        beta: f64,
+        delta: f64,
+        n: usize,
+        rng: &mut rand_pcg::Pcg64,
+        max_draws: usize,
+    ) -> (Vec<(State, f64)>, usize) {
+        let params = targets.library().params();
+        let horizon = vf.horizon();
+        let mut out = Vec::with_capacity(n);
+        let mut draws = 0;
+        let batch = 4096;
+        while out.len() < n && draws < max_draws {
+            let xs: Vec<[f64; 4]> = (0..batch)
+                .map(|_| {
+                    std::array::from_fn(|r| rng.random_range(TEST_DOMAIN_LO[r]..TEST_DOMAIN_HI[r]))
+                })
+                .collect();
+            draws += batch;
+            let queries: Vec<_> = xs
+                .iter()
+                .map(|x| crate::reach::ValueQuery {
+                    t: horizon,
+                    x: *x,
+                    beta,
+                })
+                .collect();
+            let values = vf.values(&queries);
+            for (x, v) in xs.iter().zip(values) {
+                if v <= delta && params.swing_foot_height(x[0], x[1]) >= 0.0 && out.len() < n {
+                    out.push((State::from(*x), v));
+                }
+            }
+        }
+        (out, draws)
+    }
+
+    /// The procedure itself, over any sampler and judge: `draw(δ, n)` returns up to `n`
+    /// samples with their values `≤ δ` and the number of draws it took; `judge` says
+    /// whether a sample succeeded. Returns `(δ, certified, rounds, verification)`.
+    pub fn scenario_levels<S: Sync>(
+        mut draw: impl FnMut(f64, usize) -> (Vec<(S, f64)>, usize),
+        judge: impl Fn(&S) -> bool + Sync,
+        samples: usize,
+        outliers: usize,
+        max_rounds: usize,
+        verify_samples: usize,
+    ) -> (f64, bool, Vec<Round>, Option<Verification>) {
+        let mut delta = 0.0;
+        let mut rounds = Vec::new();
+        let mut certified = false;
+        for _ in 0..max_rounds.max(1) {
+            let (batch, draws) = draw(delta, samples);
+            let mut violating: Vec<f64> = batch
+                .par_iter()
+                .filter(|(s, _)| !judge(s))
+                .map(|(_, v)| *v)
+                .collect();
+            violating.sort_by(f64::total_cmp);
+            rounds.push(Round {
+                delta,
+                samples: batch.len(),
+                violations: violating.len(),
+                draws,
+            });
+            if batch.len() < samples {
+                // The sublevel set is (nearly) empty at this level: nothing to certify.
+                break;
+            }
+            if violating.len() <= outliers {
+                certified = true;
+                break;
+            }
+            // Exclude all but the k lowest-valued violators seen (len > k here).
+            delta = violating[outliers] - 1e-6;
+        }
+        let verification = if certified && verify_samples > 0 {
+            let (fresh, _) = draw(delta, verify_samples);
+            let ok = fresh.par_iter().filter(|(s, _)| judge(s)).count();
+            Some(Verification {
+                samples: fresh.len(),
+                successes: ok,
+                rate: ok as f64 / fresh.len().max(1) as f64,
+                ci95: wilson95(ok, fresh.len()),
+            })
+        } else {
+            None
+        };
+        (delta, certified, rounds, verification)
+    }
+
+    /// Calibrates gait β with OSP rollouts. `progress(n)` is called as rollouts finish.
+    pub fn calibrate_gait(
+        vf: &SharedValue,
+        targets: &Arc<TargetFamily>,
+        beta: f64,
+        cfg: &CalibrateConfig,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Level {
+        let start = Instant::now();
+        let horizon = vf.horizon();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ beta.to_bits());
+        let (delta, certified, rounds, verification) = scenario_levels(
+            |delta, n| draw_inside(vf, targets, beta, delta, n, &mut rng, cfg.max_draws),
+            |x| {
+                let ok = reaches_target(vf, targets, beta, cfg.osp, *x, horizon);
+                progress(1);
+                ok
+            },
+            cfg.samples,
+            cfg.outliers,
+            cfg.max_rounds,
+            cfg.verify_samples,
+        );
+        Level {
+            beta,
+            delta,
+            certified,
+            rounds,
+            verification,
+            wall_time_s: start.elapsed().as_secs_f64(),
+        }
+    }
+}

@@ -1,0 +1,241 @@
+//! Gait switching (the paper's Algorithm 1) on top of OSP, and the feasible gait set
+//! `B_feas(x) = {β : V(T, x; β) ≤ δ(β)}`.
+//!
+//! When the check runs: at every foot strike (and at the first decision), and at any
+//! control instant where the active gait's BRT has been left
+//! (`V(T, x; β_active) > δ(β_active)`). Between strikes, a gait is only abandoned for one
+//! whose value is lower by `hysteresis`, and the desired gait is re-adopted only at
+//! strikes: at most one switch back per step, so no chattering at a BRT boundary.
+
+use serde::Serialize;
+
+use super::calibration::Calibration;
+use super::osp::{Osp, OspDecision};
+use super::{Controller, Observation};
+use crate::reach::{ValueFunction, ValueQuery};
+use crate::walker::State;
+
+/// Result of Algorithm 1.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Selection {
+    pub beta: f64,
+    /// `V(T, x; β) - δ(β)` of the selected gait (≤ 0: feasible).
+    pub margin: f64,
+    /// Whether the selected gait is feasible; false means "no feasible gait".
+    pub feasible: bool,
+    /// Whether the desired gait was kept.
+    pub kept_desired: bool,
+}
+
+/// Algorithm 1: keep `beta_star` if `V(T, x; β*) ≤ δ(β*)`; otherwise the candidate with
+/// the smallest `V(T, x; β) - δ(β)` (the calibrated margin; with δ = 0 this is the paper's
+/// smallest value), flagged infeasible when even that is positive.
+pub fn select_gait(
+    vf: &dyn ValueFunction,
+    calib: &Calibration,
+    x: &[f64; 4],
+    beta_star: f64,
+    candidates: &[f64],
+) -> Selection {
+    let horizon = vf.horizon();
+    let margin_star = vf.value(horizon, x, beta_star) - calib.delta(beta_star);
+    if margin_star <= 0.0 {
+        return Selection {
+            beta: beta_star,
+            margin: margin_star,
+            feasible: true,
+            kept_desired: true,
+        };
+    }
+    let queries: Vec<ValueQuery> = candidates
+        .iter()
+        .map(|&beta| ValueQuery {
+            t: horizon,
+            x: *x,
+            beta,
+        })
+        .collect();
+    let values = vf.values(&queries);
+    let mut best = Selection {
+        beta: beta_star,
+        margin: margin_star,
+        feasible: false,
+        kept_desired: true,
+    };
+    for (&beta, &v) in candidates.iter().zip(&values) {
+        let m = v - calib.delta(beta);
+        if m < best.margin {
+            best = Selection {
+                beta,
+                margin: m,
+                feasible: m <= 0.0,
+                kept_desired: false,
+            };
+        }
+    }
+    best
+}
+
+/// The feasible gait set on an even grid of `n` values over the value function's β range:
+/// `(β, V(T, x; β) - δ(β))` for each, feasible where the margin is ≤ 0. One batch.
+pub fn feasible_gaits(
+    vf: &dyn ValueFunction,
+    calib: &Calibration,
+    x: &[f64; 4],
+    n: usize,
+) -> Vec<(f64, f64)> {
+    let (lo, hi) = vf.beta_range();
+    let n = n.max(2);
+    let betas: Vec<f64> = (0..n)
+        .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
+        .collect();
+    let horizon = vf.horizon();
+    let queries: Vec<ValueQuery> = betas
+        .iter()
+        .map(|&beta| ValueQuery {
+            t: horizon,
+            x: *x,
+            beta,
+        })
+        .collect();
+    let values = vf.values(&queries);
+    betas
+        .iter()
+        .zip(values)
+        .map(|(&b, v)| (b, v - calib.delta(b)))
+        .collect()
+}
+
+/// The commanded gait: one value, or one per walking step (the last one repeats).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Desired {
+    Fixed(f64),
+    PerStep(Vec<f64>),
+}
+
+impl Desired {
+    pub fn at_step(&self, step: usize) -> f64 {
+        match self {
+            Desired::Fixed(b) => *b,
+            Desired::PerStep(v) => v.get(step).or(v.last()).copied().unwrap_or(f64::NAN),
+        }
+    }
+}
+
+/// A gait change.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SwitchEvent {
+    pub t: f64,
+    pub step: usize,
+    pub from: f64,
+    pub to: f64,
+    pub desired: f64,
+    /// False when no gait was feasible (the least infeasible was taken).
+    pub feasible: bool,
+}
+
+/// OSP with gait switching.
+#[derive(Clone)]
+pub struct GaitSwitching {
+    pub osp: Osp,
+    pub desired: Desired,
+    pub calib: Calibration,
+    /// Candidate gaits of Algorithm 1 (the library's by default).
+    pub candidates: Vec<f64>,
+    /// Value margin a mid-step alternative must beat the active gait by.
+    pub hysteresis: f64,
+    pub events: Vec<SwitchEvent>,
+    /// Whether the last check found no feasible gait.
+    pub infeasible: bool,
+    check_pending: bool,
+    step: usize,
+}
+
+impl GaitSwitching {
+    pub fn new(osp: Osp, desired: Desired, calib: Calibration) -> Self {
+        let candidates = osp.targets.library().betas();
+        Self {
+            osp,
+            desired,
+            calib,
+            candidates,
+            hysteresis: 0.01,
+            events: Vec::new(),
+            infeasible: false,
+            check_pending: true,
+            step: 0,
+        }
+    }
+
+    /// The desired gait now.
+    pub fn beta_star(&self) -> f64 {
+        self.desired.at_step(self.step)
+    }
+
+    pub fn last_decision(&self) -> OspDecision {
+        self.osp.last
+    }
+
+    fn check(&mut self, obs: &Observation, at_strike: bool) {
+        let x: [f64; 4] = obs.x.into();
+        let beta_star = self.beta_star();
+        let vf = self.osp.vf.clone();
+        let sel = select_gait(vf.as_ref(), &self.calib, &x, beta_star, &self.candidates);
+        self.infeasible = !sel.feasible;
+        let active = self.osp.beta();
+        let mut to = sel.beta;
+        if !at_strike && to != active {
+            // Mid-step: only leave the active gait for a clearly better one.
+            let active_margin = vf.value(vf.horizon(), &x, active) - self.calib.delta(active);
+            if sel.margin > active_margin - self.hysteresis {
+                to = active;
+            }
+        }
+        if to != active && self.osp.set_beta(to).is_ok() {
+            self.events.push(SwitchEvent {
+                t: obs.t,
+                step: obs.step,
+                from: active,
+                to,
+                desired: beta_star,
+                feasible: sel.feasible,
+            });
+        }
+    }
+}
+
+impl Controller for GaitSwitching {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.step = obs.step;
+        let decision_due =
+            self.osp.last.t.le(&(obs.t - self.osp.cfg.period_s + 1e-9)) || self.check_pending;
+        if decision_due {
+            if self.check_pending {
+                self.check(obs, true);
+                self.check_pending = false;
+            } else {
+                let x: [f64; 4] = obs.x.into();
+                let active = self.osp.beta();
+                let vf = self.osp.vf.as_ref();
+                if vf.value(vf.horizon(), &x, active) > self.calib.delta(active) {
+                    self.check(obs, false);
+                }
+            }
+        }
+        self.osp.control(obs)
+    }
+
+    fn on_impact(&mut self, post: &State, step: usize) {
+        self.step = step;
+        self.check_pending = true;
+        self.osp.on_impact(post, step);
+    }
+
+    fn active_beta(&self) -> Option<f64> {
+        Some(self.osp.beta())
+    }
+
+    fn name(&self) -> &'static str {
+        "osp-switch"
+    }
+}

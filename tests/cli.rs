@@ -1,0 +1,88 @@
+//! The CLI contract: JSON keys, exit status 2 with a message on bad input.
+
+use std::process::Command;
+
+fn gaitreach(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gaitreach"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+#[test]
+fn simulate_json_has_the_documented_keys() {
+    let out = gaitreach(&[
+        "simulate",
+        "--controller",
+        "io",
+        "--beta",
+        "0.13",
+        "--duration",
+        "1.5",
+        "--push",
+        "0.3:0.2,-0.5",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for key in [
+        "final",
+        "time",
+        "impacts",
+        "fell",
+        "fall_reason",
+        "trajectory",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["final"].as_array().unwrap().len(), 4);
+    let impacts = v["impacts"].as_array().unwrap();
+    assert!(!impacts.is_empty());
+    for key in ["t", "pre", "post"] {
+        assert!(impacts[0].get(key).is_some(), "impact lacks {key}");
+    }
+    // One state per 1 ms hold.
+    let n = v["trajectory"].as_array().unwrap().len();
+    assert!((1499..=1501).contains(&n), "{n} samples");
+}
+
+#[test]
+fn no_torque_falls_and_says_why() {
+    let out = gaitreach(&[
+        "simulate",
+        "--controller",
+        "none",
+        "--x0",
+        "0.3,-0.6,0.5,0",
+        "--duration",
+        "3",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["fell"], true);
+    assert!(v["fall_reason"].is_string());
+}
+
+#[test]
+fn bad_input_is_a_message_and_exit_2() {
+    for args in [
+        vec!["simulate", "--beta", "0.3"],
+        vec!["simulate", "--x0", "1,2,3"],
+        vec!["simulate", "--x0", "a,b,c,d"],
+        vec!["simulate", "--duration", "-1"],
+        vec!["simulate", "--push", "nonsense"],
+        vec!["simulate", "--gaits", "/nonexistent/gaits.json"],
+        vec!["gaits", "--count", "1"],
+    ] {
+        let out = gaitreach(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.trim().is_empty(), "{args:?}: no message");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

@@ -1,0 +1,288 @@
+//! OSP, time to reach, Algorithm 1, feasible sets and calibration statistics, on
+//! synthetic value functions with known answers.
+
+use std::sync::Arc;
+
+use gaitreach::control::calibration::{required_samples, scenario_levels, wilson95};
+use gaitreach::control::osp::{control_set, osp_choose, time_to_reach};
+use gaitreach::control::{
+    Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, feasible_gaits,
+    select_gait,
+};
+use gaitreach::gait::Library;
+use gaitreach::reach::{TargetFamily, ValueFunction, ValueQuery};
+use gaitreach::walker::{State, flow};
+use rand::{Rng, SeedableRng};
+
+/// `V(t, x; β) = f(x, β) - rate · t`.
+struct Synthetic<F: Fn(&[f64; 4], f64) -> f64> {
+    f: F,
+    rate: f64,
+}
+
+impl<F: Fn(&[f64; 4], f64) -> f64> ValueFunction for Synthetic<F> {
+    fn horizon(&self) -> f64 {
+        0.5
+    }
+    fn beta_range(&self) -> (f64, f64) {
+        (0.072, 0.145)
+    }
+    fn values(&self, q: &[ValueQuery]) -> Vec<f64> {
+        q.iter()
+            .map(|q| (self.f)(&q.x, q.beta) - self.rate * q.t)
+            .collect()
+    }
+}
+
+fn lib() -> Library {
+    Library::embedded().unwrap()
+}
+
+#[test]
+fn bisection_finds_the_time_to_reach() {
+    let vf = Synthetic {
+        f: |x: &[f64; 4], _| x[0],
+        rate: 2.0,
+    };
+    for &a in &[0.0, 0.05, 0.3, 0.9999, 1.2, -0.1] {
+        let x = [a, 0.0, 0.0, 0.0];
+        let t = time_to_reach(&vf, &x, 0.1, 1e-4);
+        let expected = (a / 2.0).clamp(0.0, 0.5);
+        assert!(
+            (t - expected).abs() <= 1e-4 + 1e-12,
+            "a {a}: {t} vs {expected}"
+        );
+        assert!(vf.value(t, &x, 0.1) <= 0.0 || t == 0.5);
+    }
+}
+
+#[test]
+fn osp_picks_the_minimiser_of_the_predicted_value() {
+    let lib = lib();
+    let (params, sim) = (lib.params(), lib.sim_config());
+    let x = State::new(0.1, -0.2, -0.7, 0.3);
+    let controls = control_set(4.0, 17);
+    assert_eq!(controls.len(), 17);
+    assert_eq!((controls[0], controls[16], controls[8]), (-4.0, 4.0, 0.0));
+    // V = dq2: the hip torque drives dq2 directly, so the most negative torque wins.
+    let down = Synthetic {
+        f: |x: &[f64; 4], _| x[3],
+        rate: 0.0,
+    };
+    let (u, _) = osp_choose(
+        &down, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 0.0,
+    )
+    .unwrap();
+    assert_eq!(u, -4.0);
+    let up = Synthetic {
+        f: |x: &[f64; 4], _| -x[3],
+        rate: 0.0,
+    };
+    let (u, _) = osp_choose(
+        &up, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 0.0,
+    )
+    .unwrap();
+    assert_eq!(u, 4.0);
+    // An interior optimum: the predicted dq2 of u = 1.5 is the value's minimum.
+    let mut xp = x;
+    let mut tis = 0.0;
+    flow(&params, &sim, &mut xp, &mut tis, 1.5, 0.005);
+    let aim = xp[3];
+    let bowl = Synthetic {
+        f: move |x: &[f64; 4], _| (x[3] - aim).powi(2),
+        rate: 0.0,
+    };
+    let (u, v) = osp_choose(
+        &bowl, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 0.0,
+    )
+    .unwrap();
+    assert_eq!(u, 1.5);
+    assert!(v < 1e-20);
+    // Ties go to the torque nearest the tie-breaker (π0's).
+    let flat = Synthetic {
+        f: |_: &[f64; 4], _| 1.0,
+        rate: 0.0,
+    };
+    let (u, _) = osp_choose(
+        &flat, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 2.2,
+    )
+    .unwrap();
+    assert_eq!(u, 2.0);
+}
+
+#[test]
+fn osp_hands_over_to_pi0_inside_the_target() {
+    let lib = lib();
+    let targets = Arc::new(TargetFamily::new(lib.clone()));
+    let vf: gaitreach::control::SharedValue = Arc::new(Synthetic {
+        f: |x: &[f64; 4], _| x[3],
+        rate: 0.0,
+    });
+    let mut osp = Osp::new(vf, targets, 0.13, OspConfig::default()).unwrap();
+    let g = lib.gait(0.13).unwrap();
+    let obs = Observation {
+        t: 0.0,
+        t_in_step: 0.0,
+        step: 0,
+        x: g.fixed_point,
+    };
+    let d = osp.decide(&obs);
+    assert!(d.target_value <= 0.0 && d.handed_to_pi0);
+    let pi0 = gaitreach::control::IoLin::new(lib.params(), g.vc, lib.gains());
+    assert_eq!(d.torque, pi0.torque(&g.fixed_point));
+    // Outside the target it optimises and holds its torque for one period.
+    let far = Observation {
+        t: 0.0,
+        t_in_step: 0.0,
+        step: 0,
+        x: State::new(0.1, -0.1, -0.2, 1.0),
+    };
+    let u0 = osp.control(&far);
+    assert_eq!(u0, -4.0);
+    assert!(!osp.last.handed_to_pi0);
+    let later = Observation { t: 0.003, ..far };
+    assert_eq!(osp.control(&later), u0);
+}
+
+/// `V(T, x; β) = |β - q1| - 0.01`: feasible only for gaits near the current stance angle.
+fn step_length_value() -> impl ValueFunction + Send + Sync {
+    Synthetic {
+        f: |x: &[f64; 4], beta| (beta - x[0]).abs() - 0.01,
+        rate: 0.0,
+    }
+}
+
+#[test]
+fn algorithm_1_keeps_switches_or_reports_infeasible() {
+    let lib = lib();
+    let betas = lib.betas();
+    let vf = step_length_value();
+    let calib = Calibration::uncalibrated(0.5);
+    // Desired gait feasible: kept.
+    let x = [0.1, -0.2, -0.7, 0.3];
+    let s = select_gait(&vf, &calib, &x, 0.105, &betas);
+    assert!(s.kept_desired && s.feasible && s.beta == 0.105);
+    // Desired gait infeasible: the library gait nearest q1 = 0.1.
+    let s = select_gait(&vf, &calib, &x, 0.145, &betas);
+    assert!(!s.kept_desired && s.feasible);
+    let nearest = betas
+        .iter()
+        .copied()
+        .min_by(|a, b| (a - 0.1).abs().total_cmp(&(b - 0.1).abs()))
+        .unwrap();
+    assert_eq!(s.beta, nearest);
+    // No gait feasible: reported, the least infeasible returned.
+    let far = [0.3, -0.6, -0.7, 0.3];
+    let s = select_gait(&vf, &calib, &far, 0.072, &betas);
+    assert!(!s.feasible);
+    assert_eq!(s.beta, 0.145);
+    // A calibrated level shrinks the feasible set.
+    let mut strict = Calibration::uncalibrated(0.5);
+    strict.levels = vec![gaitreach::control::calibration::Level {
+        beta: 0.1,
+        delta: -0.009,
+        certified: true,
+        rounds: vec![],
+        verification: None,
+        wall_time_s: 0.0,
+    }];
+    assert_eq!(strict.delta(0.13), -0.009);
+    let s = select_gait(&vf, &strict, &x, 0.105, &betas);
+    assert!(
+        !s.kept_desired,
+        "0.105 is 0.005 from q1: inside V ≤ 0 but not V ≤ δ"
+    );
+    let feas = feasible_gaits(&vf, &calib, &x, 101);
+    assert_eq!(feas.len(), 101);
+    for (b, m) in &feas {
+        assert_eq!(*m <= 0.0, (b - 0.1).abs() <= 0.01);
+    }
+}
+
+#[test]
+fn gait_switching_follows_a_per_step_schedule_and_logs_switches() {
+    let lib = lib();
+    let targets = Arc::new(TargetFamily::new(lib.clone()));
+    // Everything feasible: the switcher must follow the commanded sequence at strikes.
+    let vf: gaitreach::control::SharedValue = Arc::new(Synthetic {
+        f: |_: &[f64; 4], _| -1.0,
+        rate: 0.0,
+    });
+    let osp = Osp::new(vf, targets, 0.1, OspConfig::default()).unwrap();
+    let mut sw = GaitSwitching::new(
+        osp,
+        Desired::PerStep(vec![0.1, 0.12, 0.14]),
+        Calibration::uncalibrated(0.5),
+    );
+    let x = State::new(0.1, -0.2, -0.7, 0.3);
+    let mut obs = Observation {
+        t: 0.0,
+        t_in_step: 0.0,
+        step: 0,
+        x,
+    };
+    sw.control(&obs);
+    assert_eq!(sw.active_beta(), Some(0.1));
+    for (step, expected) in [(1usize, 0.12), (2, 0.14), (3, 0.14)] {
+        sw.on_impact(&x, step);
+        obs.t += 0.6;
+        obs.step = step;
+        sw.control(&obs);
+        assert_eq!(sw.active_beta(), Some(expected));
+    }
+    assert_eq!(sw.events.len(), 2);
+    assert!(sw.events.iter().all(|e| e.feasible));
+}
+
+#[test]
+fn scenario_bound_and_wilson_interval() {
+    assert_eq!(required_samples(0.05, 1e-6, 0), 593);
+    assert!(required_samples(0.05, 1e-6, 3) > 593);
+    let [lo, hi] = wilson95(95, 100);
+    assert!(
+        (lo - 0.888).abs() < 0.002 && (hi - 0.978).abs() < 0.002,
+        "{lo} {hi}"
+    );
+    assert_eq!(wilson95(0, 0), [0.0, 1.0]);
+}
+
+#[test]
+fn calibration_recovers_a_known_safe_level() {
+    // Samples are values v ~ U(-1, δ]; a rollout succeeds iff v < -0.3. The procedure must
+    // lower δ to just below the smallest violating value seen (≈ -0.3) and then certify.
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+    let draw = |delta: f64, n: usize| {
+        let v: Vec<(f64, f64)> = (0..n)
+            .map(|_| {
+                let v = rng.random_range(-1.0..=delta);
+                (v, v)
+            })
+            .collect();
+        (v, n)
+    };
+    let (delta, certified, rounds, verification) =
+        scenario_levels(draw, |v: &f64| *v < -0.3, 593, 0, 5, 1000);
+    assert!(certified);
+    // Just below the smallest violator sampled, which lies barely above -0.3.
+    assert!(delta < -0.299 && delta > -0.31, "δ = {delta}");
+    assert!(rounds[0].violations > 0 && rounds.last().unwrap().violations == 0);
+    let v = verification.unwrap();
+    // The guarantee is statistical: violating fraction ≤ ε = 0.05 (here ≈ 0.03 %).
+    assert_eq!(v.samples, 1000);
+    assert!(v.rate >= 0.95 && v.ci95[0] <= v.rate && v.rate <= v.ci95[1]);
+    // With k outliers allowed the level may stay higher.
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    let draw = |delta: f64, n: usize| {
+        let v: Vec<(f64, f64)> = (0..n)
+            .map(|_| {
+                let v = rng.random_range(-1.0..=delta);
+                (v, v)
+            })
+            .collect();
+        (v, n)
+    };
+    // Success probability 0.999 everywhere: k = 5 usually certifies at δ = 0.
+    let flaky = |v: &f64| ((v * 1e6).round() as i64) % 1000 != 0;
+    let (delta, certified, _, _) = scenario_levels(draw, flaky, 700, 5, 3, 0);
+    assert!(certified && delta == 0.0, "δ {delta}");
+}
