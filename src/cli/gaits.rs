@@ -19,6 +19,12 @@ pub struct Args {
     /// Nelder–Mead iterations per gait.
     #[arg(long, default_value_t = 400)]
     iters: u64,
+    /// Weight of the post-impact output rate `dy+²` in the objective.
+    #[arg(long, default_value_t = 0.05)]
+    w_dy: f64,
+    /// Weight of the smoothness term (distance to the neighbour gait).
+    #[arg(long, default_value_t = 0.2)]
+    w_reg: f64,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -28,6 +34,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let cfg = OptimiseConfig {
         count: a.count,
         max_iters: a.iters,
+        w_dy: a.w_dy,
+        w_reg: a.w_reg,
         ..Default::default()
     };
     let bar = ProgressBar::new(a.count as u64);
@@ -39,7 +47,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let provenance = Provenance {
         command: super::command_line(),
         commit: super::git_commit(),
-        objective: OBJECTIVE.to_string(),
+        objective: format!("{OBJECTIVE} (w_dy = {}, w_reg = {})", a.w_dy, a.w_reg),
         wall_time_s: 0.0,
     };
     let mut file = build_library(&cfg, provenance, &|n| bar.inc(n as u64))

@@ -54,7 +54,7 @@ impl Default for OptimiseConfig {
 }
 
 /// Human-readable objective, written into the library file.
-pub const OBJECTIVE: &str = "int u^2 dt / step length + 0.05 dy+^2 + 0.2 sum((b-b_neighbour)/s)^2, s=(1,3,10,30); penalties: rho>0.95, GRF<2N, swing foot under ground past mid-stance, period>1s";
+pub const OBJECTIVE: &str = "int u^2 dt / step length + w_dy dy+^2 + w_reg sum((b-b_neighbour)/s)^2, s=(1,3,10,30); penalties: rho>0.95, GRF<2N, swing foot under ground past mid-stance, period>1s";
 
 const SCALES: [f64; 4] = [1.0, 3.0, 10.0, 30.0];
 
