@@ -1,6 +1,9 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
+mod brt_downsample;
+mod compare;
 mod gaits;
+mod grid;
 mod parse;
 mod simulate;
 
@@ -20,6 +23,12 @@ pub enum Command {
     Gaits(gaits::Args),
     /// Simulate the walker in closed loop.
     Simulate(simulate::Args),
+    /// Reference BRT of one gait on a 4-D grid (semi-Lagrangian, exact characteristics).
+    Grid(grid::Args),
+    /// Score a value function against a grid file (IoU, false inside/outside, pictures).
+    Compare(compare::Args),
+    /// Downsample a grid file (every k-th node per axis).
+    BrtDownsample(brt_downsample::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -43,6 +52,9 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
     match cmd {
         Command::Gaits(a) => gaits::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Grid(a) => grid::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::BrtDownsample(a) => brt_downsample::run(a),
     }
 }
 

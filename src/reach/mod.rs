@@ -2,6 +2,8 @@
 //! `V(t, x; β)` that controllers and the app consume, and (in submodules) the learned
 //! value network and the grid solver.
 
+#[cfg(not(target_arch = "wasm32"))]
+pub mod grid;
 mod target;
 
 pub use target::{TARGET_RADIUS, TARGET_WEIGHTS, Target, TargetFamily};

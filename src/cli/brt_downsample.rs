@@ -1,0 +1,45 @@
+//! `gaitreach brt-downsample`: keeps every k-th node per axis of a grid file (small copies
+//! to commit), optionally only the last saved time.
+
+use std::path::PathBuf;
+
+use gaitreach::reach::grid::GridFile;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Grid file to read.
+    #[arg(long)]
+    input: PathBuf,
+    /// Output grid file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Stride per axis s_q1,s_q2,s_dq1,s_dq2 (choose strides dividing n - 1).
+    #[arg(long, value_delimiter = ',', default_value = "2,4,4,4")]
+    stride: Vec<usize>,
+    /// Keep only the value at the horizon.
+    #[arg(long)]
+    last_only: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let mut file = GridFile::read(&a.input)
+        .map_err(|e| super::usage(format!("{}: {e}", a.input.display())))?;
+    if a.last_only && file.values.len() > 1 {
+        let k = file.values.len() - 1;
+        file.values = vec![file.values.swap_remove(k)];
+        file.header.times = vec![file.header.times[k]];
+        file.header.nodes_inside = vec![file.header.nodes_inside[k]];
+    }
+    let small = file
+        .downsample(&a.stride)
+        .map_err(|e| super::usage(e.to_string()))?;
+    small.write(&a.out)?;
+    println!(
+        "wrote {}: shape {:?} (from {:?}), {} nodes inside at T",
+        a.out.display(),
+        small.header.shape,
+        file.header.shape,
+        small.header.nodes_inside.last().copied().unwrap_or(0)
+    );
+    Ok(())
+}

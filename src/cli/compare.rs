@@ -1,0 +1,178 @@
+//! `gaitreach compare`: scores a value function against a grid file — IoU of the two BRTs
+//! over the grid nodes and on q1–q2 slices, false-inside and false-outside rates — and
+//! writes grid | other | disagreement slice pictures. Without `--value` it only draws the
+//! grid's slices.
+
+use std::path::{Path, PathBuf};
+
+use gaitreach::reach::ValueFunction;
+use gaitreach::reach::grid::{
+    CompareOptions, Comparison, Confusion, GridFile, GridValue, compare as score,
+    comparison_picture,
+};
+use serde_json::json;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The reference grid file.
+    #[arg(long)]
+    grid: PathBuf,
+    /// The value function to score: a grid file, or (once wired) a learned model.
+    #[arg(long)]
+    value: Option<PathBuf>,
+    /// Time at which both are read (default: the grid's horizon).
+    #[arg(long)]
+    time: Option<f64>,
+    /// Score every k-th grid node per axis.
+    #[arg(long, default_value_t = 1)]
+    stride: usize,
+    /// q1–q2 slice at "dq1,dq2" or "gait"; repeatable. Default: "gait" and "0,0".
+    #[arg(long, allow_hyphen_values = true)]
+    slice: Vec<String>,
+    /// Folder for the pictures and compare.json (default: beside the grid file).
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+    /// Gait library file for the "gait" slice (default: the embedded one).
+    #[arg(long)]
+    gaits: Option<PathBuf>,
+}
+
+/// Loads the value function to score. Grid files are recognised by their magic bytes.
+/// The learned value function plugs in here: add its loader as one more arm, e.g.
+/// `return Ok(Box::new(gaitreach::reach::learned::LearnedValue::load(path)?));`.
+pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction>> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
+    if bytes.starts_with(gaitreach::reach::grid::MAGIC) {
+        let file = GridFile::from_bytes(&bytes)
+            .map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
+        return Ok(Box::new(GridValue::new(file)?));
+    }
+    Err(super::usage(format!(
+        "{}: not a grid file, and no loader for learned value functions is wired in yet \
+         (src/cli/compare.rs, load_value)",
+        path.display()
+    )))
+}
+
+fn confusion_json(c: &Confusion) -> serde_json::Value {
+    json!({
+        "iou": c.iou(),
+        "false_inside_rate": c.false_inside_rate(),
+        "false_outside_rate": c.false_outside_rate(),
+        "both": c.both,
+        "grid_only": c.grid_only,
+        "other_only": c.other_only,
+        "neither": c.neither,
+    })
+}
+
+fn print_line(name: &str, c: &Confusion) {
+    println!(
+        "{name:>16}: IoU {:.4}  false-inside {:.4}  false-outside {:.4}  (grid {}, other {}, both {}, of {})",
+        c.iou(),
+        c.false_inside_rate(),
+        c.false_outside_rate(),
+        c.both + c.grid_only,
+        c.both + c.other_only,
+        c.both,
+        c.total()
+    );
+}
+
+/// The comparison as JSON.
+pub fn comparison_json(c: &Comparison) -> serde_json::Value {
+    json!({
+        "t": c.t,
+        "beta": c.beta,
+        "stride": c.stride,
+        "whole": confusion_json(&c.whole),
+        "slices": c.slices.iter().map(|s| json!({
+            "label": s.label,
+            "dq1": s.velocity[0],
+            "dq2": s.velocity[1],
+            "raster": [s.width, s.height],
+            "scores": confusion_json(&s.confusion),
+        })).collect::<Vec<_>>(),
+    })
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let file =
+        GridFile::read(&a.grid).map_err(|e| super::usage(format!("{}: {e}", a.grid.display())))?;
+    let grid = GridValue::new(file)?;
+    let h = grid.file.header.clone();
+    let lib = super::simulate::load_library(a.gaits.as_ref())?;
+    let gait_velocity = lib
+        .gait(h.beta)
+        .map(|g| [g.fixed_point[2], g.fixed_point[3]])
+        .map_err(|e| super::usage(format!("gait of the grid's β {}: {e}", h.beta)))?;
+    let slices = super::grid::slice_specs(&a.slice, gait_velocity)?;
+    let out_dir = a
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| a.grid.parent().unwrap_or(Path::new(".")).to_path_buf());
+    std::fs::create_dir_all(&out_dir)?;
+    let t = a.time.unwrap_or(h.horizon);
+    if !t.is_finite() || t < 0.0 {
+        return Err(super::usage("--time must be finite and non-negative"));
+    }
+    if a.stride == 0 {
+        return Err(super::usage("--stride must be at least 1"));
+    }
+    println!(
+        "grid {} : shape {:?}, β {}, T {} s, remap {}, {} nodes inside at T",
+        a.grid.display(),
+        h.shape,
+        h.beta,
+        h.horizon,
+        h.remap,
+        h.nodes_inside.last().copied().unwrap_or(0)
+    );
+    let Some(value_path) = a.value.as_ref() else {
+        let stem_path = out_dir.join(
+            a.grid
+                .file_name()
+                .map_or_else(|| PathBuf::from("grid"), PathBuf::from),
+        );
+        for p in super::grid::write_slices(&grid, &stem_path, &slices)? {
+            println!("wrote {}", p.display());
+        }
+        return Ok(());
+    };
+    let other = load_value(value_path)?;
+    let (b0, b1) = other.beta_range();
+    if !(h.beta >= b0 - 1e-12 && h.beta <= b1 + 1e-12) {
+        return Err(super::usage(format!(
+            "the value function covers β in [{b0}, {b1}], the grid is for β {}",
+            h.beta
+        )));
+    }
+    let opts = CompareOptions {
+        t,
+        stride: a.stride,
+        slices,
+        ..CompareOptions::default()
+    };
+    let c = score(&grid, other.as_ref(), &opts);
+    println!("scored at t = {t} s, every {} node(s) per axis", c.stride);
+    print_line("whole grid", &c.whole);
+    for s in &c.slices {
+        print_line(&format!("slice {}", s.label), &s.confusion);
+        let path = out_dir.join(format!("compare_{}.png", s.label));
+        comparison_picture(s, h.cap).write_png(&path)?;
+        println!(
+            "{:>16}  wrote {} (grid | other | disagreement)",
+            "",
+            path.display()
+        );
+    }
+    let mut j = comparison_json(&c);
+    j["grid"] = json!(a.grid.display().to_string());
+    j["value"] = json!(value_path.display().to_string());
+    j["command"] = json!(super::command_line());
+    let path = out_dir.join("compare.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&j)?)?;
+    println!("wrote {}", path.display());
+    Ok(())
+}

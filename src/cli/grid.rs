@@ -1,0 +1,272 @@
+//! `gaitreach grid`: the reference BRT of one gait on a 4-D grid (see `reach::grid`), written
+//! as a grid file, with q1–q2 slice pictures and a report of wall time and peak memory.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use gaitreach::reach::grid::{
+    Axes, GridFile, GridHeader, GridValue, Progress, Remap, SCHEME, SolveOptions, WALKER_AXES,
+    WalkerSystem, slice_raster, solve, value_panel,
+};
+use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::parse;
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RemapArg {
+    /// Impacts applied along the characteristics (the hybrid remap).
+    On,
+    /// Continuous dynamics only.
+    Off,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Gait β (rad), within the library's range.
+    #[arg(long)]
+    beta: f64,
+    /// Horizon T (s), a whole number of DP steps.
+    #[arg(long, default_value_t = 0.5)]
+    horizon: f64,
+    /// Nodes per axis n_q1,n_q2,n_dq1,n_dq2.
+    #[arg(long, value_parser = parse_shape, default_value = "41,81,81,81")]
+    grid: [usize; 4],
+    /// Lower corner of the box (default: the reference domain).
+    #[arg(long, value_parser = parse::numbers::<4>, allow_hyphen_values = true)]
+    lo: Option<[f64; 4]>,
+    /// Upper corner of the box (default: the reference domain).
+    #[arg(long, value_parser = parse::numbers::<4>, allow_hyphen_values = true)]
+    hi: Option<[f64; 4]>,
+    /// DP step Δ (s): controls are held over it.
+    #[arg(long, default_value_t = 0.05)]
+    dt: f64,
+    /// RK4 step of the characteristics (s); the simulator's hold by default.
+    #[arg(long, default_value_t = 0.001)]
+    hold: f64,
+    /// Switching-surface handling.
+    #[arg(long, value_enum, default_value = "on")]
+    remap: RemapArg,
+    /// Cap on the values (only the zero level set matters).
+    #[arg(long, default_value_t = 1.0)]
+    cap: f64,
+    /// Extra times (s) at which to save the value, comma-separated; T is always saved.
+    #[arg(long, value_delimiter = ',')]
+    save_times: Vec<f64>,
+    /// Output grid file (default runs/grid/beta<β>_T<T>.grid).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// q1–q2 slice picture at velocities "dq1,dq2" or "gait" (the gait's post-impact
+    /// velocities); repeatable. Default: "gait" and "0,0".
+    #[arg(long, allow_hyphen_values = true)]
+    slice: Vec<String>,
+    /// Gait library file (default: the embedded one).
+    #[arg(long)]
+    gaits: Option<PathBuf>,
+}
+
+fn parse_shape(s: &str) -> Result<[usize; 4], String> {
+    let v = parse::numbers::<4>(s)?;
+    let mut out = [0usize; 4];
+    for (o, x) in out.iter_mut().zip(v) {
+        if x.fract() != 0.0 || !(2.0..=10_000.0).contains(&x) {
+            return Err(format!(
+                "grid sizes must be whole numbers in [2, 10000], got {x}"
+            ));
+        }
+        *o = x as usize;
+    }
+    Ok(out)
+}
+
+/// Peak resident memory of this process (MiB), from /proc/self/status.
+pub fn peak_rss_mib() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Resolves `--slice` arguments into (label, velocity).
+pub fn slice_specs(
+    args: &[String],
+    gait_velocity: [f64; 2],
+) -> anyhow::Result<Vec<(String, [f64; 2])>> {
+    let defaults = ["gait".to_string(), "0,0".to_string()];
+    let args = if args.is_empty() { &defaults[..] } else { args };
+    args.iter()
+        .map(|s| {
+            if s.trim() == "gait" {
+                Ok(("gait".to_string(), gait_velocity))
+            } else {
+                let v = parse::numbers::<2>(s).map_err(super::usage)?;
+                Ok((format!("dq{}_{}", v[0], v[1]), v))
+            }
+        })
+        .collect()
+}
+
+/// Writes one picture per slice of `grid` at its horizon beside `out`; returns the paths.
+pub fn write_slices(
+    grid: &GridValue,
+    out: &Path,
+    slices: &[(String, [f64; 2])],
+) -> anyhow::Result<Vec<PathBuf>> {
+    let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("grid");
+    let dir = out.parent().unwrap_or(Path::new("."));
+    let t = grid.file.header.horizon;
+    let mut paths = Vec::new();
+    for (label, vel) in slices {
+        let r = slice_raster(grid, None, t, label, *vel, (321, 321), 1 << 16);
+        let pic = value_panel(&r, &r.grid, grid.file.header.cap);
+        let path = dir.join(format!("{stem}_slice_{label}.png"));
+        pic.write_png(&path)?;
+        paths.push(path);
+    }
+    Ok(paths)
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let wall = Instant::now();
+    let lib = super::simulate::load_library(a.gaits.as_ref())?;
+    let (b0, b1) = lib.range();
+    if !(a.beta >= b0 && a.beta <= b1) {
+        return Err(super::usage(format!(
+            "--beta {} is outside the gait library's range [{b0}, {b1}]",
+            a.beta
+        )));
+    }
+    if !(a.hold.is_finite() && a.hold > 0.0 && a.hold <= a.dt) {
+        return Err(super::usage("--hold must be in (0, dt]"));
+    }
+    let gait = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
+    let slices = slice_specs(&a.slice, [gait.fixed_point[2], gait.fixed_point[3]])?;
+    let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), a.grid)
+        .map_err(|e| super::usage(e.to_string()))?;
+    let opts = SolveOptions {
+        dt: a.dt,
+        horizon: a.horizon,
+        cap: a.cap,
+        save_times: a.save_times.clone(),
+    };
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "runs/grid/beta{:.4}_T{:.2}.grid",
+            a.beta, a.horizon
+        ))
+    });
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let remap = match a.remap {
+        RemapArg::On => Remap::Characteristic,
+        RemapArg::Off => Remap::Off,
+    };
+    let params = lib.params();
+    let family = TargetFamily::new(lib);
+    let system = WalkerSystem::new(
+        &family,
+        a.beta,
+        WalkerSystem::bang_zero_bang(&params),
+        a.hold,
+        remap,
+    )?;
+    eprintln!(
+        "grid {:?} ({} nodes), β {}, T {} s, Δ {} s, RK4 step {} s, remap {}, {} threads",
+        a.grid,
+        axes.len(),
+        a.beta,
+        a.horizon,
+        a.dt,
+        a.hold,
+        remap.name(),
+        rayon::current_num_threads()
+    );
+    let bar = ProgressBar::new(axes.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg:>16} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message("characteristics");
+    let progress = |p: Progress| match p {
+        Progress::Setup { done, .. } => bar.set_position(done as u64),
+        Progress::Step { done, total } => {
+            if done == 0 {
+                bar.set_message("DP steps");
+                bar.set_length(total as u64);
+            }
+            bar.set_position(done as u64);
+        }
+    };
+    let sol = solve(&system, &axes, &opts, &progress).map_err(|e| super::usage(e.to_string()))?;
+    bar.finish();
+    let peak = peak_rss_mib();
+    let header = GridHeader {
+        axes: WALKER_AXES.iter().map(|s| s.to_string()).collect(),
+        shape: a.grid.to_vec(),
+        lo: axes.lo.to_vec(),
+        hi: axes.hi.to_vec(),
+        beta: a.beta,
+        horizon: a.horizon,
+        dt: a.dt,
+        hold_s: a.hold,
+        controls: WalkerSystem::bang_zero_bang(&params),
+        scheme: SCHEME.to_string(),
+        remap: remap.name().to_string(),
+        cap: a.cap,
+        times: sol.times.clone(),
+        nodes_inside: sol
+            .values
+            .iter()
+            .map(|b| b.iter().filter(|&&v| v <= 0.0).count() as u64)
+            .collect(),
+        command: super::command_line(),
+        commit: super::git_commit(),
+        wall_s: wall.elapsed().as_secs_f64(),
+        setup_s: sol.stats.setup_s,
+        dp_s: sol.stats.dp_s,
+        peak_rss_mib: peak,
+        downsampled: None,
+    };
+    let file = GridFile {
+        header,
+        values: sol.values,
+    };
+    file.write(&out)?;
+    let grid = GridValue::new(file)?;
+    let pics = write_slices(&grid, &out, &slices)?;
+    let h = &grid.file.header;
+    println!("wrote {}", out.display());
+    for p in &pics {
+        println!("wrote {}", p.display());
+    }
+    for (t, n) in h.times.iter().zip(&h.nodes_inside) {
+        println!(
+            "t = {t:.3} s: {n} nodes inside ({:.3} % of {})",
+            100.0 * *n as f64 / axes.len() as f64,
+            axes.len()
+        );
+    }
+    println!(
+        "characteristics: {:.1} s ({:.2} µs/node, {:.1} % fell, {:.1} % left the box, {:.0} MiB)",
+        sol.stats.setup_s,
+        1e6 * sol.stats.setup_s / axes.len() as f64,
+        100.0 * sol.stats.fallen_fraction,
+        100.0 * sol.stats.outside_fraction,
+        sol.stats.characteristic_bytes as f64 / (1 << 20) as f64
+    );
+    println!(
+        "DP: {} steps in {:.1} s ({:.2} s/step)",
+        sol.stats.steps,
+        sol.stats.dp_s,
+        sol.stats.dp_s / sol.stats.steps.max(1) as f64
+    );
+    println!(
+        "wall time {:.1} s, peak memory {}",
+        wall.elapsed().as_secs_f64(),
+        peak.map_or("unknown".to_string(), |m| format!("{m:.0} MiB"))
+    );
+    Ok(())
+}
