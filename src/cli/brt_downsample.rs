@@ -1,5 +1,5 @@
 //! `gaitreach brt-downsample`: keeps every k-th node per axis of a grid file (small copies
-//! to commit), optionally only the last saved time.
+//! to commit), optionally only one saved time.
 
 use std::path::PathBuf;
 
@@ -19,6 +19,9 @@ pub struct Args {
     /// Keep only the value at the horizon.
     #[arg(long)]
     last_only: bool,
+    /// Keep only the value at this saved time, which becomes the copy's horizon.
+    #[arg(long, conflicts_with = "last_only")]
+    time: Option<f64>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -29,6 +32,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         file.values = vec![file.values.swap_remove(k)];
         file.header.times = vec![file.header.times[k]];
         file.header.nodes_inside = vec![file.header.nodes_inside[k]];
+    }
+    if let Some(t) = a.time {
+        let Some(k) = file.header.times.iter().position(|s| (s - t).abs() < 1e-9) else {
+            return Err(super::usage(format!(
+                "time {t} is not saved in {} (saved: {:?})",
+                a.input.display(),
+                file.header.times
+            )));
+        };
+        file.values = vec![file.values.swap_remove(k)];
+        file.header.times = vec![t];
+        file.header.nodes_inside = vec![file.header.nodes_inside[k]];
+        file.header.horizon = t;
     }
     let small = file
         .downsample(&a.stride)

@@ -190,14 +190,32 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_message("characteristics");
+    // Without a terminal the bar is hidden: log every 5 % of the setup and every step.
+    let plain = bar.is_hidden();
+    let logged = std::sync::atomic::AtomicUsize::new(0);
     let progress = |p: Progress| match p {
-        Progress::Setup { done, .. } => bar.set_position(done as u64),
+        Progress::Setup { done, total } => {
+            bar.set_position(done as u64);
+            let tick = 20 * done / total.max(1);
+            if plain && logged.fetch_max(tick, std::sync::atomic::Ordering::Relaxed) < tick {
+                eprintln!(
+                    "characteristics {done}/{total} at {:.0} s",
+                    wall.elapsed().as_secs_f64()
+                );
+            }
+        }
         Progress::Step { done, total } => {
             if done == 0 {
                 bar.set_message("DP steps");
                 bar.set_length(total as u64);
             }
             bar.set_position(done as u64);
+            if plain {
+                eprintln!(
+                    "DP step {done}/{total} at {:.0} s",
+                    wall.elapsed().as_secs_f64()
+                );
+            }
         }
     };
     let sol = solve(&system, &axes, &opts, &progress).map_err(|e| super::usage(e.to_string()))?;

@@ -79,9 +79,9 @@ impl<const D: usize> Axes<D> {
     #[inline]
     pub fn multi_index(&self, mut i: usize) -> [usize; D] {
         let mut m = [0usize; D];
-        for d in 0..D {
-            m[d] = i / self.strides[d];
-            i %= self.strides[d];
+        for (md, &st) in m.iter_mut().zip(&self.strides) {
+            *md = i / st;
+            i %= st;
         }
         m
     }

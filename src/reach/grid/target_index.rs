@@ -91,9 +91,9 @@ impl TargetIndex {
             return d_min.sqrt() - self.radius;
         }
         let mut best = self.run_min(&y, k_min, f64::INFINITY);
-        for k in 0..self.boxes.len() {
+        for (k, b) in self.boxes.iter().enumerate() {
             let d = if many {
-                Self::box_dist2(&y, &self.boxes[k])
+                Self::box_dist2(&y, b)
             } else {
                 dists[k]
             };
