@@ -38,6 +38,18 @@ pub trait Controller {
     fn active_beta(&self) -> Option<f64> {
         None
     }
+    /// The value-function controllers' last decision (V, time to reach, ...).
+    fn decision(&self) -> Option<OspDecision> {
+        None
+    }
+    /// Gait changes so far (gait switching only).
+    fn switches(&self) -> &[SwitchEvent] {
+        &[]
+    }
+    /// Whether the controller's last check found no feasible gait.
+    fn no_feasible_gait(&self) -> bool {
+        false
+    }
     fn name(&self) -> &'static str;
 }
 

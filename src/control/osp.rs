@@ -274,6 +274,10 @@ impl Controller for Osp {
         Some(self.beta)
     }
 
+    fn decision(&self) -> Option<OspDecision> {
+        Some(self.last)
+    }
+
     fn name(&self) -> &'static str {
         "osp"
     }

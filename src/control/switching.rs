@@ -235,6 +235,18 @@ impl Controller for GaitSwitching {
         Some(self.osp.beta())
     }
 
+    fn decision(&self) -> Option<OspDecision> {
+        Some(self.osp.last)
+    }
+
+    fn switches(&self) -> &[SwitchEvent] {
+        &self.events
+    }
+
+    fn no_feasible_gait(&self) -> bool {
+        self.infeasible
+    }
+
     fn name(&self) -> &'static str {
         "osp-switch"
     }
