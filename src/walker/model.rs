@@ -86,8 +86,8 @@ impl Params {
         Vector2::new(0.0, 1.0)
     }
 
-    /// `ddq = drift + input * u`, fused: one `sin_cos` of `q2`, one `sin` each of `q1`
-    /// and `q1 + q2`. This is the simulator's hot path.
+    /// `ddq = drift + input * u`, fused: one `sin_cos` each of `q1` and `q2` (`sin(q1 + q2)`
+    /// by the addition formula). This is the simulator's hot path.
     #[inline]
     pub fn accel_split(&self, x: &State) -> AccelSplit {
         let (l, ml, mh, g) = (
@@ -97,8 +97,8 @@ impl Params {
             self.gravity,
         );
         let (s2, c2) = x[1].sin_cos();
-        let s1 = x[0].sin();
-        let s12 = (x[0] + x[1]).sin();
+        let (s1, c1) = x[0].sin_cos();
+        let s12 = s1 * c2 + c1 * s2;
         let (dq1, dq2) = (x[2], x[3]);
         let l2 = l * l;
         let d11 = l2 * (mh + 1.5 * ml - ml * c2);

@@ -112,10 +112,12 @@ pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -
     if !x.iter().all(|v| v.is_finite()) {
         return Some(Fall::NonFinite);
     }
-    if x.norm() > cfg.state_bound {
+    if x.norm_squared() > cfg.state_bound * cfg.state_bound {
         return Some(Fall::StateOutOfBounds);
     }
-    if params.leg_length_m * x[0].cos() < cfg.hip_min_height_m {
+    // cos q1 >= 1 - q1²/2: the cosine is only needed when that bound is not enough.
+    let hip_ratio = cfg.hip_min_height_m / params.leg_length_m;
+    if 1.0 - 0.5 * x[0] * x[0] < hip_ratio && x[0].cos() < hip_ratio {
         return Some(Fall::HipTooLow);
     }
     if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && params.swing_foot_height(x[0], x[1]) < 0.0 {
