@@ -1,7 +1,10 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
 mod eval;
+mod brt_downsample;
+mod compare;
 mod gaits;
+mod grid;
 mod parse;
 mod simulate;
 
@@ -23,6 +26,12 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Run an evaluation suite (the paper's success table, hit maps, experiments).
     Eval(eval::Args),
+    /// Reference BRT of one gait on a 4-D grid (semi-Lagrangian, exact characteristics).
+    Grid(grid::Args),
+    /// Score a value function against a grid file (IoU, false inside/outside, pictures).
+    Compare(compare::Args),
+    /// Downsample a grid file (every k-th node per axis).
+    BrtDownsample(brt_downsample::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -47,6 +56,9 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Gaits(a) => gaits::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Grid(a) => grid::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::BrtDownsample(a) => brt_downsample::run(a),
     }
 }
 

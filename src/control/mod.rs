@@ -1,13 +1,19 @@
 //! Controllers and the closed loop: one [`Controller`] trait that the simulator, the app
 //! and the evaluation all drive, and [`rollout`], the closed-loop run with pushes.
 
+pub mod calibration;
 mod io_lin;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
+pub mod osp;
+pub mod switching;
 
+pub use calibration::Calibration;
 pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
+pub use osp::{Osp, OspConfig, OspDecision, SharedValue};
+pub use switching::{Desired, GaitSwitching, Selection, SwitchEvent, feasible_gaits, select_gait};
 
 use nalgebra::Vector2;
 use serde::Serialize;
@@ -35,6 +41,18 @@ pub trait Controller {
     /// Gait the controller currently stabilises, if it has one.
     fn active_beta(&self) -> Option<f64> {
         None
+    }
+    /// The value-function controllers' last decision (V, time to reach, ...).
+    fn decision(&self) -> Option<OspDecision> {
+        None
+    }
+    /// Gait changes so far (gait switching only).
+    fn switches(&self) -> &[SwitchEvent] {
+        &[]
+    }
+    /// Whether the controller's last check found no feasible gait.
+    fn no_feasible_gait(&self) -> bool {
+        false
     }
     fn name(&self) -> &'static str;
 }
@@ -117,7 +135,11 @@ pub fn rollout<C: Controller + ?Sized>(
                 .get(next_push)
                 .map(|p| p.t - sim.t)
                 .unwrap_or(f64::INFINITY);
-            let dt = if until_push <= remaining { until_push.max(0.0) } else { remaining };
+            let dt = if until_push <= remaining {
+                until_push.max(0.0)
+            } else {
+                remaining
+            };
             let t0 = sim.t;
             for ev in sim.advance(u, dt) {
                 out.impacts.push(ev);
