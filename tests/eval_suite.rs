@@ -366,3 +366,27 @@ fn nmpc_forward_difference_gradient_matches_central_differences() {
     assert!(strikes >= 1);
     assert!(grad.iter().any(|v| v.abs() > 1e-6));
 }
+
+#[test]
+fn osp_plugs_in_through_a_value_function() {
+    let lib = lib();
+    let vf: gaitreach::control::SharedValue = Arc::new(Widened(TargetFamily::new(lib.clone())));
+    assert!(gaitreach::eval::value_controller("nope", &lib, vf.clone()).is_none());
+    let entries: Vec<ControllerEntry> = ["osp", "osp-switch"]
+        .iter()
+        .map(|n| gaitreach::eval::value_controller(n, &lib, vf.clone()).unwrap())
+        .collect();
+    let opts = SuiteOptions {
+        subsample: Some(30),
+        seed: 9,
+        ..SuiteOptions::default()
+    };
+    let res = run_suite(&lib, &entries, Some(vf.as_ref()), &opts);
+    assert_eq!(res.controllers.len(), 2);
+    for c in &res.controllers {
+        assert_eq!(
+            c.fell_before_entry + c.no_entry + c.fell_after_entry + c.success.count,
+            30
+        );
+    }
+}

@@ -1,10 +1,15 @@
 //! `gaitreach eval`: the paper's evaluation suite and its report.
 
 use std::path::PathBuf;
+use std::sync::Arc;
+
+use gaitreach::control::SharedValue;
+use gaitreach::reach::ValueFunction;
+use gaitreach::reach::grid::{GridFile, GridValue};
 
 use gaitreach::eval::{
     ControllerEntry, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller, presets,
-    run_experiments, run_suite, write_report,
+    run_experiments, run_suite, value_controller, write_report,
 };
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -41,6 +46,10 @@ pub struct Args {
     /// BRT level δ reported beside V <= 0 (when a value function is available).
     #[arg(long, default_value_t = 0.05)]
     delta: f64,
+    /// Value function: a grid file (`gaitreach grid`) of the evaluated gait. Enables the BRT
+    /// coverage and the controllers `osp`, `osp-switch`.
+    #[arg(long)]
+    value: Option<PathBuf>,
     /// Gait library file (default: the embedded one).
     #[arg(long)]
     gaits: Option<PathBuf>,
@@ -67,14 +76,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("thread pool: {e}"))?;
     }
     let lib = super::simulate::load_library(a.gaits.as_ref())?;
+    let vf: Option<SharedValue> = match &a.value {
+        None => None,
+        Some(p) => {
+            let file =
+                GridFile::read(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?;
+            let gv =
+                GridValue::new(file).map_err(|e| super::usage(format!("{}: {e}", p.display())))?;
+            Some(Arc::new(gv))
+        }
+    };
     let mut entries: Vec<ControllerEntry> = Vec::new();
     for name in &a.controllers {
         let name = name.trim();
-        match builtin_controller(name, &lib) {
+        let e = match (builtin_controller(name, &lib), &vf) {
+            (Some(e), _) => Some(e),
+            (None, Some(vf)) => value_controller(name, &lib, vf.clone()),
+            (None, None) => None,
+        };
+        match e {
             Some(e) => entries.push(e),
             None => {
                 return Err(super::usage(format!(
-                    "unknown controller `{name}` (known: io, nmpc)"
+                    "unknown controller `{name}` (known: io, nmpc; osp, osp-switch with --value)"
                 )));
             }
         }
@@ -86,8 +110,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         progress: true,
         ..SuiteOptions::default()
     };
-    // No value function is loaded yet: the learned one plugs in here as `Some(&vf)`.
-    let res = run_suite(&lib, &entries, None, &opts);
+    // A learned value function plugs in here the same way as the grid one.
+    let vf_ref: Option<&dyn ValueFunction> = vf.as_deref().map(|v| v as &dyn ValueFunction);
+    let res = run_suite(&lib, &entries, vf_ref, &opts);
     let scenarios = presets(&lib);
     let t0 = std::time::Instant::now();
     let runs = if a.no_experiments {

@@ -23,7 +23,7 @@ pub use success::{EntryPhase, Outcome, SuccessSpec, evaluate_state, in_target};
 pub use suite::{
     BrtSummary, ControllerEntry, ControllerResult, NmpcSummary, ReportExtras, SUCCESS_TEXT,
     SuiteOptions, SuiteResult, builtin_controller, hit_map, run_experiments, run_suite,
-    scenario_svg, write_report,
+    scenario_svg, value_controller, write_report,
 };
 
 use std::sync::Arc;

@@ -15,7 +15,10 @@ use super::{
     EntryPhase, Factory, Grid, GridSpec, Outcome, Rate, Scenario, ScenarioRun, SuccessSpec,
     evaluate_state, run_scenario,
 };
-use crate::control::{ConstantTorque, Controller, IoLin, Nmpc, NmpcConfig, NmpcLog, NmpcStats};
+use crate::control::{
+    Calibration, ConstantTorque, Controller, Desired, GaitSwitching, IoLin, Nmpc, NmpcConfig,
+    NmpcLog, NmpcStats, Osp, OspConfig, SharedValue,
+};
 use crate::gait::Library;
 use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
 
@@ -37,8 +40,48 @@ impl ControllerEntry {
     }
 }
 
-/// The controllers this module knows: `io` (π0) and `nmpc`. Others (OSP, switching) are
-/// added by the caller with [`ControllerEntry::new`].
+/// Controllers that need a value function: `osp` (OSP on the evaluated gait) and
+/// `osp-switch` (OSP with Algorithm 1, desired gait = the evaluated one, uncalibrated).
+pub fn value_controller(name: &str, lib: &Library, vf: SharedValue) -> Option<ControllerEntry> {
+    let targets = Arc::new(TargetFamily::new(lib.clone()));
+    let (lo, hi) = lib.range();
+    let osp = move |vf: &SharedValue, t: &Arc<TargetFamily>, beta: f64| {
+        Osp::new(
+            vf.clone(),
+            t.clone(),
+            beta.clamp(lo, hi),
+            OspConfig::default(),
+        )
+    };
+    match name {
+        "osp" => Some(ControllerEntry::new(
+            "osp",
+            Arc::new(move |beta: f64| -> Box<dyn Controller> {
+                match osp(&vf, &targets, beta) {
+                    Ok(c) => Box::new(c),
+                    Err(_) => Box::new(ConstantTorque(0.0)),
+                }
+            }),
+        )),
+        "osp-switch" => Some(ControllerEntry::new(
+            "osp-switch",
+            Arc::new(move |beta: f64| -> Box<dyn Controller> {
+                match osp(&vf, &targets, beta) {
+                    Ok(c) => Box::new(GaitSwitching::new(
+                        c,
+                        Desired::Fixed(beta),
+                        Calibration::uncalibrated(vf.horizon()),
+                    )),
+                    Err(_) => Box::new(ConstantTorque(0.0)),
+                }
+            }),
+        )),
+        _ => None,
+    }
+}
+
+/// The controllers this module knows without a value function: `io` (π0) and `nmpc`.
+/// Others are added by the caller with [`ControllerEntry::new`] (see [`value_controller`]).
 pub fn builtin_controller(name: &str, lib: &Library) -> Option<ControllerEntry> {
     let lib = Arc::new(lib.clone());
     let (lo, hi) = lib.range();
