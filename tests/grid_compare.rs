@@ -52,6 +52,7 @@ fn ball_grid() -> GridValue {
         dp_s: 0.0,
         peak_rss_mib: None,
         downsampled: None,
+        sparse: None,
     };
     GridValue::new(GridFile {
         header,

@@ -28,6 +28,7 @@ fn header(shape: Vec<usize>, times: Vec<f64>) -> GridHeader {
         dp_s: 0.0,
         peak_rss_mib: None,
         downsampled: None,
+        sparse: None,
     }
 }
 
@@ -129,4 +130,29 @@ fn damaged_bytes_are_rejected_with_errors_not_panics() {
     let mut f = sample();
     f.header.shape = vec![3, 5, 4, 4];
     assert!(f.to_bytes().is_err());
+}
+
+#[test]
+fn sparse_copies_round_trip_and_reject_damage() {
+    let mut f = sample();
+    f.sparsify(0.0);
+    let bytes = f.to_bytes().unwrap();
+    let g = GridFile::from_bytes(&bytes).unwrap();
+    assert_eq!(f.values, g.values);
+    let listed: u64 = g.header.sparse.as_ref().unwrap().counts.iter().sum();
+    assert!(listed > 0 && (listed as usize) < 2 * g.header.nodes());
+    assert!(g.values[0].iter().all(|&v| v <= 0.0));
+    for len in 0..bytes.len() {
+        assert!(
+            GridFile::from_bytes(&bytes[..len]).is_err(),
+            "truncated to {len}"
+        );
+    }
+    for pos in 0..bytes.len() {
+        let mut b = bytes.clone();
+        b[pos] ^= 0x5a;
+        if let Ok(f) = GridFile::from_bytes(&b) {
+            f.validate().unwrap();
+        }
+    }
 }

@@ -16,6 +16,10 @@ pub struct Args {
     /// Stride per axis s_q1,s_q2,s_dq1,s_dq2 (choose strides dividing n - 1).
     #[arg(long, value_delimiter = ',', default_value = "2,4,4,4")]
     stride: Vec<usize>,
+    /// Write sparse: keep exact values below this level, clamp the rest to it (with
+    /// stride 1,1,1,1 this is a full-resolution, exact-BRT copy).
+    #[arg(long)]
+    sparse_below: Option<f32>,
     /// Keep only the value at the horizon.
     #[arg(long)]
     last_only: bool,
@@ -46,9 +50,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         file.header.nodes_inside = vec![file.header.nodes_inside[k]];
         file.header.horizon = t;
     }
-    let small = file
-        .downsample(&a.stride)
-        .map_err(|e| super::usage(e.to_string()))?;
+    let mut small = if a.stride.iter().all(|&s| s == 1) && a.stride.len() == file.header.shape.len()
+    {
+        file.clone()
+    } else {
+        file.downsample(&a.stride)
+            .map_err(|e| super::usage(e.to_string()))?
+    };
+    if let Some(fill) = a.sparse_below {
+        if !(fill.is_finite() && fill > 0.0) {
+            return Err(super::usage("--sparse-below must be positive"));
+        }
+        small.sparsify(fill);
+    }
     small.write(&a.out)?;
     println!(
         "wrote {}: shape {:?} (from {:?}), {} nodes inside at T",

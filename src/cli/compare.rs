@@ -135,7 +135,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .file_name()
                 .map_or_else(|| PathBuf::from("grid"), PathBuf::from),
         );
-        for p in super::grid::write_slices(&grid, &stem_path, &slices)? {
+        for p in super::grid::write_slices(&grid, t, &stem_path, &slices)? {
             println!("wrote {}", p.display());
         }
         return Ok(());

@@ -106,20 +106,21 @@ pub fn slice_specs(
         .collect()
 }
 
-/// Writes one picture per slice of `grid` at its horizon beside `out`; returns the paths.
+/// Writes one picture per slice of `grid` at time `t`, named
+/// `<dir>/<stem>_t<t>_slice_<label>.png` after `out`; returns the paths.
 pub fn write_slices(
     grid: &GridValue,
+    t: f64,
     out: &Path,
     slices: &[(String, [f64; 2])],
 ) -> anyhow::Result<Vec<PathBuf>> {
     let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("grid");
     let dir = out.parent().unwrap_or(Path::new("."));
-    let t = grid.file.header.horizon;
     let mut paths = Vec::new();
     for (label, vel) in slices {
         let r = slice_raster(grid, None, t, label, *vel, (321, 321), 1 << 16);
         let pic = value_panel(&r, &r.grid, grid.file.header.cap);
-        let path = dir.join(format!("{stem}_slice_{label}.png"));
+        let path = dir.join(format!("{stem}_t{t:.2}_slice_{label}.png"));
         pic.write_png(&path)?;
         paths.push(path);
     }
@@ -247,6 +248,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         dp_s: sol.stats.dp_s,
         peak_rss_mib: peak,
         downsampled: None,
+        sparse: None,
     };
     let file = GridFile {
         header,
@@ -254,7 +256,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     file.write(&out)?;
     let grid = GridValue::new(file)?;
-    let pics = write_slices(&grid, &out, &slices)?;
+    let pics = write_slices(&grid, a.horizon, &out, &slices)?;
     let h = &grid.file.header;
     println!("wrote {}", out.display());
     for p in &pics {

@@ -136,8 +136,14 @@ impl<const D: usize> Axes<D> {
     /// Multilinear interpolation of node values `v` at `x` (`None` outside the box).
     pub fn interpolate(&self, v: &[f32], x: &[f64; D]) -> Option<f64> {
         let (base, frac) = self.locate(x)?;
-        let offs = self.corner_offsets();
-        Some(lerp_cell::<D>(v, base, &frac, &offs))
+        let mut offs = [0usize; 16];
+        for (c, o) in offs.iter_mut().enumerate().take(1 << D) {
+            *o = (0..D)
+                .filter(|&d| (c >> (D - 1 - d)) & 1 == 1)
+                .map(|d| self.strides[d])
+                .sum();
+        }
+        Some(lerp_cell::<D>(v, base, &frac, &offs[..1 << D]))
     }
 }
 

@@ -10,6 +10,11 @@
 //! | 16..16+h         | header, UTF-8 JSON ([`GridHeader`]), padded with spaces to a multiple of 4 |
 //! | 16+h..           | `times.len()` blocks of `prod(shape)` f32 values, one block per saved time, nodes row-major (last axis fastest) |
 //!
+//! Sparse variant (header field `sparse` present, e.g. for small committed copies): block `k`
+//! is `sparse.counts[k]` pairs `(u32 node index, f32 value)` with strictly increasing
+//! indices; every node not listed has the value `sparse.fill`. [`GridFile::sparsify`] makes
+//! one by clamping the values to `fill` (exact wherever `V < fill`, so the BRT is exact).
+//!
 //! Axes are `(q1, q2, dq1, dq2)` for the walker; node `i` of axis `d` is
 //! `lo[d] + i (hi[d] - lo[d]) / (shape[d] - 1)`. The loader checks everything and returns a
 //! [`GridFileError`]; it never panics on damaged input.
@@ -64,6 +69,18 @@ pub struct GridHeader {
     /// When this is a downsampled copy: the stride per axis and the original shape.
     #[serde(default)]
     pub downsampled: Option<Downsampled>,
+    /// Sparse encoding of the value blocks (absent: dense).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sparse: Option<Sparse>,
+}
+
+/// The sparse encoding: nodes with a value below `fill` are listed, the rest are `fill`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sparse {
+    pub fill: f32,
+    /// Listed nodes per block (written by [`GridFile::to_bytes`]).
+    pub counts: Vec<u64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -184,8 +201,16 @@ impl GridFile {
     /// The bytes of the file.
     pub fn to_bytes(&self) -> Result<Vec<u8>, GridFileError> {
         self.validate()?;
-        let mut header = serde_json::to_string(&self.header)
-            .map_err(|e| GridFileError::Header(e.to_string()))?;
+        let mut head = self.header.clone();
+        if let Some(sp) = head.sparse.as_mut() {
+            sp.counts = self
+                .values
+                .iter()
+                .map(|b| b.iter().filter(|&&v| v < sp.fill).count() as u64)
+                .collect();
+        }
+        let mut header =
+            serde_json::to_string(&head).map_err(|e| GridFileError::Header(e.to_string()))?;
         while header.len() % 4 != 0 {
             header.push(' ');
         }
@@ -199,8 +224,18 @@ impl GridFile {
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
         out.extend_from_slice(header.as_bytes());
         for block in &self.values {
-            for v in block {
-                out.extend_from_slice(&v.to_le_bytes());
+            match &head.sparse {
+                None => {
+                    for v in block {
+                        out.extend_from_slice(&v.to_le_bytes());
+                    }
+                }
+                Some(sp) => {
+                    for (i, v) in block.iter().enumerate().filter(|(_, v)| **v < sp.fill) {
+                        out.extend_from_slice(&(i as u32).to_le_bytes());
+                        out.extend_from_slice(&v.to_le_bytes());
+                    }
+                }
             }
         }
         Ok(out)
@@ -243,11 +278,17 @@ impl GridFile {
         header.validate()?;
         let n = header.nodes();
         let blocks = header.times.len();
+        let data = &bytes[16 + h..];
+        if let Some(sp) = &header.sparse {
+            let values = Self::read_sparse(sp, n, blocks, data)?;
+            let file = GridFile { header, values };
+            file.validate()?;
+            return Ok(file);
+        }
         let need = n
             .checked_mul(blocks)
             .and_then(|v| v.checked_mul(4))
             .ok_or_else(|| GridFileError::Inconsistent("value count overflows".into()))?;
-        let data = &bytes[16 + h..];
         if data.len() < need {
             return Err(GridFileError::Truncated(format!(
                 "{} value bytes, the header needs {need}",
@@ -272,6 +313,82 @@ impl GridFile {
         let file = GridFile { header, values };
         file.validate()?;
         Ok(file)
+    }
+
+    fn read_sparse(
+        sp: &Sparse,
+        n: usize,
+        blocks: usize,
+        data: &[u8],
+    ) -> Result<Vec<Vec<f32>>, GridFileError> {
+        if sp.counts.len() != blocks {
+            return Err(GridFileError::Inconsistent(format!(
+                "{} sparse counts for {blocks} blocks",
+                sp.counts.len()
+            )));
+        }
+        if !sp.fill.is_finite() {
+            return Err(GridFileError::Inconsistent(
+                "sparse fill is not finite".into(),
+            ));
+        }
+        let total = sp
+            .counts
+            .iter()
+            .try_fold(0u64, |a, &c| {
+                a.checked_add(c)
+                    .filter(|&t| c <= n as u64 && t <= u64::MAX / 8)
+            })
+            .ok_or_else(|| GridFileError::Inconsistent("sparse counts too large".into()))?;
+        let need = total * 8;
+        if (data.len() as u64) < need {
+            return Err(GridFileError::Truncated(format!(
+                "{} sparse bytes, the header needs {need}",
+                data.len()
+            )));
+        }
+        if data.len() as u64 > need {
+            return Err(GridFileError::Inconsistent(format!(
+                "{} trailing bytes after the values",
+                data.len() as u64 - need
+            )));
+        }
+        let mut values = Vec::with_capacity(blocks);
+        let mut pairs = data.chunks_exact(8);
+        for (k, &count) in sp.counts.iter().enumerate() {
+            let mut block = vec![sp.fill; n];
+            let mut last: Option<usize> = None;
+            for _ in 0..count {
+                let Some(p) = pairs.next() else {
+                    return Err(GridFileError::Truncated("sparse pairs".into()));
+                };
+                let i = u32::from_le_bytes([p[0], p[1], p[2], p[3]]) as usize;
+                let v = f32::from_le_bytes([p[4], p[5], p[6], p[7]]);
+                if i >= n || last.is_some_and(|l| i <= l) {
+                    return Err(GridFileError::Inconsistent(format!(
+                        "block {k}: sparse index {i} out of order or out of range"
+                    )));
+                }
+                last = Some(i);
+                block[i] = v;
+            }
+            values.push(block);
+        }
+        Ok(values)
+    }
+
+    /// Clamps the values to `fill` and marks the file sparse: nodes with `V < fill` keep
+    /// their exact values (so the BRT is exact for `fill > 0`), the rest become `fill`.
+    pub fn sparsify(&mut self, fill: f32) {
+        for block in &mut self.values {
+            for v in block.iter_mut() {
+                *v = v.min(fill);
+            }
+        }
+        self.header.sparse = Some(Sparse {
+            fill,
+            counts: Vec::new(),
+        });
     }
 
     pub fn read(path: &Path) -> Result<Self, GridFileError> {
@@ -340,6 +457,7 @@ impl GridFile {
             .iter()
             .map(|b: &Vec<f32>| b.iter().filter(|&&v| v <= 0.0).count() as u64)
             .collect();
+        header.sparse = None;
         header.downsampled = Some(Downsampled {
             stride: stride.to_vec(),
             from_shape: h.shape.clone(),

@@ -20,7 +20,7 @@ use thiserror::Error;
 
 pub use axes::{Axes, lerp_cell};
 pub use compare::{CompareOptions, Comparison, Confusion, SliceRaster, compare, slice_raster};
-pub use file::{Downsampled, FORMAT_VERSION, GridFile, GridFileError, GridHeader, MAGIC};
+pub use file::{Downsampled, FORMAT_VERSION, GridFile, GridFileError, GridHeader, MAGIC, Sparse};
 pub use image::{Picture, comparison_picture, disagreement_panel, value_panel};
 pub use solver::{Characteristic, Progress, Solution, SolveOptions, SolveStats, System, solve};
 pub use target_index::TargetIndex;
