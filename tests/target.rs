@@ -34,7 +34,10 @@ fn sorted_search_equals_brute_force() {
         };
         let fast = t.nearest(&x).1.sqrt();
         let slow = t.nearest_brute_force(&x).1.sqrt();
-        assert!((fast - slow).abs() <= 1e-12, "{fast} vs {slow} at {x:?}, β {beta}");
+        assert!(
+            (fast - slow).abs() <= 1e-12,
+            "{fast} vs {slow} at {x:?}, β {beta}"
+        );
     }
 }
 
@@ -53,7 +56,11 @@ fn gradient_matches_finite_differences() {
             xp[r] += h;
             xm[r] -= h;
             let fd = (fam.value(&xp, beta).unwrap() - fam.value(&xm, beta).unwrap()) / (2.0 * h);
-            assert!((fd - g[r]).abs() < 1e-5 * (1.0 + g[r].abs()), "d/dx{r}: {fd} vs {}", g[r]);
+            assert!(
+                (fd - g[r]).abs() < 1e-5 * (1.0 + g[r].abs()),
+                "d/dx{r}: {fd} vs {}",
+                g[r]
+            );
         }
     }
 }
@@ -64,9 +71,16 @@ fn orbit_samples_are_inside_and_far_states_outside() {
     for g in fam.library().records() {
         for s in &g.orbit {
             let v = fam.value(s, g.beta).unwrap();
-            assert!((v + 0.2).abs() < 1e-9, "orbit sample of β {} has l = {v}", g.beta);
+            assert!(
+                (v + 0.2).abs() < 1e-9,
+                "orbit sample of β {} has l = {v}",
+                g.beta
+            );
         }
     }
     assert!(fam.value(&[0.5, 1.0, 3.0, 7.0], 0.13).unwrap() > 1.0);
-    assert!(fam.value(&[0.0; 4], 0.2).is_err(), "β outside the library must be an error");
+    assert!(
+        fam.value(&[0.0; 4], 0.2).is_err(),
+        "β outside the library must be an error"
+    );
 }

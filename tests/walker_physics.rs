@@ -16,7 +16,11 @@ fn inertia_is_symmetric_positive_definite_over_the_domain() {
         let d = p.inertia(q2);
         assert_eq!(d[(0, 1)], d[(1, 0)]);
         assert!(d[(0, 0)] > 0.0);
-        assert!(d.determinant() > 1e-3, "det D = {} at q2 = {q2}", d.determinant());
+        assert!(
+            d.determinant() > 1e-3,
+            "det D = {} at q2 = {q2}",
+            d.determinant()
+        );
     }
 }
 
@@ -90,13 +94,20 @@ fn impact_impulse_equals_momentum_change_and_pushes_up() {
         let imp = p.impact(&x);
         // With the new stance foot pinned, all momentum change comes from the impulse.
         let dp = p.linear_momentum(&imp.post) - p.linear_momentum(&x);
-        assert!((dp - imp.impulse_ns).norm() < 1e-10, "{dp} vs {}", imp.impulse_ns);
+        assert!(
+            (dp - imp.impulse_ns).norm() < 1e-10,
+            "{dp} vs {}",
+            imp.impulse_ns
+        );
         assert!(imp.impulse_ns[1] > 0.0, "vertical impulse must push up");
         assert!(p.kinetic_energy(&imp.post) <= p.kinetic_energy(&x) + 1e-12);
         // Walking-like strikes (the body moving forward faster than the swing leg slams
         // down) lift the trailing foot; a slow body with a slamming leg need not.
         if x[2] <= -0.7 {
-            assert!(imp.trailing_foot_velocity[1] > 0.0, "trailing foot must lift off at {x:?}");
+            assert!(
+                imp.trailing_foot_velocity[1] > 0.0,
+                "trailing foot must lift off at {x:?}"
+            );
         }
         // The swing foot of the post-impact state is the old stance foot: same velocity.
         let swing_v = swing_foot_velocity(&p, &imp.post);

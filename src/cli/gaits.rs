@@ -52,7 +52,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let tmp = a.out.with_extension("json.tmp");
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
-    println!("| β | θ | period (s) | peak u (N m) | saturated | spectral radius | dy+ | min GRF (N) |");
+    println!(
+        "| β | θ | period (s) | peak u (N m) | saturated | spectral radius | dy+ | min GRF (N) |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for g in lib.records() {
         println!(

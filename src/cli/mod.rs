@@ -1,8 +1,11 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
+mod brt;
+mod export;
 mod gaits;
 mod parse;
 mod simulate;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +23,12 @@ pub enum Command {
     Gaits(gaits::Args),
     /// Simulate the walker in closed loop.
     Simulate(simulate::Args),
+    /// Train the learned value function V(t, x; β) (resumable).
+    Train(train::Args),
+    /// Export a finished training run as the shipped value asset.
+    Export(export::Args),
+    /// Query the value function: V, time-to-reach, BRT membership.
+    Brt(brt::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -43,6 +52,9 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
     match cmd {
         Command::Gaits(a) => gaits::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Export(a) => export::run(a),
+        Command::Brt(a) => brt::run(a),
     }
 }
 

@@ -4,11 +4,16 @@
 pub fn numbers<const N: usize>(s: &str) -> Result<[f64; N], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != N {
-        return Err(format!("expected {N} comma-separated numbers, got {} in '{s}'", parts.len()));
+        return Err(format!(
+            "expected {N} comma-separated numbers, got {} in '{s}'",
+            parts.len()
+        ));
     }
     let mut out = [0.0; N];
     for (o, p) in out.iter_mut().zip(&parts) {
-        let v: f64 = p.parse().map_err(|_| format!("'{p}' is not a number (in '{s}')"))?;
+        let v: f64 = p
+            .parse()
+            .map_err(|_| format!("'{p}' is not a number (in '{s}')"))?;
         if !v.is_finite() {
             return Err(format!("'{p}' is not finite"));
         }

@@ -82,7 +82,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             if !(a.beta > 0.0 && a.beta < 0.5) {
                 return Err(super::usage("--beta must be in (0, 0.5) rad"));
             }
-            (VirtualConstraint { theta: a.beta, coeffs }, None)
+            (
+                VirtualConstraint {
+                    theta: a.beta,
+                    coeffs,
+                },
+                None,
+            )
         }
         None => {
             let g = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
@@ -96,10 +102,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let mut ctrl: Box<dyn Controller> = match a.controller {
         ControllerKind::None => Box::new(ConstantTorque(0.0)),
-        ControllerKind::Constant => Box::new(ConstantTorque(a.torque.clamp(
-            -params.torque_limit_nm,
-            params.torque_limit_nm,
-        ))),
+        ControllerKind::Constant => Box::new(ConstantTorque(
+            a.torque
+                .clamp(-params.torque_limit_nm, params.torque_limit_nm),
+        )),
         ControllerKind::Io => Box::new(IoLin::new(params, vc, lib.gains())),
     };
     let mut sim = Sim::new(params, cfg, x0);

@@ -118,7 +118,11 @@ impl IoLin {
     pub fn torque(&self, x: &State) -> f64 {
         let lim = self.params.torque_limit_nm;
         let u = self.torque_unsaturated(x);
-        if u.is_finite() { u.clamp(-lim, lim) } else { 0.0 }
+        if u.is_finite() {
+            u.clamp(-lim, lim)
+        } else {
+            0.0
+        }
     }
 }
 

@@ -113,7 +113,11 @@ pub fn rollout<C: Controller + ?Sized>(
                 .get(next_push)
                 .map(|p| p.t - sim.t)
                 .unwrap_or(f64::INFINITY);
-            let dt = if until_push <= remaining { until_push.max(0.0) } else { remaining };
+            let dt = if until_push <= remaining {
+                until_push.max(0.0)
+            } else {
+                remaining
+            };
             let t0 = sim.t;
             for ev in sim.advance(u, dt) {
                 out.impacts.push(ev);

@@ -66,7 +66,9 @@ pub struct GaitFile {
 pub enum LibraryError {
     #[error("gait library is not valid JSON for schema {GAITS_SCHEMA}: {0}")]
     Parse(#[from] serde_json::Error),
-    #[error("gait library has schema {found}, this build reads schema {GAITS_SCHEMA}; regenerate it with `gaitreach gaits`")]
+    #[error(
+        "gait library has schema {found}, this build reads schema {GAITS_SCHEMA}; regenerate it with `gaitreach gaits`"
+    )]
     Schema { found: u32 },
     #[error("gait library holds {0} gaits; at least 2 are needed to interpolate")]
     TooFew(usize),
@@ -120,8 +122,13 @@ impl Library {
             what: what.to_string(),
         };
         let p = &file.params;
-        if !(finite(&[p.leg_length_m, p.leg_mass_kg, p.hip_mass_kg, p.gravity, p.torque_limit_nm])
-            && p.leg_length_m > 0.0
+        if !(finite(&[
+            p.leg_length_m,
+            p.leg_mass_kg,
+            p.hip_mass_kg,
+            p.gravity,
+            p.torque_limit_nm,
+        ]) && p.leg_length_m > 0.0
             && p.leg_mass_kg > 0.0
             && p.hip_mass_kg > 0.0
             && p.torque_limit_nm > 0.0)

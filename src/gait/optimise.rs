@@ -17,9 +17,9 @@ use std::sync::Mutex;
 use argmin::core::{CostFunction, Error as ArgminError, Executor};
 use argmin::solver::neldermead::NelderMead;
 
+use super::VirtualConstraint;
 use super::library::{GAITS_SCHEMA, GaitFile, GaitRecord, Provenance};
 use super::orbit::{PeriodicOrbit, solve_periodic_orbit, spectral_radius};
-use super::VirtualConstraint;
 use crate::control::{IoGains, IoLin};
 use crate::walker::{Params, SimConfig};
 
@@ -80,9 +80,16 @@ struct Problem<'a> {
 impl Problem<'_> {
     fn evaluate(&self, b: [f64; 4]) -> Option<Evaluated> {
         let (dq, theta) = *self.warm.lock().ok()?;
-        let orbit =
-            solve_periodic_orbit(&self.params, &self.sim, &self.gains, b, self.beta, dq, theta)
-                .ok()?;
+        let orbit = solve_periodic_orbit(
+            &self.params,
+            &self.sim,
+            &self.gains,
+            b,
+            self.beta,
+            dq,
+            theta,
+        )
+        .ok()?;
         let vc = VirtualConstraint {
             theta: orbit.theta,
             coeffs: b,
@@ -147,9 +154,9 @@ pub fn optimise_gait(
         warm: Mutex::new(warm),
     };
     // Make sure the start itself is a periodic orbit (it seeds the warm start).
-    problem
-        .evaluate(start)
-        .ok_or_else(|| format!("β = {beta:.5}: the starting coefficients have no periodic orbit"))?;
+    problem.evaluate(start).ok_or_else(|| {
+        format!("β = {beta:.5}: the starting coefficients have no periodic orbit")
+    })?;
     let mut simplex = vec![start.to_vec()];
     for k in 0..4 {
         let mut v = start.to_vec();
@@ -168,7 +175,11 @@ pub fn optimise_gait(
         .best_param
         .clone()
         .ok_or_else(|| format!("β = {beta:.5}: the optimiser returned no point"))?;
-    let problem = res.problem.problem.as_ref().ok_or("optimiser lost its problem")?;
+    let problem = res
+        .problem
+        .problem
+        .as_ref()
+        .ok_or("optimiser lost its problem")?;
     problem
         .evaluate([best[0], best[1], best[2], best[3]])
         .ok_or_else(|| format!("β = {beta:.5}: the optimum has no periodic orbit"))
@@ -222,7 +233,11 @@ pub fn build_library(
     let seed = betas
         .iter()
         .enumerate()
-        .min_by(|a, b| (a.1 - published.theta).abs().total_cmp(&(b.1 - published.theta).abs()))
+        .min_by(|a, b| {
+            (a.1 - published.theta)
+                .abs()
+                .total_cmp(&(b.1 - published.theta).abs())
+        })
         .map(|(i, _)| i)
         .unwrap_or(0);
     let seed_warm = ([-0.668839, 0.285101], published.theta);

@@ -69,7 +69,11 @@ pub fn closed_loop_step(
     let mut saturated = 0usize;
     while t < cfg.max_step_s {
         let u_raw = ctrl.torque_unsaturated(&x);
-        let u = if u_raw.is_finite() { u_raw.clamp(-lim, lim) } else { 0.0 };
+        let u = if u_raw.is_finite() {
+            u_raw.clamp(-lim, lim)
+        } else {
+            0.0
+        };
         holds += 1;
         if u_raw.abs() > lim {
             saturated += 1;
@@ -77,7 +81,9 @@ pub fn closed_loop_step(
         s.peak_torque = s.peak_torque.max(u.abs());
         s.min_grf = s.min_grf.min(params.stance_vertical_force(&x, u));
         if x[0] < 0.0 && t > 0.0 {
-            s.min_clearance_late = s.min_clearance_late.min(params.swing_foot_height(x[0], x[1]));
+            s.min_clearance_late = s
+                .min_clearance_late
+                .min(params.swing_foot_height(x[0], x[1]));
         }
         if record {
             s.orbit.push(x);

@@ -4,6 +4,7 @@
 
 mod target;
 
+pub mod learned;
 pub use target::{TARGET_RADIUS, TARGET_WEIGHTS, Target, TargetFamily};
 
 /// Lower corner of the reference state domain `(q1, q2, dq1, dq2)`.

@@ -93,8 +93,7 @@ impl Params {
         let (dxh, dyh, dq1p, dq2p) = (sol[0], sol[1], sol[2], sol[3]);
         let impulse_ns = Vector2::new(sol[4], sol[5]);
         // Old stance foot = hip + l (s1, -c1).
-        let trailing_foot_velocity =
-            Vector2::new(dxh + l * c1 * dq1p, dyh + l * s1 * dq1p);
+        let trailing_foot_velocity = Vector2::new(dxh + l * c1 * dq1p, dyh + l * s1 * dq1p);
         Impact {
             post: State::new(q1 + q2, -q2, dq1p + dq2p, -dq2p),
             impulse_ns,

@@ -105,8 +105,8 @@ impl Params {
         let d12 = ml * l2 * (0.25 - 0.5 * c2);
         let d22 = ml * l2 * 0.25;
         let det = d11 * d22 - d12 * d12;
-        let rhs1 =
-            -(ml * l2 * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2)) + g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12);
+        let rhs1 = -(ml * l2 * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2))
+            + g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12);
         let rhs2 = 0.5 * ml * l2 * s2 * dq1 * dq1 - 0.5 * ml * g * l * s12;
         // D^-1 = [[d22, -d12], [-d12, d11]] / det.
         let drift = Vector2::new(
@@ -203,13 +203,23 @@ impl Params {
         let stance_v = 0.5 * hip_v;
         let swing = hip + 0.5 * l * Vector2::new(s12, -c12);
         let swing_v = hip_v + 0.5 * l * (dq1 + dq2) * Vector2::new(c12, s12);
-        [(ml, stance, stance_v), (mh, hip, hip_v), (ml, swing, swing_v)]
+        [
+            (ml, stance, stance_v),
+            (mh, hip, hip_v),
+            (ml, swing, swing_v),
+        ]
     }
 
     /// Jacobian of a point on the robot w.r.t. `(q1, q2)`, with the stance foot fixed.
     /// `along` is the distance from the hip along the named leg (m); `on_stance_leg`
     /// chooses the leg.
-    pub fn point_jacobian(&self, q1: f64, q2: f64, on_stance_leg: bool, along: f64) -> Matrix2<f64> {
+    pub fn point_jacobian(
+        &self,
+        q1: f64,
+        q2: f64,
+        on_stance_leg: bool,
+        along: f64,
+    ) -> Matrix2<f64> {
         let l = self.leg_length_m;
         let (s1, c1) = q1.sin_cos();
         let (s12, c12) = (q1 + q2).sin_cos();

@@ -118,8 +118,7 @@ pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -
     if params.leg_length_m * x[0].cos() < cfg.hip_min_height_m {
         return Some(Fall::HipTooLow);
     }
-    if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && params.swing_foot_height(x[0], x[1]) < 0.0
-    {
+    if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && params.swing_foot_height(x[0], x[1]) < 0.0 {
         return Some(Fall::SwingFootBelowGround);
     }
     if t_in_step > cfg.max_step_s {

@@ -1,0 +1,148 @@
+//! Training benchmark (a bench binary, not a timed test): the exact target `l(x; β)` with
+//! gradient in batches on one core, the CPU side of one training batch, and samples per
+//! second of one full training step (all losses, one backward, one Adam step) for widths
+//! 64/128/256/512 on the backend this build uses (`flex`, or `--features ndarray`).
+//!
+//! `cargo bench --bench train` · `cargo bench --bench train --features ndarray`
+//! Optional argument: a comma-separated list of widths.
+
+use std::hint::black_box;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use gaitreach::gait::Library;
+use gaitreach::reach::learned::OutputForm;
+use gaitreach::reach::learned::target_batch::TargetCache;
+use gaitreach::reach::learned::train::{
+    TrainConfig, Trainer, backend_name, base_device, build_batch, draw_samples,
+};
+use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TARGET_RADIUS, TARGET_WEIGHTS, TargetFamily};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn config(width: usize, form: OutputForm) -> TrainConfig {
+    TrainConfig::from_toml(&format!(
+        "name = \"bench\"\nseed = 3\nwidth = {width}\nlayers = 3\nform = \"{}\"\nscale = 10.0\n\
+         batch = 2048\nreset_batch = 512\niterations = 1000000\nlr = 1e-4\nlog_every = 1000000\n\
+         checkpoint_every = 1000000\n",
+        match form {
+            OutputForm::DeepReach => "deep_reach",
+            OutputForm::ExactBoundary => "exact_boundary",
+        }
+    ))
+    .expect("bench config")
+}
+
+fn main() {
+    let widths: Vec<usize> = std::env::args()
+        .nth(1)
+        .filter(|a| !a.starts_with('-'))
+        .map(|a| a.split(',').filter_map(|w| w.parse().ok()).collect())
+        .unwrap_or_else(|| vec![64, 128, 256, 512]);
+    let lib = Library::embedded().expect("embedded gait library");
+    let fam = TargetFamily::new(lib.clone());
+    let (blo, bhi) = lib.range();
+
+    // 1. l(x; β) and ∇l, a random β per query, one thread.
+    let mut rng = Pcg64::seed_from_u64(7);
+    let n = 200_000;
+    let qs: Vec<([f64; 4], f64)> = (0..n)
+        .map(|_| {
+            (
+                std::array::from_fn(|j| rng.random_range(DOMAIN_LO[j]..DOMAIN_HI[j])),
+                rng.random_range(blo..bhi),
+            )
+        })
+        .collect();
+    let cache = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
+    let rate = |f: &dyn Fn(&[f64; 4], f64) -> (f64, [f64; 4])| {
+        let runs: Vec<f64> = (0..5)
+            .map(|_| {
+                let t0 = Instant::now();
+                let mut acc = 0.0;
+                for (x, b) in &qs {
+                    let (v, g) = f(black_box(x), *b);
+                    acc += v + g[0];
+                }
+                black_box(acc);
+                n as f64 / t0.elapsed().as_secs_f64()
+            })
+            .collect();
+        median(runs)
+    };
+    let r_fam = rate(&|x, b| fam.value_grad(x, b).unwrap_or((0.0, [0.0; 4])));
+    let r_cache = rate(&|x, b| cache.value_grad(x, b).unwrap_or((0.0, [0.0; 4])));
+    println!(
+        "target l(x;β)+∇l, uniform domain states, random β per query, one thread (median of 5):"
+    );
+    println!("  TargetFamily (lazy blend):        {r_fam:.0} evaluations/s");
+    println!("  TargetCache (cached blend, SoA):  {r_cache:.0} evaluations/s");
+
+    // 2. The CPU side of one batch (sampling, l, impacts, f0/g; sub-interval 0).
+    let params = lib.params();
+    let cfg = config(64, OutputForm::ExactBoundary);
+    let arch = cfg.arch(lib.range());
+    let dev = base_device();
+    let runs: Vec<f64> = (0..5)
+        .map(|_| {
+            let t0 = Instant::now();
+            let s = draw_samples(
+                &mut rng,
+                &arch,
+                &params,
+                0,
+                arch.interval_len(),
+                cfg.batch,
+                cfg.reset_batch,
+            );
+            let b = build_batch(&s, 0, &arch, &cache, &params, &[], &dev);
+            black_box(b.rows());
+            t0.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    println!(
+        "CPU batch build (2048 PDE + 512 reset pairs): {:.1} ms (median of 5)",
+        median(runs)
+    );
+
+    // 3. One full training step.
+    println!();
+    println!("| backend | form | width | step (ms) | samples/s |");
+    println!("|---|---|---|---|---|");
+    let stop = AtomicBool::new(false);
+    for form in [OutputForm::ExactBoundary, OutputForm::DeepReach] {
+        for &w in &widths {
+            let dir =
+                std::env::temp_dir().join(format!("gaitreach-bench-{w}-{}", std::process::id()));
+            let cfg = config(w, form);
+            let mut tr = Trainer::new(cfg.clone(), "", &dir, lib.clone()).expect("trainer");
+            let _ = &stop;
+            for _ in 0..2 {
+                tr.step();
+            }
+            let reps = if w >= 256 { 4 } else { 8 };
+            let times: Vec<f64> = (0..reps)
+                .map(|_| {
+                    let t0 = Instant::now();
+                    black_box(tr.step());
+                    t0.elapsed().as_secs_f64()
+                })
+                .collect();
+            let t = median(times);
+            let rows = (cfg.batch + 2 * cfg.reset_batch) as f64;
+            println!(
+                "| {} | {:?} | {w} | {:.1} | {:.0} |",
+                backend_name(),
+                form,
+                t * 1e3,
+                rows / t
+            );
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! `gaitreach train`: trains the Seq2seq value chain from a TOML config, resumable.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::Context;
+use gaitreach::gait::Library;
+use gaitreach::reach::learned::train::{TrainConfig, TrainOutcome, Trainer};
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Training config (TOML), e.g. configs/main.toml.
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// Run directory (checkpoints, loss log, config copy); default runs/<config name>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long, conflicts_with = "config")]
+    resume: Option<PathBuf>,
+    /// No progress bar (log lines on stderr every `log_every` iterations instead).
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let lib = Library::embedded()?;
+    let mut trainer = match (&a.resume, &a.config) {
+        (Some(dir), _) => {
+            Trainer::resume(dir, lib).with_context(|| format!("resuming {}", dir.display()))?
+        }
+        (None, Some(path)) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
+            let cfg = TrainConfig::from_toml(&text)
+                .map_err(|e| super::usage(format!("bad config {}: {e}", path.display())))?;
+            let out = a
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+            let text = format!(
+                "# command: {}\n# commit: {}\n{text}",
+                super::command_line(),
+                super::git_commit()
+            );
+            Trainer::new(cfg, &text, &out, lib)?
+        }
+        (None, None) => return Err(super::usage("give --config FILE or --resume DIR")),
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
+            .context("installing the Ctrl-C/SIGTERM handler")?;
+    }
+    let cfg = trainer.state.config.clone();
+    let total = cfg.iterations * cfg.intervals as u64;
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} eta {eta} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_position(trainer.state.total_iterations);
+    let quiet = a.quiet;
+    let log_every = cfg.log_every.max(1);
+    let outcome = trainer.run(&stop, &mut |p| {
+        let msg = format!(
+            "k {}/{} it {}/{} h1 {:.4} h2 {:.4} h3 {:.4} h4 {:.4} {:.0} samples/s",
+            p.interval + 1,
+            p.intervals,
+            p.iteration,
+            p.iterations,
+            p.losses[0],
+            p.losses[1],
+            p.losses[2],
+            p.losses[3],
+            p.samples_per_s
+        );
+        bar.set_position(p.total_iterations);
+        bar.set_message(msg.clone());
+        if quiet && p.iteration % log_every == 0 {
+            eprintln!("[{:.0} s] {msg}", p.wall_s);
+        }
+    })?;
+    bar.finish();
+    let s = &trainer.state;
+    match outcome {
+        TrainOutcome::Finished => println!(
+            "finished: {} iterations, {:.0} s of training; export with `gaitreach export --from {}`",
+            s.total_iterations,
+            s.wall_s,
+            trainer_dir(&a, &cfg).display()
+        ),
+        TrainOutcome::Stopped => println!(
+            "stopped at sub-interval {}, iteration {} ({:.0} s); checkpoint written, continue with `gaitreach train --resume {}`",
+            s.interval + 1,
+            s.iteration,
+            s.wall_s,
+            trainer_dir(&a, &cfg).display()
+        ),
+    }
+    Ok(())
+}
+
+fn trainer_dir(a: &Args, cfg: &TrainConfig) -> PathBuf {
+    a.resume
+        .clone()
+        .or_else(|| a.out.clone())
+        .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name))
+}

@@ -1,0 +1,183 @@
+//! The learned value function `V(t, x; β)`: a Seq2seq chain of sine networks (one per
+//! sub-interval of `[0, T]`, each anchored on the previous one's value at its start), its
+//! asset format, and a dedicated f32 inference kernel. Training lives in `train`
+//! (native only).
+
+mod arch;
+pub mod asset;
+mod kernel;
+pub mod network;
+pub mod quality;
+pub mod target_batch;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod train;
+
+pub use arch::{OutputForm, ValueArch};
+pub use asset::{AssetError, AssetMeta, Provenance, VALUE_SCHEMA};
+pub use kernel::NetF32;
+
+use crate::gait::Library;
+use crate::reach::{TARGET_RADIUS, TARGET_WEIGHTS, ValueFunction, ValueQuery};
+use target_batch::TargetCache;
+
+/// A trained value function ready for queries (plain f32 kernel over the trained weights).
+#[derive(Clone, Debug)]
+pub struct LearnedValue {
+    meta: AssetMeta,
+    nets: Vec<NetF32>,
+    target: TargetCache,
+}
+
+/// Value, time derivative and state gradient at one point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValueGrad {
+    pub value: f64,
+    /// `∂V/∂t`.
+    pub dv_dt: f64,
+    /// `∇ₓV`.
+    pub dv_dx: [f64; 4],
+}
+
+impl LearnedValue {
+    /// From an asset's metadata (`value.json` text) and weights (`value.bin`, burnpack
+    /// bytes of the network chain), with the embedded gait library as target.
+    pub fn from_bytes(meta_json: &str, weights: &[u8]) -> Result<Self, AssetError> {
+        let lib = Library::embedded().map_err(AssetError::Library)?;
+        Self::from_bytes_with_library(meta_json, weights, lib)
+    }
+
+    /// Like [`from_bytes`](Self::from_bytes) with a given gait library (it must span the
+    /// β range the networks were trained for).
+    pub fn from_bytes_with_library(
+        meta_json: &str,
+        weights: &[u8],
+        lib: Library,
+    ) -> Result<Self, AssetError> {
+        let meta = AssetMeta::parse(meta_json)?;
+        let (lo, hi) = lib.range();
+        let (alo, ahi) = meta.arch.beta_range;
+        if (lo - alo).abs() > 1e-9 || (hi - ahi).abs() > 1e-9 {
+            return Err(AssetError::Mismatch(format!(
+                "networks were trained for beta in [{alo}, {ahi}], the gait library spans [{lo}, {hi}]"
+            )));
+        }
+        let nets = asset::nets_from_record(&meta.arch, weights)?;
+        Ok(Self {
+            meta,
+            nets,
+            target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
+        })
+    }
+
+    /// From `value.json` and the `value.bin` beside it (same stem); `path` may name either.
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn from_path(path: &std::path::Path) -> Result<Self, AssetError> {
+        let json = path.with_extension("json");
+        let bin = path.with_extension("bin");
+        let read_err = |p: &std::path::Path, e: std::io::Error| {
+            AssetError::Io(format!("{}: {e}", p.display()))
+        };
+        let meta = std::fs::read_to_string(&json).map_err(|e| read_err(&json, e))?;
+        let weights = std::fs::read(&bin).map_err(|e| read_err(&bin, e))?;
+        Self::from_bytes(&meta, &weights)
+    }
+
+    pub fn meta(&self) -> &AssetMeta {
+        &self.meta
+    }
+
+    pub fn arch(&self) -> &ValueArch {
+        &self.meta.arch
+    }
+
+    /// The exact target `l(x; β)` the chain is anchored on.
+    pub fn target(&self) -> &TargetCache {
+        &self.target
+    }
+
+    /// `V(t, x; β)`; `None` when β is outside the library range.
+    pub fn try_value(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<f64> {
+        let l = self.target.value(x, beta).ok()?;
+        let arch = &self.meta.arch;
+        let k = arch.interval_of(t);
+        let mut v = l;
+        for j in 0..k {
+            let tj = arch.interval_start(j + 1);
+            let y = self.nets[j].forward(&arch.normalise(j, tj, x, beta));
+            v += arch.coeff(j, tj).0 * y as f64;
+        }
+        let t = t.clamp(0.0, arch.horizon);
+        let y = self.nets[k].forward(&arch.normalise(k, t, x, beta));
+        Some(v + arch.coeff(k, t).0 * y as f64)
+    }
+
+    /// `V`, `∂V/∂t` and `∇ₓV` at one point (exact derivatives of the chain, f32 inside);
+    /// `None` when β is outside the library range.
+    pub fn grad(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<ValueGrad> {
+        let (l, gl) = self.target.value_grad(x, beta).ok()?;
+        let arch = &self.meta.arch;
+        let (st, sx) = arch.input_scales();
+        let k = arch.interval_of(t);
+        let (mut v, mut g) = (l, gl);
+        for j in 0..k {
+            let tj = arch.interval_start(j + 1);
+            let (y, dz) = self.nets[j].forward_grad(&arch.normalise(j, tj, x, beta));
+            let c = arch.coeff(j, tj).0;
+            v += c * y as f64;
+            for i in 0..4 {
+                g[i] += c * dz[1 + i] as f64 * sx[i];
+            }
+        }
+        let t = t.clamp(0.0, arch.horizon);
+        let (y, dz) = self.nets[k].forward_grad(&arch.normalise(k, t, x, beta));
+        let (c, dc) = arch.coeff(k, t);
+        for i in 0..4 {
+            g[i] += c * dz[1 + i] as f64 * sx[i];
+        }
+        Some(ValueGrad {
+            value: v + c * y as f64,
+            dv_dt: dc * y as f64 + c * dz[0] as f64 * st,
+            dv_dx: g,
+        })
+    }
+
+    /// Smallest `t ∈ [0, T]` with `V(t, x; β) ≤ 0` (bisection on the non-increasing `V`),
+    /// `None` if `V(T) > 0` or β is out of range. `tol` is the time resolution (s).
+    pub fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol: f64) -> Option<f64> {
+        let horizon = self.meta.arch.horizon;
+        if self.try_value(horizon, x, beta)? > 0.0 {
+            return None;
+        }
+        if self.try_value(0.0, x, beta)? <= 0.0 {
+            return Some(0.0);
+        }
+        let (mut lo, mut hi) = (0.0, horizon);
+        while hi - lo > tol.max(1e-9) {
+            let mid = 0.5 * (lo + hi);
+            if self.try_value(mid, x, beta)? <= 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    }
+}
+
+impl ValueFunction for LearnedValue {
+    fn horizon(&self) -> f64 {
+        self.meta.arch.horizon
+    }
+
+    fn beta_range(&self) -> (f64, f64) {
+        self.meta.arch.beta_range
+    }
+
+    /// Out-of-range β gives `+∞` (never inside a BRT).
+    fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
+        queries
+            .iter()
+            .map(|q| self.try_value(q.t, &q.x, q.beta).unwrap_or(f64::INFINITY))
+            .collect()
+    }
+}

@@ -1,0 +1,149 @@
+//! Batch evaluation of the exact target `l(x; β)` and `∇l` with the blended orbits cached
+//! per `(bracket, length)`: the same samples, the same arithmetic and the same result as
+//! [`TargetFamily`](crate::reach::TargetFamily), without re-blending a sample per access.
+//! Far from the orbit the sorted-q1 bound prunes little, so the cost is a brute-force pass
+//! over a few hundred cached samples, which is what makes it fast.
+
+use std::collections::HashMap;
+use std::sync::{Arc, RwLock};
+
+use crate::gait::{Library, LibraryError};
+
+/// Structure-of-arrays orbit pair: blended sample `k` is `a[r][k] + w (b[r][k] - a[r][k])`.
+#[derive(Debug)]
+struct Blend {
+    a: [Vec<f64>; 4],
+    d: [Vec<f64>; 4],
+}
+
+/// Cached target evaluator (thread-safe; the cache fills lazily).
+#[derive(Debug)]
+pub struct TargetCache {
+    lib: Library,
+    weights: [f64; 4],
+    radius: f64,
+    /// Whether every library orbit has strictly decreasing `q1` (enables the pruned walk).
+    sorted: bool,
+    cache: RwLock<HashMap<(usize, usize, usize), Arc<Blend>>>,
+}
+
+impl Clone for TargetCache {
+    fn clone(&self) -> Self {
+        Self::new(self.lib.clone(), self.weights, self.radius)
+    }
+}
+
+impl TargetCache {
+    pub fn new(lib: Library, weights: [f64; 4], radius: f64) -> Self {
+        let sorted = lib
+            .records()
+            .iter()
+            .all(|g| g.orbit.windows(2).all(|p| p[1][0] < p[0][0]));
+        Self {
+            lib,
+            weights,
+            radius,
+            sorted,
+            cache: RwLock::new(HashMap::new()),
+        }
+    }
+
+    pub fn library(&self) -> &Library {
+        &self.lib
+    }
+
+    fn blend(&self, i: usize, j: usize, n: usize) -> Arc<Blend> {
+        if let Ok(c) = self.cache.read()
+            && let Some(b) = c.get(&(i, j, n))
+        {
+            return b.clone();
+        }
+        let mut a: [Vec<f64>; 4] = Default::default();
+        let mut d: [Vec<f64>; 4] = Default::default();
+        for k in 0..n {
+            // w = 0 and w = 1 give the two gaits' samples at the same phase.
+            let pa = self.lib.orbit_sample(i, j, 0.0, n, k);
+            let pb = self.lib.orbit_sample(i, j, 1.0, n, k);
+            for r in 0..4 {
+                a[r].push(pa[r]);
+                d[r].push(pb[r] - pa[r]);
+            }
+        }
+        let b = Arc::new(Blend { a, d });
+        if let Ok(mut c) = self.cache.write() {
+            c.insert((i, j, n), b.clone());
+        }
+        b
+    }
+
+    /// `l(x; β)`, `∇ₓl` (the gradient is zero exactly at a sample).
+    pub fn value_grad(&self, x: &[f64; 4], beta: f64) -> Result<(f64, [f64; 4]), LibraryError> {
+        let (i, j, w) = self.lib.bracket(beta)?;
+        let n = self.lib.orbit_len(i, j, w);
+        let bl = self.blend(i, j, n);
+        let wt = &self.weights;
+        let sample =
+            |k: usize| -> [f64; 4] { std::array::from_fn(|r| bl.a[r][k] + w * bl.d[r][k]) };
+        let dist2 = |s: &[f64; 4]| -> f64 { (0..4).map(|r| (wt[r] * (x[r] - s[r])).powi(2)).sum() };
+        // q1 decreases along the orbit: start at the first sample with q1 <= x[0] and walk
+        // outwards while the q1 gap alone cannot beat the best distance.
+        let (mut lo, mut hi) = (0usize, n);
+        if !self.sorted {
+            let best = (0..n)
+                .map(|k| (k, dist2(&sample(k))))
+                .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+            return Ok(self.finish(x, best, &sample(best.0)));
+        }
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if bl.a[0][mid] + w * bl.d[0][mid] > x[0] {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        let start = lo.min(n - 1);
+        let mut best = (start, dist2(&sample(start)));
+        let w1 = wt[0];
+        let mut k = start;
+        while k > 0 {
+            k -= 1;
+            let q1 = bl.a[0][k] + w * bl.d[0][k];
+            let gap = w1 * (q1 - x[0]);
+            if gap > 0.0 && gap * gap >= best.1 {
+                break;
+            }
+            let dd = dist2(&sample(k));
+            if dd < best.1 {
+                best = (k, dd);
+            }
+        }
+        for k in start + 1..n {
+            let q1 = bl.a[0][k] + w * bl.d[0][k];
+            let gap = w1 * (x[0] - q1);
+            if gap > 0.0 && gap * gap >= best.1 {
+                break;
+            }
+            let dd = dist2(&sample(k));
+            if dd < best.1 {
+                best = (k, dd);
+            }
+        }
+        Ok(self.finish(x, best, &sample(best.0)))
+    }
+
+    fn finish(&self, x: &[f64; 4], best: (usize, f64), s: &[f64; 4]) -> (f64, [f64; 4]) {
+        let wt = &self.weights;
+        let d = best.1.sqrt();
+        let g = if d > 0.0 {
+            std::array::from_fn(|r| wt[r] * wt[r] * (x[r] - s[r]) / d)
+        } else {
+            [0.0; 4]
+        };
+        (d - self.radius, g)
+    }
+
+    pub fn value(&self, x: &[f64; 4], beta: f64) -> Result<f64, LibraryError> {
+        Ok(self.value_grad(x, beta)?.0)
+    }
+}

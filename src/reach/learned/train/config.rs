@@ -1,0 +1,134 @@
+//! Training configuration (TOML, `configs/*.toml`), saved beside every checkpoint.
+
+use serde::{Deserialize, Serialize};
+
+use crate::reach::learned::{OutputForm, ValueArch};
+
+fn d_w0() -> f64 {
+    30.0
+}
+fn d_horizon() -> f64 {
+    0.5
+}
+fn d_intervals() -> usize {
+    4
+}
+fn d_one() -> f64 {
+    1.0
+}
+fn d_curriculum() -> f64 {
+    0.5
+}
+fn d_lr_final() -> f64 {
+    0.1
+}
+fn d_torque() -> f64 {
+    4.0
+}
+fn d_ckpt() -> u64 {
+    200
+}
+fn d_log() -> u64 {
+    20
+}
+fn d_eval() -> usize {
+    8192
+}
+
+/// One training run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Name (recorded in the asset).
+    pub name: String,
+    pub seed: u64,
+    pub width: usize,
+    /// Sine layers (the first takes the 6 inputs).
+    pub layers: usize,
+    pub form: OutputForm,
+    /// Output scale (value units for `deep_reach`, 1/s for `exact_boundary`).
+    pub scale: f64,
+    #[serde(default = "d_w0")]
+    pub w0: f64,
+    #[serde(default = "d_horizon")]
+    pub horizon: f64,
+    #[serde(default = "d_intervals")]
+    pub intervals: usize,
+    /// PDE samples per iteration (uniform over domain × β range × curriculum time).
+    pub batch: usize,
+    /// Switching-surface samples per iteration (loss h3).
+    pub reset_batch: usize,
+    /// Iterations per sub-interval.
+    pub iterations: u64,
+    /// Wall-time schedule instead: each sub-interval trains for this many seconds (0: use
+    /// `iterations`). For equal-wall-time budget studies; not bit-reproducible on resume.
+    #[serde(default)]
+    pub interval_wall_s: f64,
+    /// DeepReach form only: fraction of each sub-interval on the boundary loss alone.
+    #[serde(default)]
+    pub pretrain: f64,
+    /// Fraction of a sub-interval's iterations over which sampled time grows to the full
+    /// sub-interval.
+    #[serde(default = "d_curriculum")]
+    pub curriculum: f64,
+    /// Adam learning rate; cosine-decayed to `lr · lr_final` over each sub-interval.
+    pub lr: f64,
+    #[serde(default = "d_lr_final")]
+    pub lr_final: f64,
+    /// Loss weights λ1..λ4 (fixed).
+    #[serde(default = "d_one")]
+    pub lambda_h1: f64,
+    #[serde(default = "d_one")]
+    pub lambda_h2: f64,
+    #[serde(default = "d_one")]
+    pub lambda_h3: f64,
+    #[serde(default = "d_one")]
+    pub lambda_h4: f64,
+    /// Optional lower-bound term `max(-r - V, 0)` (V is a minimum of `l ≥ -r` over a
+    /// trajectory, so it never lies below `-r`); 0 (default) leaves the paper's h1–h4 alone.
+    #[serde(default)]
+    pub lambda_lower: f64,
+    /// Torque bound `|u| ≤ u_max` in the Hamiltonian.
+    #[serde(default = "d_torque")]
+    pub torque_max: f64,
+    #[serde(default = "d_ckpt")]
+    pub checkpoint_every: u64,
+    #[serde(default = "d_log")]
+    pub log_every: u64,
+    /// Fresh samples per sub-interval for the final loss residuals.
+    #[serde(default = "d_eval")]
+    pub eval_samples: usize,
+    /// Stop after this many seconds of wall time in total (0: no limit); a stopped run
+    /// checkpoints and can be resumed.
+    #[serde(default)]
+    pub max_wall_s: f64,
+}
+
+impl TrainConfig {
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let c: TrainConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if self.batch == 0 || self.iterations == 0 {
+            return Err("batch and iterations must be positive".into());
+        }
+        if !(0.0..1.0).contains(&self.pretrain) {
+            return Err("pretrain must be a fraction in [0, 1)".into());
+        }
+        if !(self.lr > 0.0) || !(0.0..=1.0).contains(&self.curriculum) {
+            return Err("lr must be positive and curriculum in [0, 1]".into());
+        }
+        self.arch((0.0, 1.0)).validate()
+    }
+
+    pub fn arch(&self, beta_range: (f64, f64)) -> ValueArch {
+        let mut a = ValueArch::new(self.width, self.layers, self.form, self.scale, beta_range);
+        a.w0 = self.w0;
+        a.horizon = self.horizon;
+        a.intervals = self.intervals;
+        a
+    }
+}

@@ -1,0 +1,570 @@
+//! Native training of the Seq2seq value chain: an explicit loop (sample → loss → one
+//! backward → Adam step) per sub-interval, time curriculum, atomic resumable checkpoints
+//! (weights, optimiser state, seeded RNG state, schedule position) and a JSONL loss log.
+
+mod config;
+pub mod losses;
+
+pub use config::TrainConfig;
+pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+use super::asset::{chain_from_record, chain_to_bytes};
+use super::network::{ChainModule, SineNet};
+use super::{OutputForm, ValueArch};
+use crate::gait::Library;
+use crate::reach::learned::target_batch::TargetCache;
+use crate::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
+use crate::walker::Params;
+
+/// The training device (plain; autodiff is layered on it): `flex`, or burn's ndarray with
+/// the `ndarray` cargo feature.
+pub fn base_device() -> Device {
+    #[cfg(feature = "ndarray")]
+    {
+        Device::ndarray()
+    }
+    #[cfg(not(feature = "ndarray"))]
+    {
+        Device::flex()
+    }
+}
+
+pub fn backend_name() -> &'static str {
+    if cfg!(feature = "ndarray") {
+        "ndarray"
+    } else {
+        "flex"
+    }
+}
+
+/// Where a run stands: saved in `checkpoint/state.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrainState {
+    pub config: TrainConfig,
+    pub arch: ValueArch,
+    /// Current sub-interval (== intervals when finished).
+    pub interval: usize,
+    /// Iterations done in the current sub-interval.
+    pub iteration: u64,
+    /// Iterations done in all.
+    pub total_iterations: u64,
+    pub wall_s: f64,
+    /// Wall time spent in the current sub-interval.
+    #[serde(default)]
+    pub interval_wall_s: f64,
+    pub rng: Pcg64,
+    /// Last logged losses.
+    pub last_losses: [f64; 4],
+}
+
+impl TrainState {
+    pub fn finished(&self) -> bool {
+        self.interval >= self.arch.intervals
+    }
+}
+
+/// What the progress callback sees.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub interval: usize,
+    pub intervals: usize,
+    pub iteration: u64,
+    pub iterations: u64,
+    pub total_iterations: u64,
+    pub total_planned: u64,
+    pub losses: [f64; 4],
+    pub samples_per_s: f64,
+    pub wall_s: f64,
+}
+
+/// How a call to [`train`] ended.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum TrainOutcome {
+    Finished,
+    /// Stopped by the stop flag or the wall-time limit; resumable.
+    Stopped,
+}
+
+pub struct Trainer {
+    pub state: TrainState,
+    frozen: Vec<SineNet>,
+    current: SineNet,
+    optim: ModuleOptimizer,
+    target: TargetCache,
+    params: Params,
+    device: Device,
+    out: PathBuf,
+}
+
+fn new_net(cfg: &TrainConfig, k: usize, device: &Device) -> SineNet {
+    SineNet::init(
+        cfg.width,
+        cfg.layers,
+        cfg.w0,
+        cfg.seed.wrapping_add(k as u64 * 7919),
+        device,
+    )
+}
+
+fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    let mut f =
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    Ok(())
+}
+
+impl Trainer {
+    /// A fresh run writing into `out`.
+    pub fn new(cfg: TrainConfig, config_text: &str, out: &Path, lib: Library) -> Result<Self> {
+        cfg.validate().map_err(anyhow::Error::msg)?;
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        atomic_write(&out.join("config.toml"), config_text.as_bytes())?;
+        let device = base_device().autodiff();
+        let arch = cfg.arch(lib.range());
+        let current = new_net(&cfg, 0, &device);
+        let state = TrainState {
+            rng: Pcg64::seed_from_u64(cfg.seed ^ 0x5eed_0f_7a11),
+            config: cfg,
+            arch,
+            interval: 0,
+            iteration: 0,
+            total_iterations: 0,
+            wall_s: 0.0,
+            interval_wall_s: 0.0,
+            last_losses: [0.0; 4],
+        };
+        let _ = std::fs::remove_file(out.join("losses.jsonl"));
+        Ok(Self {
+            state,
+            frozen: Vec::new(),
+            current,
+            optim: AdamConfig::new().init(),
+            params: lib.params(),
+            target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
+            device,
+            out: out.to_path_buf(),
+        })
+    }
+
+    /// Continues the run whose checkpoint is in `dir` (same schedule, same RNG stream).
+    pub fn resume(dir: &Path, lib: Library) -> Result<Self> {
+        let ck = checkpoint_dir(dir)?;
+        let text = std::fs::read_to_string(ck.join("state.json"))
+            .with_context(|| format!("reading {}", ck.join("state.json").display()))?;
+        let state: TrainState = serde_json::from_str(&text).context("checkpoint state.json")?;
+        let (lo, hi) = lib.range();
+        if (state.arch.beta_range.0 - lo).abs() > 1e-9
+            || (state.arch.beta_range.1 - hi).abs() > 1e-9
+        {
+            bail!("checkpoint was trained on another gait library (beta range differs)");
+        }
+        let weights = std::fs::read(ck.join("chain.bin")).context("checkpoint chain.bin")?;
+        let n_nets = (state.interval + 1).min(state.arch.intervals);
+        let mut arch_n = state.arch.clone();
+        arch_n.intervals = n_nets;
+        let chain = chain_from_record(&arch_n, &weights)?;
+        let device = base_device().autodiff();
+        let mut nets = chain.nets;
+        let (frozen, current) = if state.finished() {
+            let cur = nets.pop().context("empty chain")?;
+            nets.push(cur.clone());
+            (nets, cur)
+        } else {
+            let cur = nets.pop().context("empty chain")?;
+            (nets, cur)
+        };
+        let frozen: Vec<SineNet> = frozen
+            .into_iter()
+            .map(|n| n.to_device(&base_device()))
+            .collect();
+        let current = current.to_device(&device);
+        let mut optim = AdamConfig::new().init();
+        if let Ok(bytes) = std::fs::read(ck.join("optim.bin")) {
+            optim = optim
+                .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+                .context("checkpoint optim.bin")?;
+        }
+        // Drop log lines written after the checkpoint.
+        let log = dir.join("losses.jsonl");
+        if let Ok(text) = std::fs::read_to_string(&log) {
+            let keep: Vec<&str> = text
+                .lines()
+                .filter(|l| {
+                    serde_json::from_str::<serde_json::Value>(l)
+                        .ok()
+                        .and_then(|v| v.get("total_iter").and_then(|i| i.as_u64()))
+                        .is_some_and(|i| i <= state.total_iterations)
+                })
+                .collect();
+            atomic_write(
+                &log,
+                (keep.join("\n") + if keep.is_empty() { "" } else { "\n" }).as_bytes(),
+            )?;
+        }
+        Ok(Self {
+            state,
+            frozen,
+            current,
+            optim,
+            params: lib.params(),
+            target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
+            device,
+            out: dir.to_path_buf(),
+        })
+    }
+
+    /// The chain so far (frozen networks and the current one) on the plain device.
+    pub fn chain(&self) -> ChainModule {
+        let mut nets: Vec<SineNet> = self.frozen.clone();
+        if !self.state.finished() {
+            nets.push(self.current.valid());
+        }
+        ChainModule { nets }
+    }
+
+    /// Writes `checkpoint/` atomically (a complete temp directory, then renames).
+    pub fn checkpoint(&self) -> Result<()> {
+        let tmp = self.out.join("checkpoint.tmp");
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp)?;
+        let bytes = chain_to_bytes(self.chain())?;
+        std::fs::write(tmp.join("chain.bin"), bytes)?;
+        let ob = self
+            .optim
+            .into_bytes()
+            .map_err(|e| anyhow::anyhow!("optimiser record: {e:?}"))?;
+        std::fs::write(tmp.join("optim.bin"), ob.to_vec())?;
+        std::fs::write(
+            tmp.join("state.json"),
+            serde_json::to_string_pretty(&self.state)?,
+        )?;
+        let dst = self.out.join("checkpoint");
+        let old = self.out.join("checkpoint.old");
+        let _ = std::fs::remove_dir_all(&old);
+        if dst.exists() {
+            std::fs::rename(&dst, &old)?;
+        }
+        std::fs::rename(&tmp, &dst)?;
+        let _ = std::fs::remove_dir_all(&old);
+        Ok(())
+    }
+
+    fn weights(&self, boundary_only: bool) -> LossWeights {
+        let c = &self.state.config;
+        LossWeights {
+            h1: c.lambda_h1,
+            h2: c.lambda_h2,
+            h3: c.lambda_h3,
+            h4: c.lambda_h4,
+            torque_max: c.torque_max,
+            lower: c.lambda_lower,
+            lower_bound: -TARGET_RADIUS,
+            boundary_only,
+        }
+    }
+
+    /// Progress through the current sub-interval in [0, 1] (iterations, or wall time).
+    fn fraction(&self) -> f64 {
+        let c = &self.state.config;
+        let f = if c.interval_wall_s > 0.0 {
+            self.state.interval_wall_s / c.interval_wall_s
+        } else {
+            self.state.iteration as f64 / c.iterations as f64
+        };
+        f.clamp(0.0, 1.0)
+    }
+
+    fn pretrain(&self) -> f64 {
+        if self.state.arch.form == OutputForm::DeepReach {
+            self.state.config.pretrain
+        } else {
+            0.0
+        }
+    }
+
+    /// Sampled time span on the current sub-interval at its current progress.
+    fn tau(&self) -> f64 {
+        let c = &self.state.config;
+        let dt = self.state.arch.interval_len();
+        let start = self.pretrain();
+        let p = (self.fraction() - start).max(0.0) / (1.0 - start);
+        if c.curriculum <= 0.0 {
+            dt
+        } else {
+            dt * (p / c.curriculum).clamp(0.05, 1.0)
+        }
+    }
+
+    fn interval_done(&self) -> bool {
+        let c = &self.state.config;
+        if c.interval_wall_s > 0.0 {
+            self.state.interval_wall_s >= c.interval_wall_s
+        } else {
+            self.state.iteration >= c.iterations
+        }
+    }
+
+    fn lr(&self) -> f64 {
+        let c = &self.state.config;
+        let p = self.fraction();
+        let f = c.lr_final + (1.0 - c.lr_final) * 0.5 * (1.0 + (std::f64::consts::PI * p).cos());
+        c.lr * f
+    }
+
+    /// One training step on the current sub-interval; returns the loss terms.
+    pub fn step(&mut self) -> [f64; 4] {
+        let cfg = self.state.config.clone();
+        let k = self.state.interval;
+        let tau = self.tau();
+        let boundary_only = self.fraction() < self.pretrain();
+        let s = draw_samples(
+            &mut self.state.rng,
+            &self.state.arch,
+            &self.params,
+            k,
+            tau,
+            cfg.batch,
+            cfg.reset_batch,
+        );
+        let b = build_batch(
+            &s,
+            k,
+            &self.state.arch,
+            &self.target,
+            &self.params,
+            &self.frozen,
+            &base_device(),
+        );
+        let w = self.weights(boundary_only);
+        let terms = loss_terms(&self.current, &b, &self.state.arch, &w, &self.device);
+        let vals = [&terms.h1, &terms.h2, &terms.h3, &terms.h4].map(|t| scalar(t.clone()));
+        let grads = terms.total.backward();
+        let grads = GradientsParams::from_grads(grads, &self.current);
+        let lr = self.lr();
+        self.current = self.optim.step(lr, self.current.clone(), grads);
+        self.state.iteration += 1;
+        self.state.total_iterations += 1;
+        vals
+    }
+
+    /// Closes the current sub-interval: freeze its network, start the next.
+    fn advance_interval(&mut self) {
+        self.frozen.push(self.current.valid());
+        self.state.interval += 1;
+        self.state.iteration = 0;
+        self.state.interval_wall_s = 0.0;
+        if !self.state.finished() {
+            self.current = new_net(&self.state.config, self.state.interval, &self.device);
+            self.optim = AdamConfig::new().init();
+        }
+    }
+
+    fn log(&self, losses: [f64; 4], samples_per_s: f64) -> Result<()> {
+        let line = serde_json::json!({
+            "total_iter": self.state.total_iterations,
+            "interval": self.state.interval,
+            "iter": self.state.iteration,
+            "h1": losses[0], "h2": losses[1], "h3": losses[2], "h4": losses[3],
+            "lr": self.lr(),
+            "tau": self.tau(),
+            "samples_per_s": samples_per_s,
+            "wall_s": self.state.wall_s,
+        });
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.out.join("losses.jsonl"))?;
+        writeln!(f, "{line}")?;
+        Ok(())
+    }
+
+    /// Runs until the schedule is done, `stop` is set, or the wall limit is hit;
+    /// checkpoints every `checkpoint_every` iterations and on exit.
+    pub fn run(
+        &mut self,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<TrainOutcome> {
+        let cfg = self.state.config.clone();
+        let total_planned = cfg.iterations * cfg.intervals as u64;
+        let mut last = Instant::now();
+        let mut window = (Instant::now(), 0u64);
+        let mut sps = 0.0;
+        let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch) as f64;
+        while !self.state.finished() {
+            if stop.load(Ordering::SeqCst)
+                || (cfg.max_wall_s > 0.0 && self.state.wall_s >= cfg.max_wall_s)
+            {
+                self.checkpoint()?;
+                return Ok(TrainOutcome::Stopped);
+            }
+            let losses = self.step();
+            let now = Instant::now();
+            let dt = now.duration_since(last).as_secs_f64();
+            self.state.wall_s += dt;
+            self.state.interval_wall_s += dt;
+            last = now;
+            window.1 += 1;
+            let el = now.duration_since(window.0).as_secs_f64();
+            if el > 2.0 {
+                sps = window.1 as f64 * rows_per_iter / el;
+                window = (now, 0);
+            }
+            if losses.iter().any(|v| !v.is_finite()) {
+                bail!(
+                    "non-finite loss at iteration {} (sub-interval {}): {losses:?}",
+                    self.state.iteration,
+                    self.state.interval
+                );
+            }
+            self.state.last_losses = losses;
+            let done = self.interval_done();
+            if self.state.iteration % cfg.log_every == 0 || done {
+                self.log(losses, sps)?;
+            }
+            progress(&Progress {
+                interval: self.state.interval,
+                intervals: cfg.intervals,
+                iteration: self.state.iteration,
+                iterations: cfg.iterations,
+                total_iterations: self.state.total_iterations,
+                total_planned,
+                losses,
+                samples_per_s: sps,
+                wall_s: self.state.wall_s,
+            });
+            if done {
+                self.advance_interval();
+                self.checkpoint()?;
+            } else if self.state.iteration % cfg.checkpoint_every == 0 {
+                self.checkpoint()?;
+            }
+        }
+        self.checkpoint()?;
+        Ok(TrainOutcome::Finished)
+    }
+
+    /// Loss residuals of the finished chain on fresh samples (seeded apart from training),
+    /// per sub-interval over its full time span: `h1_k0`, ..., and their means `h1`, ...
+    pub fn residuals(&self, seed: u64) -> BTreeMap<String, f64> {
+        evaluate_residuals(
+            &self.frozen,
+            &self.state.arch,
+            &self.state.config,
+            &self.target,
+            &self.params,
+            seed,
+        )
+    }
+}
+
+fn scalar(t: Tensor<1>) -> f64 {
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .map(f64::from)
+        .unwrap_or(f64::NAN)
+}
+
+/// Loss residuals of a chain on fresh samples (plain device, no autodiff).
+pub fn evaluate_residuals(
+    nets: &[SineNet],
+    arch: &ValueArch,
+    cfg: &TrainConfig,
+    target: &TargetCache,
+    params: &Params,
+    seed: u64,
+) -> BTreeMap<String, f64> {
+    let device = base_device();
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let mut out = BTreeMap::new();
+    let names = ["h1", "h2", "h3", "h4"];
+    let mut sums = [0.0; 4];
+    let w = LossWeights {
+        h1: 1.0,
+        h2: 1.0,
+        h3: 1.0,
+        h4: 1.0,
+        torque_max: cfg.torque_max,
+        lower: 0.0,
+        lower_bound: -TARGET_RADIUS,
+        boundary_only: false,
+    };
+    let n = nets.len().min(arch.intervals);
+    for k in 0..n {
+        let s = draw_samples(
+            &mut rng,
+            arch,
+            params,
+            k,
+            arch.interval_len(),
+            cfg.eval_samples,
+            cfg.eval_samples / 4,
+        );
+        let b = build_batch(&s, k, arch, target, params, &nets[..k], &device);
+        let t = loss_terms(&nets[k], &b, arch, &w, &device);
+        let v = [t.h1, t.h2, t.h3, t.h4].map(scalar);
+        for (i, name) in names.iter().enumerate() {
+            out.insert(format!("{name}_k{k}"), v[i]);
+            sums[i] += v[i] / n as f64;
+        }
+    }
+    for (i, name) in names.iter().enumerate() {
+        out.insert(name.to_string(), sums[i]);
+    }
+    out
+}
+
+/// The checkpoint directory of a run (falls back to the previous one if a rename was cut).
+pub fn checkpoint_dir(run: &Path) -> Result<PathBuf> {
+    for name in ["checkpoint", "checkpoint.old"] {
+        let p = run.join(name);
+        if p.join("state.json").exists() && p.join("chain.bin").exists() {
+            return Ok(p);
+        }
+    }
+    bail!(
+        "no checkpoint in {} (expected {}/checkpoint/state.json)",
+        run.display(),
+        run.display()
+    )
+}
+
+/// State and chain of a finished run, for export.
+pub fn load_finished(run: &Path) -> Result<(TrainState, ChainModule)> {
+    let ck = checkpoint_dir(run)?;
+    let text = std::fs::read_to_string(ck.join("state.json"))?;
+    let state: TrainState = serde_json::from_str(&text).context("checkpoint state.json")?;
+    if !state.finished() {
+        bail!(
+            "run in {} is not finished (sub-interval {} of {}, iteration {}); resume it with `gaitreach train --resume {}`",
+            run.display(),
+            state.interval + 1,
+            state.arch.intervals,
+            state.iteration,
+            run.display()
+        );
+    }
+    let weights = std::fs::read(ck.join("chain.bin"))?;
+    let chain = chain_from_record(&state.arch, &weights)?;
+    Ok((state, chain))
+}
