@@ -32,7 +32,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Some(p) => {
             LearnedValue::from_path(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?
         }
-        None => return Err(super::usage("pass --value (no embedded asset yet)")),
+        None => LearnedValue::embedded()?,
     };
     let horizon = value.horizon();
     let (lo, hi) = value.beta_range();

@@ -3,14 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-use gaitreach::gait::Library;
-use gaitreach::reach::learned::asset::chain_to_bytes;
-use gaitreach::reach::learned::quality::quality;
-use gaitreach::reach::learned::target_batch::TargetCache;
-use gaitreach::reach::learned::train::{backend_name, evaluate_residuals, load_finished};
-use gaitreach::reach::learned::{AssetMeta, LearnedValue, Provenance};
-use gaitreach::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
+use gaitreach::reach::learned::train::export_run;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -29,76 +22,23 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let (state, chain) = load_finished(&a.from).map_err(|e| super::usage(format!("{e:#}")))?;
-    let lib = Library::embedded()?;
-    let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
-    let residuals = evaluate_residuals(
-        &chain.nets,
-        &state.arch,
-        &state.config,
-        &target,
-        &lib.params(),
-        0xe7a1,
-    );
-    let config_text = std::fs::read_to_string(a.from.join("config.toml")).unwrap_or_default();
-    let command = config_text
-        .lines()
-        .find_map(|l| l.strip_prefix("# command: "))
-        .unwrap_or("")
-        .to_string();
-    let commit = config_text
-        .lines()
-        .find_map(|l| l.strip_prefix("# commit: "))
-        .unwrap_or("")
-        .to_string();
-    let bytes = chain_to_bytes(chain)?;
-    let mut meta = AssetMeta::new(
-        state.arch.clone(),
-        Provenance {
-            command,
-            export_command: super::command_line(),
-            commit: if commit.is_empty() {
-                super::git_commit()
-            } else {
-                commit
-            },
-            config_name: state.config.name.clone(),
-            config: config_text,
-            iterations: state.total_iterations,
-            wall_s: state.wall_s,
-            backend: backend_name().to_string(),
-            final_losses: residuals,
-            quality: serde_json::Value::Null,
-            note: a.note.clone(),
-        },
-    );
-    // Score what we ship through the loader that reads it.
-    let value = LearnedValue::from_bytes(&serde_json::to_string(&meta)?, &bytes)
-        .context("the exported asset does not load")?;
-    let q = quality(&value, &lib, a.test_beta);
-    meta.provenance.quality = serde_json::to_value(&q)?;
-    std::fs::create_dir_all(&a.to)?;
-    let bin = a.to.join("value.bin");
-    let json = a.to.join("value.json");
-    for (path, data) in [
-        (&bin, bytes),
-        (&json, serde_json::to_string_pretty(&meta)?.into_bytes()),
-    ] {
-        let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, data).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    if !a.from.is_dir() {
+        return Err(super::usage(format!("--from {}: no such run directory", a.from.display())));
     }
+    let e = export_run(&a.from, &a.to, a.test_beta, &super::command_line(), &a.note)?;
+    let p = &e.meta.provenance;
     println!(
         "wrote {} and {}: {} iterations, {:.0} s training",
-        bin.display(),
-        json.display(),
-        state.total_iterations,
-        state.wall_s
+        e.bin.display(),
+        e.json.display(),
+        p.iterations,
+        p.wall_s
     );
     println!("residuals on fresh samples:");
-    for (k, v) in &meta.provenance.final_losses {
+    for (k, v) in &p.final_losses {
         println!("  {k}: {v:.5}");
     }
+    let q = &e.quality;
     println!(
         "(a) orbit samples inside BRT: {}/{} (max V(T) {:.4})",
         q.orbit_inside, q.orbit_samples, q.orbit_max_value

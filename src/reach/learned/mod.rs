@@ -38,7 +38,16 @@ pub struct ValueGrad {
     pub dv_dx: [f64; 4],
 }
 
+/// The shipped asset (see `assets/value.json` for how it was made).
+pub const EMBEDDED_VALUE_JSON: &str = include_str!("../../../assets/value.json");
+pub const EMBEDDED_VALUE_BIN: &[u8] = include_bytes!("../../../assets/value.bin");
+
 impl LearnedValue {
+    /// The value function shipped in `assets/value.{json,bin}`.
+    pub fn embedded() -> Result<Self, AssetError> {
+        Self::from_bytes(EMBEDDED_VALUE_JSON, EMBEDDED_VALUE_BIN)
+    }
+
     /// From an asset's metadata (`value.json` text) and weights (`value.bin`, burnpack
     /// bytes of the network chain), with the embedded gait library as target.
     pub fn from_bytes(meta_json: &str, weights: &[u8]) -> Result<Self, AssetError> {

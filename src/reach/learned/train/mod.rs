@@ -3,9 +3,11 @@
 //! (weights, optimiser state, seeded RNG state, schedule position) and a JSONL loss log.
 
 mod config;
+mod export;
 pub mod losses;
 
 pub use config::TrainConfig;
+pub use export::{Exported, export_run};
 pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
 
 use std::collections::BTreeMap;
@@ -194,7 +196,8 @@ impl Trainer {
             .into_iter()
             .map(|n| n.to_device(&base_device()))
             .collect();
-        let current = current.to_device(&device);
+        // `train` enables autodiff with gradient tracking (a plain `to_device` would not).
+        let current = current.set_require_grad(true).train();
         let mut optim = AdamConfig::new().init();
         if let Ok(bytes) = std::fs::read(ck.join("optim.bin")) {
             optim = optim
@@ -409,6 +412,12 @@ impl Trainer {
         let mut sps = 0.0;
         let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch) as f64;
         while !self.state.finished() {
+            if self.interval_done() {
+                // A checkpoint taken exactly at the end of a sub-interval.
+                self.advance_interval();
+                self.checkpoint()?;
+                continue;
+            }
             if stop.load(Ordering::SeqCst)
                 || (cfg.max_wall_s > 0.0 && self.state.wall_s >= cfg.max_wall_s)
             {

@@ -1,0 +1,76 @@
+//! Export of a finished run: the asset (`value.bin` + `value.json`) with provenance, loss
+//! residuals on fresh samples and the quality figures, scored through the loader that
+//! reads it.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use super::{backend_name, evaluate_residuals, load_finished};
+use crate::gait::Library;
+use crate::reach::learned::asset::chain_to_bytes;
+use crate::reach::learned::quality::{Quality, quality};
+use crate::reach::learned::target_batch::TargetCache;
+use crate::reach::learned::{AssetMeta, LearnedValue, Provenance};
+use crate::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
+
+/// What [`export_run`] wrote.
+pub struct Exported {
+    pub bin: PathBuf,
+    pub json: PathBuf,
+    pub meta: AssetMeta,
+    pub quality: Quality,
+    pub value: LearnedValue,
+}
+
+/// Writes `to/value.bin` and `to/value.json` from the finished run in `run`.
+pub fn export_run(run: &Path, to: &Path, test_beta: f64, export_command: &str, note: &str) -> Result<Exported> {
+    let (state, chain) = load_finished(run)?;
+    let lib = Library::embedded()?;
+    let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
+    let residuals = evaluate_residuals(&chain.nets, &state.arch, &state.config, &target, &lib.params(), 0xe7a1);
+    let config_text = std::fs::read_to_string(run.join("config.toml")).unwrap_or_default();
+    let header = |key: &str| {
+        config_text
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .unwrap_or("")
+            .to_string()
+    };
+    let bytes = chain_to_bytes(chain)?;
+    let mut meta = AssetMeta::new(
+        state.arch.clone(),
+        Provenance {
+            command: header("# command: "),
+            export_command: export_command.to_string(),
+            commit: header("# commit: "),
+            config_name: state.config.name.clone(),
+            config: config_text.clone(),
+            iterations: state.total_iterations,
+            wall_s: state.wall_s,
+            backend: backend_name().to_string(),
+            final_losses: residuals,
+            quality: serde_json::Value::Null,
+            note: note.to_string(),
+        },
+    );
+    let value = LearnedValue::from_bytes(&serde_json::to_string(&meta)?, &bytes)
+        .context("the exported asset does not load")?;
+    let q = quality(&value, &lib, test_beta);
+    meta.provenance.quality = serde_json::to_value(&q)?;
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    let bin = to.join("value.bin");
+    let json = to.join("value.json");
+    for (path, data) in [(&bin, bytes), (&json, serde_json::to_string_pretty(&meta)?.into_bytes())] {
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, data).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(Exported {
+        bin,
+        json,
+        meta,
+        quality: q,
+        value,
+    })
+}
