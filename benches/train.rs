@@ -11,14 +11,18 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use gaitreach::gait::Library;
-use gaitreach::reach::learned::OutputForm;
+use gaitreach::reach::ValueFunction;
 use gaitreach::reach::learned::target_batch::TargetCache;
 use gaitreach::reach::learned::train::{
     TrainConfig, Trainer, backend_name, base_device, build_batch, draw_samples,
 };
+use gaitreach::reach::learned::{LearnedValue, OutputForm};
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TARGET_RADIUS, TARGET_WEIGHTS, TargetFamily};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
+
+/// `l(x; β)` and `∇l` of one query.
+type TargetFn<'a> = dyn Fn(&[f64; 4], f64) -> (f64, [f64; 4]) + 'a;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -60,7 +64,7 @@ fn main() {
         })
         .collect();
     let cache = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
-    let rate = |f: &dyn Fn(&[f64; 4], f64) -> (f64, [f64; 4])| {
+    let rate = |f: &TargetFn| {
         let runs: Vec<f64> = (0..5)
             .map(|_| {
                 let t0 = Instant::now();
@@ -110,7 +114,32 @@ fn main() {
         median(runs)
     );
 
-    // 3. One full training step.
+    // 3. Inference of the shipped asset (f32 kernel): what a controller pays per query.
+    if let Ok(v) = LearnedValue::embedded() {
+        let xs: Vec<[f64; 4]> = qs.iter().take(20_000).map(|q| q.0).collect();
+        let t0 = Instant::now();
+        let mut acc = 0.0;
+        for x in &xs {
+            acc += v.value(black_box(0.5), x, 0.13);
+        }
+        let r_v = xs.len() as f64 / t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        for x in &xs {
+            acc += v
+                .grad(black_box(0.5), x, 0.13)
+                .map(|g| g.dv_dt)
+                .unwrap_or(0.0);
+        }
+        let r_g = xs.len() as f64 / t0.elapsed().as_secs_f64();
+        black_box(acc);
+        println!(
+            "LearnedValue (width {}, {} nets) at t = T: value {r_v:.0}/s, value+grad {r_g:.0}/s (one thread)",
+            v.arch().width,
+            v.arch().intervals
+        );
+    }
+
+    // 4. One full training step.
     println!();
     println!("| backend | form | width | step (ms) | samples/s |");
     println!("|---|---|---|---|---|");

@@ -26,12 +26,19 @@ fn tensor(z: &[[f32; 6]], device: &Device) -> Tensor<2> {
 }
 
 fn vec_of(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 data")
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .expect("f32 data")
 }
 
 fn kernel(net: &SineNet, w0: f64) -> NetF32 {
     NetF32 {
-        layers: net.layers.iter().map(|l| dense_from_linear(l).expect("layer")).collect(),
+        layers: net
+            .layers
+            .iter()
+            .map(|l| dense_from_linear(l).expect("layer"))
+            .collect(),
         out: dense_from_linear(&net.out).expect("out"),
         w0: w0 as f32,
     }
@@ -49,7 +56,10 @@ fn input_gradient_matches_finite_differences_and_autodiff() {
     let k = kernel(&net, 30.0);
     let h = 1e-3f32;
     for (i, zi) in z.iter().enumerate() {
-        assert!((k.forward(zi) - y[i]).abs() < 1e-5, "kernel forward differs from burn");
+        assert!(
+            (k.forward(zi) - y[i]).abs() < 1e-5,
+            "kernel forward differs from burn"
+        );
         let mut num = 0.0f64;
         let mut den = 0.0f64;
         for j in 0..6 {
@@ -61,7 +71,10 @@ fn input_gradient_matches_finite_differences_and_autodiff() {
             den += (dz[i * 6 + j] as f64).powi(2);
         }
         let rel = (num / den.max(1e-12)).sqrt();
-        assert!(rel <= 1e-3, "sample {i}: relative error {rel:e} vs finite differences");
+        assert!(
+            rel <= 1e-3,
+            "sample {i}: relative error {rel:e} vs finite differences"
+        );
     }
     // burn's first-order input gradient.
     let ad = device.clone().autodiff();
@@ -71,7 +84,10 @@ fn input_gradient_matches_finite_differences_and_autodiff() {
     let grads = out.backward();
     let g_ad = vec_of(zt.grad(&grads).expect("input gradient"));
     for (a, b) in g_ad.iter().zip(&dz) {
-        assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "autodiff {a} vs sweep {b}");
+        assert!(
+            (a - b).abs() <= 1e-4 * (1.0 + b.abs()),
+            "autodiff {a} vs sweep {b}"
+        );
     }
 }
 
@@ -89,17 +105,29 @@ fn kernel_matches_burn_forward_and_gradient() {
         assert!((k.forward(zi) - ky).abs() <= 1e-6);
         for j in 0..6 {
             let b = dz[i * 6 + j];
-            assert!((kg[j] - b).abs() <= 1e-5 * (1.0 + b.abs()), "grad {} vs burn {b}", kg[j]);
+            assert!(
+                (kg[j] - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                "grad {} vs burn {b}",
+                kg[j]
+            );
         }
     }
 }
 
 fn set_weight(net: &SineNet, layer: usize, idx: usize, delta: f32, device: &Device) -> SineNet {
     let mut n = net.clone();
-    let lin = if layer < n.layers.len() { &mut n.layers[layer] } else { &mut n.out };
+    let lin = if layer < n.layers.len() {
+        &mut n.layers[layer]
+    } else {
+        &mut n.out
+    };
     let w = lin.weight.val();
     let dims = w.dims();
-    let mut v = w.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32");
+    let mut v = w
+        .into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .expect("f32");
     v[idx] += delta;
     lin.weight = Param::from_tensor(Tensor::<2>::from_data(TensorData::new(v, dims), device));
     n
@@ -137,14 +165,25 @@ fn parameter_gradient_of_pde_loss_matches_finite_differences() {
         let grads = total.backward();
         let loss_of = |n: &SineNet| -> f64 {
             let t = loss_terms(n, &b, &arch, &w, &plain).total;
-            t.into_data().convert::<f64>().try_to_vec::<f64>().expect("f64")[0]
+            t.into_data()
+                .convert::<f64>()
+                .try_to_vec::<f64>()
+                .expect("f64")[0]
         };
         let h = 2e-3f32;
         let mut checked = 0;
         for (layer, idx) in [(0usize, 3usize), (0, 17), (1, 5), (1, 20), (2, 2), (2, 4)] {
-            let p = if layer < 2 { &net_ad.layers[layer] } else { &net_ad.out };
+            let p = if layer < 2 {
+                &net_ad.layers[layer]
+            } else {
+                &net_ad.out
+            };
             let g = p.weight.val().grad(&grads).expect("parameter gradient");
-            let g = g.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32")[idx] as f64;
+            let g = g
+                .into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .expect("f32")[idx] as f64;
             let fd = (loss_of(&set_weight(&net, layer, idx, h, &plain))
                 - loss_of(&set_weight(&net, layer, idx, -h, &plain)))
                 / (2.0 * h as f64);

@@ -7,8 +7,8 @@ use std::sync::atomic::AtomicBool;
 
 use gaitreach::gait::Library;
 use gaitreach::reach::ValueFunction;
-use gaitreach::reach::learned::train::{TrainConfig, TrainOutcome, Trainer, export_run};
 use gaitreach::reach::learned::asset::nets_from_chain;
+use gaitreach::reach::learned::train::{TrainConfig, TrainOutcome, Trainer, export_run};
 use gaitreach::reach::learned::{AssetError, LearnedValue};
 
 const TINY: &str = include_str!("../configs/tiny.toml");
@@ -33,7 +33,10 @@ fn tiny_training_exports_loads_and_answers() {
     assert!(run.join("losses.jsonl").exists() && run.join("config.toml").exists());
     let to = tmp("tiny-asset");
     let e = export_run(&run, &to, 0.13, "test", "tiny test asset").expect("export");
-    assert_eq!(e.meta.provenance.iterations, cfg.iterations * cfg.intervals as u64);
+    assert_eq!(
+        e.meta.provenance.iterations,
+        cfg.iterations * cfg.intervals as u64
+    );
     assert!(e.meta.provenance.final_losses.contains_key("h1_k3"));
     let v = LearnedValue::from_path(&to.join("value.json")).expect("load exported asset");
     assert_eq!(v.horizon(), 0.5);
@@ -44,19 +47,31 @@ fn tiny_training_exports_loads_and_answers() {
     for t in [0.0, 0.1, 0.125, 0.3, 0.5] {
         assert!(v.value(t, &x, 0.13).is_finite());
     }
-    assert_eq!(v.value(0.5, &x, 0.5), f64::INFINITY, "out-of-range β is never inside");
+    assert_eq!(
+        v.value(0.5, &x, 0.5),
+        f64::INFINITY,
+        "out-of-range β is never inside"
+    );
     // The chain's derivatives against central differences of its own values.
     let h = 1e-4;
     for t in [0.05, 0.2, 0.33, 0.45] {
         let g = v.grad(t, &x, 0.1).expect("grad");
         let fd_t = (v.value(t + h, &x, 0.1) - v.value(t - h, &x, 0.1)) / (2.0 * h);
-        assert!((fd_t - g.dv_dt).abs() <= 1e-2 * (1.0 + g.dv_dt.abs()), "dV/dt {} vs {fd_t}", g.dv_dt);
+        assert!(
+            (fd_t - g.dv_dt).abs() <= 1e-2 * (1.0 + g.dv_dt.abs()),
+            "dV/dt {} vs {fd_t}",
+            g.dv_dt
+        );
         for j in 0..4 {
             let (mut xp, mut xm) = (x, x);
             xp[j] += h;
             xm[j] -= h;
             let fd = (v.value(t, &xp, 0.1) - v.value(t, &xm, 0.1)) / (2.0 * h);
-            assert!((fd - g.dv_dx[j]).abs() <= 1e-2 * (1.0 + fd.abs()), "dV/dx{j} {} vs {fd}", g.dv_dx[j]);
+            assert!(
+                (fd - g.dv_dx[j]).abs() <= 1e-2 * (1.0 + fd.abs()),
+                "dV/dx{j} {} vs {fd}",
+                g.dv_dx[j]
+            );
         }
     }
     let _ = std::fs::remove_dir_all(&run);
@@ -95,8 +110,16 @@ fn resumed_run_continues_the_same_schedule() {
     let na = nets_from_chain(&arch, &full.chain()).expect("a");
     let nb = nets_from_chain(&arch, &resumed.chain()).expect("b");
     for (x, y) in na.iter().zip(&nb) {
-        for (la, lb) in x.layers.iter().chain([&x.out]).zip(y.layers.iter().chain([&y.out])) {
-            assert_eq!(la.w_t, lb.w_t, "resumed weights differ from the uninterrupted run");
+        for (la, lb) in x
+            .layers
+            .iter()
+            .chain([&x.out])
+            .zip(y.layers.iter().chain([&y.out]))
+        {
+            assert_eq!(
+                la.w_t, lb.w_t,
+                "resumed weights differ from the uninterrupted run"
+            );
             assert_eq!(la.b, lb.b);
         }
     }
@@ -110,22 +133,39 @@ fn bad_assets_are_errors_not_panics() {
     let cfg = TrainConfig::from_toml(TINY).expect("tiny config");
     let run = tmp("bad-run");
     let mut tr = Trainer::new(cfg, TINY, &run, lib).expect("trainer");
-    tr.run(&AtomicBool::new(false), &mut |_| {}).expect("training");
+    tr.run(&AtomicBool::new(false), &mut |_| {})
+        .expect("training");
     let to = tmp("bad-asset");
     let e = export_run(&run, &to, 0.13, "test", "").expect("export");
     let json = std::fs::read_to_string(&e.json).expect("json");
     let bin = std::fs::read(&e.bin).expect("bin");
     assert!(LearnedValue::from_bytes(&json, &bin).is_ok());
-    assert!(matches!(LearnedValue::from_bytes("{", &bin), Err(AssetError::Json(_))));
+    assert!(matches!(
+        LearnedValue::from_bytes("{", &bin),
+        Err(AssetError::Json(_))
+    ));
     let wrong_schema = json.replacen("\"schema\": 1", "\"schema\": 99", 1);
-    assert!(matches!(LearnedValue::from_bytes(&wrong_schema, &bin), Err(AssetError::Schema { found: 99 })));
+    assert!(matches!(
+        LearnedValue::from_bytes(&wrong_schema, &bin),
+        Err(AssetError::Schema { found: 99 })
+    ));
     assert!(LearnedValue::from_bytes(&json, b"not a burnpack").is_err());
     assert!(LearnedValue::from_bytes(&json, &bin[..bin.len() / 2]).is_err());
     let wider = json.replacen("\"width\": 16", "\"width\": 32", 1);
-    assert!(LearnedValue::from_bytes(&wider, &bin).is_err(), "width mismatch must be an error");
+    assert!(
+        LearnedValue::from_bytes(&wider, &bin).is_err(),
+        "width mismatch must be an error"
+    );
     let fewer = json.replacen("\"intervals\": 4", "\"intervals\": 3", 1);
-    assert!(LearnedValue::from_bytes(&fewer, &bin).is_err(), "interval mismatch must be an error");
-    let other_beta = json.replacen("\"beta_range\": [", "\"beta_range\": [0.01, 0.2], \"x\": [", 1);
+    assert!(
+        LearnedValue::from_bytes(&fewer, &bin).is_err(),
+        "interval mismatch must be an error"
+    );
+    let other_beta = json.replacen(
+        "\"beta_range\": [",
+        "\"beta_range\": [0.01, 0.2], \"x\": [",
+        1,
+    );
     assert!(LearnedValue::from_bytes(&other_beta, &bin).is_err());
     assert!(LearnedValue::from_path(&to.join("missing.json")).is_err());
     let _ = std::fs::remove_dir_all(&run);
@@ -147,5 +187,8 @@ fn embedded_asset_loads_and_is_anchored_on_the_target() {
         gaitreach::reach::learned::OutputForm::DeepReach => assert!((v0 - l).abs() < 0.5),
     }
     assert!(v.value(v.horizon(), &x, 0.13).is_finite());
-    assert!(v.time_to_reach(&x, 0.13, 1e-4).is_some(), "an orbit state is inside its own BRT");
+    assert!(
+        v.time_to_reach(&x, 0.13, 1e-4).is_some(),
+        "an orbit state is inside its own BRT"
+    );
 }

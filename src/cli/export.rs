@@ -23,7 +23,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     if !a.from.is_dir() {
-        return Err(super::usage(format!("--from {}: no such run directory", a.from.display())));
+        return Err(super::usage(format!(
+            "--from {}: no such run directory",
+            a.from.display()
+        )));
     }
     let e = export_run(&a.from, &a.to, a.test_beta, &super::command_line(), &a.note)?;
     let p = &e.meta.provenance;

@@ -115,16 +115,18 @@ impl ValueArch {
         if self.width == 0 || self.layers == 0 || self.intervals == 0 {
             return Err("width, layers and intervals must be positive".into());
         }
-        if !(self.horizon > 0.0 && self.horizon.is_finite()) {
+        if !self.horizon.is_finite() || self.horizon <= 0.0 {
             return Err(format!("horizon must be positive, got {}", self.horizon));
         }
-        if !(self.w0.is_finite() && self.scale.is_finite() && self.scale > 0.0) {
+        if !self.w0.is_finite() || !self.scale.is_finite() || self.scale <= 0.0 {
             return Err("w0 and scale must be finite, scale positive".into());
         }
-        if (0..4).any(|j| !(self.domain_hi[j] > self.domain_lo[j])) {
+        if (0..4).any(|j| {
+            self.domain_hi[j].partial_cmp(&self.domain_lo[j]) != Some(std::cmp::Ordering::Greater)
+        }) {
             return Err("empty state domain".into());
         }
-        if !(self.beta_range.1 > self.beta_range.0) {
+        if self.beta_range.1.partial_cmp(&self.beta_range.0) != Some(std::cmp::Ordering::Greater) {
             return Err("empty beta range".into());
         }
         Ok(())

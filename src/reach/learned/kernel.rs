@@ -25,10 +25,10 @@ impl NetF32 {
         a[..6].copy_from_slice(z);
         let mut n = 6;
         for l in &self.layers {
-            for o in 0..l.n_out {
+            for (o, out) in b.iter_mut().enumerate().take(l.n_out) {
                 let row = &l.w_t[o * l.n_in..(o + 1) * l.n_in];
                 let s = dot(row, &a[..n]) + l.b[o];
-                b[o] = (self.w0 * s).sin();
+                *out = (self.w0 * s).sin();
             }
             n = l.n_out;
             std::mem::swap(&mut a, &mut b);

@@ -118,7 +118,7 @@ impl TrainConfig {
         if !(0.0..1.0).contains(&self.pretrain) {
             return Err("pretrain must be a fraction in [0, 1)".into());
         }
-        if !(self.lr > 0.0) || !(0.0..=1.0).contains(&self.curriculum) {
+        if !self.lr.is_finite() || self.lr <= 0.0 || !(0.0..=1.0).contains(&self.curriculum) {
             return Err("lr must be positive and curriculum in [0, 1]".into());
         }
         self.arch((0.0, 1.0)).validate()

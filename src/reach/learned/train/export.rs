@@ -24,11 +24,24 @@ pub struct Exported {
 }
 
 /// Writes `to/value.bin` and `to/value.json` from the finished run in `run`.
-pub fn export_run(run: &Path, to: &Path, test_beta: f64, export_command: &str, note: &str) -> Result<Exported> {
+pub fn export_run(
+    run: &Path,
+    to: &Path,
+    test_beta: f64,
+    export_command: &str,
+    note: &str,
+) -> Result<Exported> {
     let (state, chain) = load_finished(run)?;
     let lib = Library::embedded()?;
     let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
-    let residuals = evaluate_residuals(&chain.nets, &state.arch, &state.config, &target, &lib.params(), 0xe7a1);
+    let residuals = evaluate_residuals(
+        &chain.nets,
+        &state.arch,
+        &state.config,
+        &target,
+        &lib.params(),
+        0xe7a1,
+    );
     let config_text = std::fs::read_to_string(run.join("config.toml")).unwrap_or_default();
     let header = |key: &str| {
         config_text
@@ -61,7 +74,10 @@ pub fn export_run(run: &Path, to: &Path, test_beta: f64, export_command: &str, n
     std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
     let bin = to.join("value.bin");
     let json = to.join("value.json");
-    for (path, data) in [(&bin, bytes), (&json, serde_json::to_string_pretty(&meta)?.into_bytes())] {
+    for (path, data) in [
+        (&bin, bytes),
+        (&json, serde_json::to_string_pretty(&meta)?.into_bytes()),
+    ] {
         let tmp = path.with_extension("tmp");
         std::fs::write(&tmp, data).with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;

@@ -156,8 +156,8 @@ pub fn anchors(
             .try_to_vec::<f32>()
             .unwrap_or_default();
         let c = arch.coeff(j, tj).0;
-        for i in 0..n {
-            a[i] += c * y.get(i).copied().unwrap_or(f32::NAN) as f64;
+        for (i, ai) in a.iter_mut().enumerate() {
+            *ai += c * y.get(i).copied().unwrap_or(f32::NAN) as f64;
         }
         for (i, g) in ga.iter_mut().enumerate() {
             for r in 0..4 {
@@ -213,11 +213,11 @@ pub fn build_batch(
         b.c.push(c as f32);
         b.dc.push(dc as f32);
     }
-    for i in 0..s.n_pde {
-        let x = State::from(s.xs[i]);
+    for (xi, gai) in s.xs.iter().zip(&ga).take(s.n_pde) {
+        let x = State::from(*xi);
         let (f0, g) = params.control_affine(&x);
-        let af0: f64 = (0..4).map(|r| ga[i][r] * f0[r]).sum();
-        let ag: f64 = (0..4).map(|r| ga[i][r] * g[r]).sum();
+        let af0: f64 = (0..4).map(|r| gai[r] * f0[r]).sum();
+        let ag: f64 = (0..4).map(|r| gai[r] * g[r]).sum();
         b.a_f0.push(af0 as f32);
         b.a_g.push(ag as f32);
         for r in 0..4 {

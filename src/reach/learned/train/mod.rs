@@ -142,7 +142,7 @@ impl Trainer {
         let arch = cfg.arch(lib.range());
         let current = new_net(&cfg, 0, &device);
         let state = TrainState {
-            rng: Pcg64::seed_from_u64(cfg.seed ^ 0x5eed_0f_7a11),
+            rng: Pcg64::seed_from_u64(cfg.seed ^ 0x005e_ed0f_7a11),
             config: cfg,
             arch,
             interval: 0,
@@ -445,7 +445,7 @@ impl Trainer {
             }
             self.state.last_losses = losses;
             let done = self.interval_done();
-            if self.state.iteration % cfg.log_every == 0 || done {
+            if self.state.iteration.is_multiple_of(cfg.log_every) || done {
                 self.log(losses, sps)?;
             }
             progress(&Progress {
@@ -462,7 +462,7 @@ impl Trainer {
             if done {
                 self.advance_interval();
                 self.checkpoint()?;
-            } else if self.state.iteration % cfg.checkpoint_every == 0 {
+            } else if self.state.iteration.is_multiple_of(cfg.checkpoint_every) {
                 self.checkpoint()?;
             }
         }
