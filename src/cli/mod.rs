@@ -3,10 +3,13 @@
 mod eval;
 mod brt_downsample;
 mod compare;
+mod brt;
+mod export;
 mod gaits;
 mod grid;
 mod parse;
 mod simulate;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -32,6 +35,12 @@ pub enum Command {
     Compare(compare::Args),
     /// Downsample a grid file (every k-th node per axis).
     BrtDownsample(brt_downsample::Args),
+    /// Train the learned value function V(t, x; β) (resumable).
+    Train(train::Args),
+    /// Export a finished training run as the shipped value asset.
+    Export(export::Args),
+    /// Query the value function: V, time-to-reach, BRT membership.
+    Brt(brt::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -59,6 +68,9 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Grid(a) => grid::run(a),
         Command::Compare(a) => compare::run(a),
         Command::BrtDownsample(a) => brt_downsample::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Export(a) => export::run(a),
+        Command::Brt(a) => brt::run(a),
     }
 }
 

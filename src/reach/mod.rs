@@ -6,6 +6,7 @@
 pub mod grid;
 mod target;
 
+pub mod learned;
 pub use target::{TARGET_RADIUS, TARGET_WEIGHTS, Target, TargetFamily};
 
 /// Lower corner of the reference state domain `(q1, q2, dq1, dq2)`.
