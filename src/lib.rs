@@ -1,6 +1,7 @@
 //! gaitreach: a hybrid compass-gait walker, its gait library, learned and grid-based
 //! Hamilton–Jacobi reachability, and the controllers and app built on them.
 
+pub mod app;
 pub mod control;
 pub mod gait;
 pub mod reach;

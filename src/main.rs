@@ -9,8 +9,7 @@ fn main() -> std::process::ExitCode {
     use clap::Parser;
     let args = cli::Cli::parse();
     let Some(cmd) = args.command else {
-        eprintln!("the visualizer is not built yet; see `gaitreach --help`");
-        return std::process::ExitCode::from(2);
+        return run_app();
     };
     match cli::run(cmd) {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -26,5 +25,31 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// Opens the desktop app on the embedded assets.
+#[cfg(not(target_arch = "wasm32"))]
+fn run_app() -> std::process::ExitCode {
+    use gaitreach::app::{GaitreachApp, default_config};
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("gaitreach")
+            .with_inner_size([1400.0, 900.0]),
+        ..Default::default()
+    };
+    let result = eframe::run_native(
+        "gaitreach",
+        options,
+        Box::new(|_cc| Ok(Box::new(GaitreachApp::new(default_config())))),
+    );
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: cannot open the window: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 #[cfg(target_arch = "wasm32")]
-fn main() {}
+fn main() {
+    gaitreach::app::web::start(gaitreach::app::default_config());
+}

@@ -1,0 +1,183 @@
+//! Asset loading: the embedded gait library at startup, and "Load weights…" (a path on
+//! native, a file upload on the web) through the registered [`WeightLoader`]. A file that
+//! fails to load leaves the running model as it was and shows why.
+
+use std::sync::Arc;
+
+use super::harness::SimHarness;
+use super::plugins::{ValueModel, WeightLoader};
+use super::synthetic::SyntheticValue;
+use super::{AppConfig, Live};
+use crate::gait::Library;
+
+/// Largest weights file accepted (bytes).
+pub const MAX_WEIGHTS_BYTES: usize = 64 * 1024 * 1024;
+
+/// Builds the live state from the embedded assets and the configuration.
+pub fn load_live(config: &AppConfig) -> Result<Live, String> {
+    let library = Library::embedded().map_err(|e| format!("embedded gait library: {e}"))?;
+    let library = Arc::new(library);
+    let (lo, hi) = library.range();
+    let beta = config.start_beta.clamp(lo, hi);
+    let mut harness = SimHarness::new(library, beta)?;
+    for (kind, factory) in &config.controllers {
+        harness.register_controller(*kind, factory.clone());
+    }
+    if config.value.is_some() {
+        harness.set_value_model(config.value.clone());
+    }
+    let kind = config
+        .start_controller
+        .unwrap_or_else(|| harness.default_kind());
+    harness.queue(super::Action::SelectController(kind));
+    harness.update(0.0);
+    Ok(Live {
+        harness,
+        view: Default::default(),
+        push: Default::default(),
+        slice: Default::default(),
+        phase: Default::default(),
+        controls: Default::default(),
+        weights: WeightsUi::new(config.weight_loader.clone()),
+        fixed_dt_s: config.fixed_dt_s,
+    })
+}
+
+/// Runs the loader on a file's bytes: size check, the loader, a sanity query.
+pub fn load_weights(
+    loader: Option<&WeightLoader>,
+    name: &str,
+    bytes: &[u8],
+    library: &Library,
+) -> Result<ValueModel, String> {
+    let Some(loader) = loader else {
+        return Err("this build has no weight loader yet".into());
+    };
+    if bytes.is_empty() {
+        return Err(format!("{name}: the file is empty"));
+    }
+    if bytes.len() > MAX_WEIGHTS_BYTES {
+        return Err(format!(
+            "{name}: {} bytes is more than the {} MB limit",
+            bytes.len(),
+            MAX_WEIGHTS_BYTES >> 20
+        ));
+    }
+    let model = loader(name, bytes).map_err(|e| format!("{name}: {e}"))?;
+    let t = model.function.horizon();
+    if !(t.is_finite() && t > 0.0) {
+        return Err(format!(
+            "{name}: the model's horizon {t} is not a positive number"
+        ));
+    }
+    let gait = library
+        .gait(library.range().0)
+        .map_err(|e| format!("{name}: {e}"))?;
+    let v = model.function.value(t, &gait.fixed_point.into(), gait.beta);
+    if !v.is_finite() {
+        return Err(format!(
+            "{name}: the model gives a non-finite value on a library gait"
+        ));
+    }
+    Ok(model)
+}
+
+/// The "Load weights…" section.
+pub struct WeightsUi {
+    loader: Option<WeightLoader>,
+    /// Native: the path typed.
+    pub path: String,
+    /// The outcome of the last attempt.
+    pub message: Option<(bool, String)>,
+    #[cfg(target_arch = "wasm32")]
+    pending: super::web::FileSlot,
+}
+
+impl WeightsUi {
+    pub fn new(loader: Option<WeightLoader>) -> Self {
+        Self {
+            loader,
+            path: String::new(),
+            message: None,
+            #[cfg(target_arch = "wasm32")]
+            pending: Default::default(),
+        }
+    }
+
+    /// Loads `bytes` named `name` into the harness, or records why not.
+    pub fn load_bytes(&mut self, h: &mut SimHarness, name: &str, bytes: &[u8]) {
+        match load_weights(self.loader.as_ref(), name, bytes, h.library()) {
+            Ok(model) => {
+                self.message = Some((true, format!("loaded {}", model.name)));
+                h.set_value_model(Some(model));
+            }
+            Err(e) => self.message = Some((false, format!("{e} — kept the running model"))),
+        }
+    }
+
+    /// Picks up a file the browser finished reading.
+    pub fn poll(&mut self, _h: &mut SimHarness) {
+        #[cfg(target_arch = "wasm32")]
+        let taken = self.pending.borrow_mut().take();
+        #[cfg(target_arch = "wasm32")]
+        if let Some((name, result)) = taken {
+            match result {
+                Ok(bytes) => self.load_bytes(_h, &name, &bytes),
+                Err(e) => self.message = Some((false, format!("{name}: {e}"))),
+            }
+        }
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
+        ui.heading("Value function");
+        match h.value_model() {
+            Some(vm) => ui.label(format!("{} (T = {:.2} s)", vm.name, vm.horizon())),
+            None => ui.colored_label(ui.visuals().warn_fg_color, "none loaded"),
+        };
+        #[cfg(not(target_arch = "wasm32"))]
+        ui.horizontal(|ui| {
+            ui.add(
+                egui::TextEdit::singleline(&mut self.path)
+                    .hint_text("path to weights")
+                    .desired_width(150.0),
+            );
+            if ui.button("Load weights…").clicked() {
+                let path = self.path.trim().to_string();
+                match std::fs::read(&path) {
+                    Ok(bytes) => self.load_bytes(h, &path, &bytes),
+                    Err(e) => {
+                        self.message = Some((
+                            false,
+                            format!("cannot read {path}: {e} — kept the running model"),
+                        ))
+                    }
+                }
+            }
+        });
+        #[cfg(target_arch = "wasm32")]
+        if ui.button("Load weights…").clicked() {
+            if let Err(e) = super::web::pick_file(self.pending.clone()) {
+                self.message = Some((false, e));
+            }
+        }
+        if let Some((ok, msg)) = &self.message {
+            let c = if *ok {
+                ui.visuals().text_color()
+            } else {
+                ui.visuals().error_fg_color
+            };
+            ui.colored_label(c, msg);
+        }
+        ui.collapsing("Developer", |ui| {
+            ui.weak("A synthetic V = l(x; β) − 0.4·t, not a reachability result: for trying the panels.");
+            if ui.button("Use synthetic value").clicked() {
+                let lib = (**h.library()).clone();
+                let vf = Arc::new(SyntheticValue::new(lib, 0.5, 0.4));
+                h.set_value_model(Some(ValueModel::new("synthetic l(x; β) − 0.4 t", vf)));
+            }
+            if h.value_model().is_some() && ui.button("Remove value function").clicked() {
+                h.set_value_model(None);
+            }
+        });
+    }
+}

@@ -1,0 +1,247 @@
+//! The BRT slice panel: a heat map of `V(T, ·; β)` over the q1–q2 plane at the current or
+//! the gait's velocities, the zero level set and the calibrated δ level as contours, the
+//! current state, the gait orbit projected. Computed by [`super::slice::SliceCache`] a
+//! budget of queries per frame, so the UI keeps its frame rate while it refines.
+
+use egui::{Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, TextureOptions, Vec2};
+
+use super::harness::SimHarness;
+use super::slice::{DEFAULT_BUDGET, LEVELS, SLICE_Q1, SLICE_Q2, SliceCache, SliceGrid, SliceSpec};
+
+/// Which velocities the slice holds fixed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Velocities {
+    /// The robot's current `(dq1, dq2)`.
+    Current,
+    /// The gait's post-impact fixed point (marked `*`).
+    Gait,
+}
+
+/// Which gait the slice is of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SliceBeta {
+    Desired,
+    Active,
+}
+
+pub struct BrtSlicePanel {
+    pub cache: SliceCache,
+    pub velocities: Velocities,
+    pub beta: SliceBeta,
+    /// Queries per frame.
+    pub budget: usize,
+    texture: Option<TextureHandle>,
+    /// `(level, spec)` of the grid in the texture.
+    texture_of: Option<(usize, SliceSpec)>,
+    idle: bool,
+}
+
+impl Default for BrtSlicePanel {
+    fn default() -> Self {
+        Self {
+            cache: SliceCache::default(),
+            velocities: Velocities::Gait,
+            beta: SliceBeta::Desired,
+            budget: DEFAULT_BUDGET,
+            texture: None,
+            texture_of: None,
+            idle: true,
+        }
+    }
+}
+
+/// Colour of a value: green shades inside (V <= 0), red shades outside, by `|V| / scale`.
+fn colour(v: f64, scale: f64) -> Color32 {
+    if !v.is_finite() {
+        return Color32::from_gray(60);
+    }
+    let s = (v.abs() / scale).clamp(0.0, 1.0) as f32;
+    let lerp = |a: u8, b: u8| (a as f32 + (b as f32 - a as f32) * s) as u8;
+    if v <= 0.0 {
+        Color32::from_rgb(lerp(120, 10), lerp(210, 90), lerp(130, 40))
+    } else {
+        Color32::from_rgb(lerp(220, 90), lerp(140, 15), lerp(120, 20))
+    }
+}
+
+impl BrtSlicePanel {
+    /// Nothing left to refine (no repaint needed on its account).
+    pub fn is_idle(&self) -> bool {
+        self.idle
+    }
+
+    /// The spec for the harness's current state, or `None` without a value model.
+    pub fn spec_for(&self, h: &mut SimHarness) -> Option<SliceSpec> {
+        let vm = h.value_model()?.clone();
+        let beta = match self.beta {
+            SliceBeta::Desired => h.desired_beta(),
+            SliceBeta::Active => h.active_beta(),
+        };
+        let x = h.state();
+        let velocities = match self.velocities {
+            Velocities::Current => [x[2], x[3]],
+            Velocities::Gait => {
+                let fp = h.library().gait(beta).ok()?.fixed_point;
+                [fp[2], fp[3]]
+            }
+        };
+        if !velocities.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(SliceSpec {
+            beta,
+            velocities,
+            t: vm.horizon(),
+            q1: SLICE_Q1,
+            q2: SLICE_Q2,
+            delta: vm.delta(beta),
+            model_generation: h.value_generation(),
+        })
+    }
+
+    /// Requests the current slice and refines it by one budget (no drawing).
+    pub fn step(&mut self, h: &mut SimHarness) {
+        let Some(spec) = self.spec_for(h) else {
+            self.cache.clear();
+            self.idle = true;
+            return;
+        };
+        self.cache.request(spec);
+        if let Some(vm) = h.value_model() {
+            self.cache.refine(vm.function.as_ref(), self.budget);
+        }
+        self.idle = self.cache.is_finished();
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
+        ui.heading("BRT slice V(T, q1, q2; β)");
+        ui.horizontal(|ui| {
+            ui.selectable_value(&mut self.velocities, Velocities::Gait, "gait velocities");
+            ui.selectable_value(
+                &mut self.velocities,
+                Velocities::Current,
+                "current velocities",
+            );
+        });
+        ui.horizontal(|ui| {
+            ui.label("β from");
+            ui.selectable_value(&mut self.beta, SliceBeta::Desired, "slider β*");
+            ui.selectable_value(&mut self.beta, SliceBeta::Active, "active gait");
+        });
+        if h.value_model().is_none() {
+            self.cache.clear();
+            self.idle = true;
+            ui.add_space(8.0);
+            ui.label(
+                egui::RichText::new(
+                    "No value function loaded: BRT slices, V, TTR and the push preview need one.\n\
+                     Use “Load weights…” in the left panel.",
+                )
+                .color(ui.visuals().warn_fg_color),
+            );
+            return;
+        }
+        self.step(h);
+        let Some(grid) = self.cache.shown().cloned() else {
+            ui.label("computing…");
+            return;
+        };
+        self.upload(ui.ctx(), &grid);
+        let side = ui
+            .available_width()
+            .min(ui.available_height() - 40.0)
+            .max(120.0);
+        let (rect, _) = ui.allocate_exact_size(Vec2::splat(side), Sense::hover());
+        let painter = ui.painter_at(rect);
+        if let Some(tex) = &self.texture {
+            painter.image(
+                tex.id(),
+                rect,
+                Rect::from_min_max(Pos2::new(0.0, 0.0), Pos2::new(1.0, 1.0)),
+                Color32::WHITE,
+            );
+        }
+        let spec = grid.spec;
+        let to_screen = |q: [f64; 2]| {
+            let u = ((q[0] - spec.q1.0) / (spec.q1.1 - spec.q1.0)) as f32;
+            let v = ((q[1] - spec.q2.0) / (spec.q2.1 - spec.q2.0)) as f32;
+            Pos2::new(
+                rect.left() + u * rect.width(),
+                rect.bottom() - v * rect.height(),
+            )
+        };
+        for seg in grid.contour(0.0) {
+            painter.line_segment(
+                [to_screen(seg[0]), to_screen(seg[1])],
+                Stroke::new(2.0, Color32::WHITE),
+            );
+        }
+        if spec.delta != 0.0 {
+            for seg in grid.contour(spec.delta) {
+                painter.line_segment(
+                    [to_screen(seg[0]), to_screen(seg[1])],
+                    Stroke::new(1.5, Color32::from_rgb(250, 220, 70)),
+                );
+            }
+        }
+        if let Some(g) = h.gait(spec.beta) {
+            let pts: Vec<Pos2> = g.orbit.iter().map(|s| to_screen([s[0], s[1]])).collect();
+            painter.line(pts, Stroke::new(1.5, Color32::from_rgb(80, 160, 255)));
+            if self.velocities == Velocities::Gait {
+                let fp = g.fixed_point;
+                painter.text(
+                    to_screen([fp[0], fp[1]]),
+                    egui::Align2::CENTER_CENTER,
+                    "*",
+                    egui::FontId::proportional(22.0),
+                    Color32::WHITE,
+                );
+            }
+        }
+        let x = h.state();
+        if x.iter().all(|v| v.is_finite()) {
+            let p = to_screen([x[0], x[1]]);
+            if rect.expand(4.0).contains(p) {
+                painter.circle_stroke(p, 5.0, Stroke::new(2.0, Color32::BLACK));
+                painter.circle_filled(p, 3.0, Color32::from_rgb(255, 240, 0));
+            }
+        }
+        let n = LEVELS[grid.level];
+        let status = if self.cache.is_finished() {
+            format!("{n}×{n}, done")
+        } else {
+            format!("{n}×{n}, refining {:.0} %", 100.0 * self.cache.progress())
+        };
+        ui.label(format!(
+            "q1 in [{:.1}, {:.1}] (across), q2 in [{:.1}, {:.1}] (up); β = {:.4}, dq = ({:+.2}, {:+.2}); {status}",
+            spec.q1.0, spec.q1.1, spec.q2.0, spec.q2.1, spec.beta, spec.velocities[0], spec.velocities[1]
+        ));
+        ui.label("white: V = 0 (BRT edge), yellow: V = δ, blue: gait orbit, dot: state");
+    }
+
+    fn upload(&mut self, ctx: &egui::Context, grid: &SliceGrid) {
+        if self.texture_of == Some((grid.level, grid.spec)) && self.texture.is_some() {
+            return;
+        }
+        let scale = grid
+            .range()
+            .map(|(lo, hi)| lo.abs().max(hi.abs()).max(1e-6))
+            .unwrap_or(1.0);
+        let n = grid.n;
+        // Row 0 of the image is the top: the largest q2.
+        let pixels: Vec<Color32> = (0..n * n)
+            .map(|k| {
+                let (i, row) = (k % n, k / n);
+                colour(grid.values[(n - 1 - row) * n + i], scale)
+            })
+            .collect();
+        let image = ColorImage::new([n, n], pixels);
+        match &mut self.texture {
+            Some(t) => t.set(image, TextureOptions::NEAREST),
+            None => {
+                self.texture = Some(ctx.load_texture("brt-slice", image, TextureOptions::NEAREST))
+            }
+        }
+        self.texture_of = Some((grid.level, grid.spec));
+    }
+}

@@ -1,0 +1,186 @@
+//! Play / pause / step / reset, speed, the controller selector, the gait slider β*, the
+//! scenario presets, keyboard shortcuts and the state readout.
+
+use egui::Key;
+
+use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness};
+use super::plugins::ControllerKind;
+use super::scenario::Scenario;
+
+/// Keyboard shortcuts (ignored while a text field has focus).
+pub const SHORTCUTS: &str = "Space play/pause · S step · R reset · +/− speed · Left/Right β*";
+
+#[derive(Clone, Debug, Default)]
+pub struct ControlsPanel;
+
+/// Applies the keyboard shortcuts.
+pub fn keyboard(ui: &egui::Ui, h: &mut SimHarness) {
+    if ui.ctx().egui_wants_keyboard_input() {
+        return;
+    }
+    let (lo, hi) = h.library().range();
+    let step = (hi - lo) / 20.0;
+    ui.input(|i| {
+        let mut actions = Vec::new();
+        if i.key_pressed(Key::Space) {
+            actions.push(Action::TogglePlay);
+        }
+        if i.key_pressed(Key::S) {
+            actions.push(Action::Step);
+        }
+        if i.key_pressed(Key::R) {
+            actions.push(Action::Reset);
+        }
+        if i.key_pressed(Key::Plus) || i.key_pressed(Key::Equals) {
+            actions.push(Action::SetSpeed(h.speed() * 1.5));
+        }
+        if i.key_pressed(Key::Minus) {
+            actions.push(Action::SetSpeed(h.speed() / 1.5));
+        }
+        if i.key_pressed(Key::ArrowRight) {
+            actions.push(Action::SetDesiredBeta(h.desired_beta() + step));
+        }
+        if i.key_pressed(Key::ArrowLeft) {
+            actions.push(Action::SetDesiredBeta(h.desired_beta() - step));
+        }
+        actions
+    })
+    .into_iter()
+    .for_each(|a| h.queue(a));
+}
+
+impl ControlsPanel {
+    pub fn toolbar_ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
+        ui.horizontal_wrapped(|ui| {
+            ui.strong("gaitreach");
+            ui.separator();
+            let playing = h.mode() == RunMode::Running;
+            if ui.button(if playing { "Pause" } else { "Play" }).clicked() {
+                h.queue(if playing { Action::Pause } else { Action::Play });
+            }
+            if ui.button("Step").clicked() {
+                h.queue(Action::Step);
+            }
+            if ui.button("Reset").clicked() {
+                h.queue(Action::Reset);
+            }
+            ui.separator();
+            let mut speed = h.speed();
+            let r = ui.add(
+                egui::Slider::new(&mut speed, SPEED_RANGE.0..=SPEED_RANGE.1)
+                    .logarithmic(true)
+                    .text("speed ×"),
+            );
+            if r.changed() {
+                h.queue(Action::SetSpeed(speed));
+            }
+            ui.separator();
+            let current = h.controller_kind();
+            egui::ComboBox::from_label("controller")
+                .selected_text(current.label())
+                .show_ui(ui, |ui| {
+                    for kind in ControllerKind::ALL {
+                        let available = h.is_available(kind);
+                        let text = if available {
+                            kind.label().to_string()
+                        } else {
+                            format!("{} (not available)", kind.label())
+                        };
+                        let r = ui.add_enabled(
+                            available,
+                            egui::Button::selectable(kind == current, text),
+                        );
+                        if r.clicked() {
+                            h.queue(Action::SelectController(kind));
+                        }
+                    }
+                });
+            ui.separator();
+            ui.weak(SHORTCUTS);
+        });
+    }
+
+    pub fn side_ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
+        ui.heading("Gait");
+        let (lo, hi) = h.library().range();
+        let mut beta = h.desired_beta();
+        let r = ui.add(
+            egui::Slider::new(&mut beta, lo..=hi)
+                .text("β* (rad)")
+                .fixed_decimals(4),
+        );
+        if r.changed() {
+            h.queue(Action::SetDesiredBeta(beta));
+        }
+        ui.label(format!("active β = {:.4}", h.active_beta()));
+        if let Some(d) = h.last_decision() {
+            if d.none_feasible {
+                ui.colored_label(
+                    ui.visuals().error_fg_color,
+                    "B_feas empty: stability not ensured",
+                );
+            } else if d.refused {
+                ui.colored_label(
+                    ui.visuals().warn_fg_color,
+                    format!(
+                        "β* {:.4} refused (infeasible), picked {:.4}",
+                        d.desired, d.selected
+                    ),
+                );
+            }
+        }
+        if h.controller_kind() == ControllerKind::Pi0 {
+            ui.weak("π0 takes β* at the next foot strike, without a feasibility check.");
+        }
+        if ui.button("Reset on β*").clicked() {
+            h.queue(Action::ResetAt(h.desired_beta()));
+        }
+
+        ui.separator();
+        ui.heading("Scenarios (paper)");
+        for (s, label) in Scenario::presets() {
+            let running = h.scenario().map(|r| r.scenario) == Some(s);
+            if ui.add(egui::Button::selectable(running, label)).clicked() {
+                h.queue(Action::StartScenario(s));
+            }
+        }
+        if h.scenario().is_some() && ui.button("Stop scenario").clicked() {
+            h.queue(Action::StopScenario);
+        }
+
+        ui.separator();
+        ui.heading("State");
+        let x = h.state();
+        egui::Grid::new("state").num_columns(2).show(ui, |ui| {
+            for (name, v) in ["q1", "q2", "dq1", "dq2"].iter().zip(x.iter()) {
+                ui.label(*name);
+                ui.monospace(format!("{v:+.4}"));
+                ui.end_row();
+            }
+            ui.label("u (N m)");
+            ui.monospace(format!("{:+.3}", h.last_torque()));
+            ui.end_row();
+            ui.label("steps");
+            ui.monospace(format!("{}", h.sim().steps));
+            ui.end_row();
+            ui.label("pushes");
+            ui.monospace(format!("{}", h.pushes_applied()));
+            ui.end_row();
+            if let Some(s) = h.history().back() {
+                ui.label("V(T, x; β)");
+                ui.monospace(s.value.map_or("—".into(), |v| format!("{v:+.3}")));
+                ui.end_row();
+                ui.label("TTR (s)");
+                ui.monospace(s.ttr.map_or("—".into(), |v| format!("{v:.3}")));
+                ui.end_row();
+            }
+        });
+        if let Some(p) = h.last_push() {
+            ui.weak(format!(
+                "last push at t = {:.2} s: Δdq = ({:+.3}, {:+.3}) rad/s",
+                p.t, p.ddq[0], p.ddq[1]
+            ));
+        }
+        ui.weak("Drag from the hip or a leg to push; release to apply.");
+    }
+}

@@ -1,0 +1,256 @@
+//! The interactive visualizer (eframe, native and web): a headless [`SimHarness`] that owns
+//! the simulation, and one file per panel that reads it and queues [`Action`]s.
+//!
+//! Plug-in points for the value function, OSP, gait switching and the weight loader are in
+//! [`plugins`]; pass them through [`AppConfig`].
+
+pub mod assets;
+pub mod brt_slice;
+pub mod controls;
+pub mod harness;
+pub mod phase;
+pub mod plugins;
+pub mod push;
+pub mod scenario;
+pub mod slice;
+pub mod synthetic;
+pub mod walker_view;
+#[cfg(target_arch = "wasm32")]
+pub mod web;
+
+use std::collections::VecDeque;
+
+pub use harness::{Action, PushPreview, PushRecord, PushSpec, RunMode, Sample, SimHarness};
+pub use plugins::{
+    Calibration, ControllerFactory, ControllerKind, ControllerSetup, LiveController, Pi0Live,
+    SharedValue, SwitchDecision, ValueModel, WeightLoader,
+};
+pub use scenario::Scenario;
+pub use synthetic::SyntheticValue;
+
+/// The gait the app starts on (the paper's evaluation gait).
+pub const START_BETA: f64 = 0.13;
+
+/// What the app starts with: the wiring the lead fills in.
+#[derive(Clone)]
+pub struct AppConfig {
+    /// Gait to start walking on.
+    pub start_beta: f64,
+    /// The value model shown and used from the start (the embedded learned weights).
+    pub value: Option<ValueModel>,
+    /// Extra controllers (OSP, OSP + switching); π0 is always there.
+    pub controllers: Vec<(ControllerKind, ControllerFactory)>,
+    /// The controller to start with; `None`: the preferred available one.
+    pub start_controller: Option<ControllerKind>,
+    /// Turns a weights file into a value model for "Load weights…".
+    pub weight_loader: Option<WeightLoader>,
+    /// A fixed simulated frame time (tests); `None`: the real frame time.
+    pub fixed_dt_s: Option<f64>,
+}
+
+impl Default for AppConfig {
+    fn default() -> Self {
+        Self {
+            start_beta: START_BETA,
+            value: None,
+            controllers: Vec::new(),
+            start_controller: None,
+            weight_loader: None,
+            fixed_dt_s: None,
+        }
+    }
+}
+
+/// Everything the running app holds.
+pub struct Live {
+    pub harness: SimHarness,
+    pub view: walker_view::WalkerView,
+    pub push: push::PushTool,
+    pub slice: brt_slice::BrtSlicePanel,
+    pub phase: phase::PhasePanel,
+    pub controls: controls::ControlsPanel,
+    pub weights: assets::WeightsUi,
+    pub fixed_dt_s: Option<f64>,
+}
+
+enum Stage {
+    /// The first frame shows the loading screen; loading happens on the next.
+    Loading {
+        frames: u32,
+    },
+    Ready(Box<Live>),
+    Failed(String),
+}
+
+/// The app: a loading screen, the live view, or an error page.
+pub struct GaitreachApp {
+    config: AppConfig,
+    stage: Stage,
+    /// Frames shown so far.
+    pub frames: u64,
+    /// CPU time of recent frames (s), as eframe reports it.
+    pub cpu_times_s: VecDeque<f32>,
+}
+
+impl GaitreachApp {
+    pub fn new(config: AppConfig) -> Self {
+        Self {
+            config,
+            stage: Stage::Loading { frames: 0 },
+            frames: 0,
+            cpu_times_s: VecDeque::new(),
+        }
+    }
+
+    /// The live state once loaded.
+    pub fn live(&self) -> Option<&Live> {
+        match &self.stage {
+            Stage::Ready(l) => Some(l),
+            _ => None,
+        }
+    }
+
+    pub fn live_mut(&mut self) -> Option<&mut Live> {
+        match &mut self.stage {
+            Stage::Ready(l) => Some(l),
+            _ => None,
+        }
+    }
+
+    /// The startup error, if loading failed.
+    pub fn error(&self) -> Option<&str> {
+        match &self.stage {
+            Stage::Failed(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// Records a frame's CPU time (s) for the performance readout.
+    pub fn record_cpu_time(&mut self, s: f32) {
+        self.cpu_times_s.push_back(s);
+        while self.cpu_times_s.len() > 600 {
+            self.cpu_times_s.pop_front();
+        }
+    }
+
+    /// Median and 95th percentile of the recorded frame CPU times (ms).
+    pub fn cpu_time_stats_ms(&self) -> Option<(f64, f64)> {
+        if self.cpu_times_s.is_empty() {
+            return None;
+        }
+        let mut v: Vec<f64> = self.cpu_times_s.iter().map(|s| *s as f64 * 1e3).collect();
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        Some((at(0.5), at(0.95)))
+    }
+
+    /// Draws one frame into `ui` (the whole window).
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        self.frames += 1;
+        match &mut self.stage {
+            Stage::Loading { frames } => {
+                *frames += 1;
+                loading_screen(ui);
+                if *frames >= 2 {
+                    self.stage = match assets::load_live(&self.config) {
+                        Ok(live) => Stage::Ready(Box::new(live)),
+                        Err(e) => Stage::Failed(e),
+                    };
+                }
+                ui.ctx().request_repaint();
+            }
+            Stage::Failed(msg) => {
+                if error_page(ui, msg) {
+                    self.stage = Stage::Loading { frames: 0 };
+                }
+            }
+            Stage::Ready(live) => live.show(ui),
+        }
+    }
+}
+
+impl eframe::App for GaitreachApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some(s) = frame.info().cpu_usage {
+            self.record_cpu_time(s);
+        }
+        self.show(ui);
+        #[cfg(target_arch = "wasm32")]
+        web::report_status(self);
+    }
+}
+
+fn loading_screen(ui: &mut egui::Ui) {
+    egui::CentralPanel::default().show(ui, |ui| {
+        ui.centered_and_justified(|ui| {
+            ui.heading("gaitreach — loading the gait library…");
+        });
+    });
+}
+
+/// A readable error page. Returns whether the user asked to retry.
+fn error_page(ui: &mut egui::Ui, msg: &str) -> bool {
+    let mut retry = false;
+    egui::CentralPanel::default().show(ui, |ui| {
+        ui.vertical_centered(|ui| {
+            ui.add_space(40.0);
+            ui.heading("gaitreach could not start");
+            ui.add_space(12.0);
+            ui.label(egui::RichText::new(msg).color(ui.visuals().error_fg_color));
+            ui.add_space(12.0);
+            ui.label("The embedded assets failed to load. Rebuild from a clean checkout, or report this message.");
+            retry = ui.button("Retry").clicked();
+        });
+    });
+    retry
+}
+
+impl Live {
+    /// One frame: keyboard, actions, simulation, panels.
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        let dt = self
+            .fixed_dt_s
+            .unwrap_or_else(|| ui.input(|i| i.stable_dt as f64));
+        controls::keyboard(ui, &mut self.harness);
+        self.weights.poll(&mut self.harness);
+        self.harness.update(dt);
+
+        egui::Panel::top("toolbar").show(ui, |ui| {
+            self.controls.toolbar_ui(ui, &mut self.harness);
+        });
+        egui::Panel::left("controls")
+            .resizable(true)
+            .default_size(270.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    self.controls.side_ui(ui, &mut self.harness);
+                    ui.separator();
+                    self.weights.ui(ui, &mut self.harness);
+                });
+            });
+        egui::Panel::right("brt")
+            .resizable(true)
+            .default_size(360.0)
+            .show(ui, |ui| {
+                self.slice.ui(ui, &mut self.harness);
+            });
+        egui::Panel::bottom("plots")
+            .resizable(true)
+            .default_size(230.0)
+            .show(ui, |ui| {
+                self.phase.ui(ui, &mut self.harness);
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            self.view.ui(ui, &mut self.harness, &mut self.push);
+        });
+        if self.harness.mode() == RunMode::Running || !self.slice.is_idle() {
+            ui.ctx().request_repaint();
+        }
+    }
+}
+
+/// The configuration both entry points start with: the one place to wire the embedded
+/// value model, the OSP controllers and the weight loader.
+pub fn default_config() -> AppConfig {
+    AppConfig::default()
+}

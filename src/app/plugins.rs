@@ -1,0 +1,198 @@
+//! The points where the learned value function, OSP, gait switching and the weight loader
+//! plug into the app: a controller selector, controller factories, a shared value model.
+//!
+//! Nothing here knows about egui. The app ships with π0 only; the other controller kinds
+//! are listed but unavailable until a factory is registered with
+//! [`super::SimHarness::register_controller`] (or [`super::AppConfig::controllers`]).
+
+use std::sync::Arc;
+
+use crate::control::{Controller, IoLin, Observation};
+use crate::gait::Library;
+use crate::reach::ValueFunction;
+use crate::walker::State;
+
+/// A value function the app can share between its panels and controllers.
+pub type SharedValue = Arc<dyn ValueFunction + Send + Sync>;
+
+/// The calibrated level `δ(β)`: the BRT used for decisions is `{V(T, x; β) <= δ(β)}`.
+pub type Calibration = Arc<dyn Fn(f64) -> f64 + Send + Sync>;
+
+/// A loaded value model: the function, its calibration and a label for the UI.
+#[derive(Clone)]
+pub struct ValueModel {
+    /// Shown in the UI ("embedded", a file name, "synthetic …").
+    pub name: String,
+    pub function: SharedValue,
+    /// `δ(β)`; `None` means δ = 0 (the uncalibrated zero level set).
+    pub calibration: Option<Calibration>,
+}
+
+impl ValueModel {
+    pub fn new(name: impl Into<String>, function: SharedValue) -> Self {
+        Self {
+            name: name.into(),
+            function,
+            calibration: None,
+        }
+    }
+
+    pub fn with_calibration(mut self, delta: Calibration) -> Self {
+        self.calibration = Some(delta);
+        self
+    }
+
+    /// `δ(β)` (0 without a calibration; a non-finite calibration reads as 0).
+    pub fn delta(&self, beta: f64) -> f64 {
+        let d = self.calibration.as_ref().map_or(0.0, |c| c(beta));
+        if d.is_finite() { d } else { 0.0 }
+    }
+
+    /// The horizon `T`, or 0 for a model that reports a non-finite or negative one.
+    pub fn horizon(&self) -> f64 {
+        let t = self.function.horizon();
+        if t.is_finite() && t > 0.0 { t } else { 0.0 }
+    }
+}
+
+impl std::fmt::Debug for ValueModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ValueModel")
+            .field("name", &self.name)
+            .field("horizon", &self.function.horizon())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Turns the bytes of a weights file into a value model, or says why not. Registered by the
+/// lead (the learned-value loader); the app calls it on "Load weights…" and keeps the
+/// running model when it fails.
+pub type WeightLoader = Arc<dyn Fn(&str, &[u8]) -> Result<ValueModel, String> + Send + Sync>;
+
+/// The controller selector, in order of preference for the default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    /// One-step predictive control with gait switching (Algorithm 1): the default once wired.
+    OspSwitching,
+    /// One-step predictive control on a fixed gait (β* changes only on request).
+    OspFixed,
+    /// π0: input-output linearisation (always available).
+    Pi0,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::OspSwitching,
+        ControllerKind::OspFixed,
+        ControllerKind::Pi0,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            ControllerKind::OspSwitching => "OSP + gait switching",
+            ControllerKind::OspFixed => "OSP, fixed gait",
+            ControllerKind::Pi0 => "π0 (IO linearisation)",
+        }
+    }
+}
+
+/// What a factory gets to build a controller.
+pub struct ControllerSetup<'a> {
+    pub library: &'a Arc<Library>,
+    /// The gait to stabilise from the start (the reset gait).
+    pub beta: f64,
+    /// The desired gait β*.
+    pub beta_star: f64,
+    /// The loaded value model, if any (OSP needs one; a factory may refuse without it).
+    pub value: Option<&'a ValueModel>,
+}
+
+/// What gait switching did with β* at its last decision.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SwitchDecision {
+    /// Time of the decision (s).
+    pub t: f64,
+    pub desired: f64,
+    pub selected: f64,
+    /// β* was infeasible (`V(T, x; β*) > δ`) and another gait was picked.
+    pub refused: bool,
+    /// No gait was feasible (`B_feas(x)` empty): stability is not ensured.
+    pub none_feasible: bool,
+}
+
+/// A controller the app can drive live: the library's [`Controller`] plus a desired gait.
+pub trait LiveController: Controller {
+    /// The user (or a scenario) asks for gait β*.
+    fn set_desired_beta(&mut self, beta: f64);
+    /// The last gait-switching decision, for controllers that make them.
+    fn last_decision(&self) -> Option<SwitchDecision> {
+        None
+    }
+}
+
+/// Builds a controller for the app, or says why it cannot (shown to the user).
+pub type ControllerFactory =
+    Arc<dyn Fn(&ControllerSetup<'_>) -> Result<Box<dyn LiveController>, String> + Send + Sync>;
+
+/// π0 live: IO linearisation of the gait β; a new β* takes effect at the next foot strike,
+/// with no feasibility check (the baseline).
+pub struct Pi0Live {
+    library: Arc<Library>,
+    io: IoLin,
+    active: f64,
+    pending: f64,
+}
+
+impl Pi0Live {
+    pub fn new(library: Arc<Library>, beta: f64) -> Result<Self, String> {
+        let gait = library.gait(beta).map_err(|e| e.to_string())?;
+        let io = IoLin::new(library.params(), gait.vc, library.gains());
+        Ok(Self {
+            library,
+            io,
+            active: beta,
+            pending: beta,
+        })
+    }
+
+    /// The factory registered for [`ControllerKind::Pi0`].
+    pub fn factory() -> ControllerFactory {
+        Arc::new(|s: &ControllerSetup<'_>| {
+            let mut c = Pi0Live::new(s.library.clone(), s.beta)?;
+            c.set_desired_beta(s.beta_star);
+            Ok(Box::new(c) as Box<dyn LiveController>)
+        })
+    }
+}
+
+impl Controller for Pi0Live {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.io.control(obs)
+    }
+
+    fn on_impact(&mut self, _post: &State, _step: usize) {
+        if self.pending != self.active
+            && let Ok(g) = self.library.gait(self.pending)
+        {
+            self.io = IoLin::new(self.library.params(), g.vc, self.library.gains());
+            self.active = self.pending;
+        }
+    }
+
+    fn active_beta(&self) -> Option<f64> {
+        Some(self.active)
+    }
+
+    fn name(&self) -> &'static str {
+        "pi0"
+    }
+}
+
+impl LiveController for Pi0Live {
+    fn set_desired_beta(&mut self, beta: f64) {
+        let (lo, hi) = self.library.range();
+        if beta.is_finite() {
+            self.pending = beta.clamp(lo, hi);
+        }
+    }
+}

@@ -1,0 +1,264 @@
+//! The BRT slice computation, kept off the frame path: `V(T, ·; β)` over a q1–q2 grid at
+//! fixed velocities, cached by its inputs and refined coarse to fine a budget of queries
+//! per frame (single-threaded, so the same code runs in the browser). Plus marching
+//! squares for the level sets. No egui here.
+
+use crate::reach::{ValueFunction, ValueQuery};
+
+/// Default slice window: q1 and q2 ranges of the paper's evaluation grid (rad).
+pub const SLICE_Q1: (f64, f64) = (-0.3, 0.3);
+pub const SLICE_Q2: (f64, f64) = (-1.0, 1.0);
+/// Grid sizes of the refinement levels (cells per side).
+pub const LEVELS: [usize; 4] = [12, 24, 48, 96];
+/// Default queries per frame.
+pub const DEFAULT_BUDGET: usize = 1536;
+
+/// What a slice is of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SliceSpec {
+    pub beta: f64,
+    /// `(dq1, dq2)` held fixed over the slice (rad/s).
+    pub velocities: [f64; 2],
+    /// Time argument `T` (s).
+    pub t: f64,
+    pub q1: (f64, f64),
+    pub q2: (f64, f64),
+    /// Calibrated level `δ(β)` drawn as a second contour.
+    pub delta: f64,
+    /// Identifies the value model (changes when it is replaced).
+    pub model_generation: u64,
+}
+
+impl SliceSpec {
+    /// Cache key: the inputs rounded so that a walking robot's velocities do not restart
+    /// the computation every frame (0.05 rad/s, 1e-4 rad in β).
+    fn key(&self) -> [i64; 8] {
+        let r = |v: f64, s: f64| (v / s).round() as i64;
+        [
+            r(self.beta, 1e-4),
+            r(self.velocities[0], 0.05),
+            r(self.velocities[1], 0.05),
+            r(self.t, 1e-4),
+            r(self.q1.0 + 3.0 * self.q1.1, 1e-4),
+            r(self.q2.0 + 3.0 * self.q2.1, 1e-4),
+            r(self.delta, 1e-4),
+            self.model_generation as i64,
+        ]
+    }
+}
+
+/// A finished grid: `values[j * n + i]` at `q1 = q1.0 + (i + 0.5) h1`, `q2 = q2.0 +
+/// (j + 0.5) h2` (cell centres).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SliceGrid {
+    pub spec: SliceSpec,
+    pub n: usize,
+    pub values: Vec<f64>,
+    /// Refinement level (index into [`LEVELS`]).
+    pub level: usize,
+}
+
+impl SliceGrid {
+    /// Centre of cell `(i, j)` in `(q1, q2)`.
+    pub fn centre(&self, i: usize, j: usize) -> [f64; 2] {
+        centre(&self.spec, self.n, i, j)
+    }
+
+    /// Maps fractional grid coordinates (cell centres at integers) to `(q1, q2)`.
+    pub fn to_q(&self, gi: f64, gj: f64) -> [f64; 2] {
+        let (a, b) = (self.spec.q1, self.spec.q2);
+        let n = self.n as f64;
+        [
+            a.0 + (gi + 0.5) * (a.1 - a.0) / n,
+            b.0 + (gj + 0.5) * (b.1 - b.0) / n,
+        ]
+    }
+
+    /// Level-set segments in `(q1, q2)`.
+    pub fn contour(&self, level: f64) -> Vec<[[f64; 2]; 2]> {
+        marching_squares(&self.values, self.n, self.n, level)
+            .into_iter()
+            .map(|[p, q]| [self.to_q(p[0], p[1]), self.to_q(q[0], q[1])])
+            .collect()
+    }
+
+    /// Finite minimum and maximum of the values.
+    pub fn range(&self) -> Option<(f64, f64)> {
+        let mut it = self.values.iter().copied().filter(|v| v.is_finite());
+        let first = it.next()?;
+        Some(it.fold((first, first), |(lo, hi), v| (lo.min(v), hi.max(v))))
+    }
+}
+
+fn centre(spec: &SliceSpec, n: usize, i: usize, j: usize) -> [f64; 2] {
+    let (a, b) = (spec.q1, spec.q2);
+    let nf = n as f64;
+    [
+        a.0 + (i as f64 + 0.5) * (a.1 - a.0) / nf,
+        b.0 + (j as f64 + 0.5) * (b.1 - b.0) / nf,
+    ]
+}
+
+/// The progressive computation and its cache.
+#[derive(Clone, Debug, Default)]
+pub struct SliceCache {
+    key: Option<[i64; 8]>,
+    spec: Option<SliceSpec>,
+    level: usize,
+    filled: Vec<f64>,
+    shown: Option<SliceGrid>,
+    finished: bool,
+    /// Queries evaluated since the current spec was requested.
+    pub queries_done: usize,
+}
+
+impl SliceCache {
+    /// Asks for a slice. Same inputs (after rounding): nothing changes. New inputs: the
+    /// computation restarts at the coarsest level, and the last grid stays shown until the
+    /// new coarse one is ready.
+    pub fn request(&mut self, spec: SliceSpec) {
+        let key = spec.key();
+        if self.key == Some(key) {
+            return;
+        }
+        self.key = Some(key);
+        self.spec = Some(spec);
+        self.level = 0;
+        self.filled.clear();
+        self.finished = false;
+        self.queries_done = 0;
+    }
+
+    /// Forgets everything (e.g. the value model was removed).
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Evaluates up to `budget` queries. Returns whether anything was computed.
+    pub fn refine(&mut self, vf: &dyn ValueFunction, budget: usize) -> bool {
+        let Some(spec) = self.spec else {
+            return false;
+        };
+        if self.finished || budget == 0 {
+            return false;
+        }
+        let mut left = budget;
+        while left > 0 && !self.finished {
+            let n = LEVELS[self.level];
+            let total = n * n;
+            let start = self.filled.len();
+            let count = left.min(total - start);
+            let queries: Vec<ValueQuery> = (start..start + count)
+                .map(|k| {
+                    let q = centre(&spec, n, k % n, k / n);
+                    ValueQuery {
+                        t: spec.t,
+                        x: [q[0], q[1], spec.velocities[0], spec.velocities[1]],
+                        beta: spec.beta,
+                    }
+                })
+                .collect();
+            let mut v = vf.values(&queries);
+            v.resize(count, f64::NAN);
+            self.filled.extend(v);
+            self.queries_done += count;
+            left -= count;
+            if self.filled.len() == total {
+                self.shown = Some(SliceGrid {
+                    spec,
+                    n,
+                    values: std::mem::take(&mut self.filled),
+                    level: self.level,
+                });
+                if self.level + 1 < LEVELS.len() {
+                    self.level += 1;
+                } else {
+                    self.finished = true;
+                }
+            }
+        }
+        true
+    }
+
+    /// The newest finished grid (possibly of older inputs while new ones refine).
+    pub fn shown(&self) -> Option<&SliceGrid> {
+        self.shown.as_ref()
+    }
+
+    /// The finest level is done for the current inputs.
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    /// Fraction of the whole refinement done for the current inputs.
+    pub fn progress(&self) -> f64 {
+        let total: usize = LEVELS.iter().map(|n| n * n).sum();
+        if self.finished {
+            return 1.0;
+        }
+        let done: usize =
+            LEVELS[..self.level].iter().map(|n| n * n).sum::<usize>() + self.filled.len();
+        done as f64 / total as f64
+    }
+}
+
+/// Marching squares on a `nx × ny` grid (`values[j * nx + i]`): segments of the level set
+/// `v = level` in fractional grid coordinates `(i, j)`. Non-finite corners skip the cell;
+/// the ambiguous saddle cases are resolved by the cell-centre average.
+pub fn marching_squares(values: &[f64], nx: usize, ny: usize, level: f64) -> Vec<[[f64; 2]; 2]> {
+    let mut out = Vec::new();
+    if nx < 2 || ny < 2 || values.len() < nx * ny {
+        return out;
+    }
+    let at = |i: usize, j: usize| values[j * nx + i] - level;
+    // Where the level crosses the edge from a (value va) to b (value vb).
+    let lerp = |a: [f64; 2], b: [f64; 2], va: f64, vb: f64| {
+        let w = if va != vb { va / (va - vb) } else { 0.5 };
+        [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])]
+    };
+    for j in 0..ny - 1 {
+        for i in 0..nx - 1 {
+            // Corners counter-clockwise: (i,j), (i+1,j), (i+1,j+1), (i,j+1).
+            let p = [
+                [i as f64, j as f64],
+                [i as f64 + 1.0, j as f64],
+                [i as f64 + 1.0, j as f64 + 1.0],
+                [i as f64, j as f64 + 1.0],
+            ];
+            let v = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
+            if !v.iter().all(|x| x.is_finite()) {
+                continue;
+            }
+            let inside = |k: usize| v[k] <= 0.0;
+            let case = (0..4).fold(0u8, |c, k| c | ((inside(k) as u8) << k));
+            let e = |k: usize| {
+                let k2 = (k + 1) % 4;
+                lerp(p[k], p[k2], v[k], v[k2])
+            };
+            // Edge k joins corner k and corner k+1.
+            let segs: &[(usize, usize)] = match case {
+                0 | 15 => &[],
+                1 | 14 => &[(3, 0)],
+                2 | 13 => &[(0, 1)],
+                3 | 12 => &[(3, 1)],
+                4 | 11 => &[(1, 2)],
+                6 | 9 => &[(0, 2)],
+                7 | 8 => &[(2, 3)],
+                5 | 10 => {
+                    let centre_inside = (v.iter().sum::<f64>() / 4.0) <= 0.0;
+                    // Corners 0 and 2 share a sign (case 5: inside).
+                    if (case == 5) == centre_inside {
+                        &[(0, 1), (2, 3)]
+                    } else {
+                        &[(3, 0), (1, 2)]
+                    }
+                }
+                _ => &[],
+            };
+            for &(a, b) in segs {
+                out.push([e(a), e(b)]);
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,45 @@
+//! A synthetic value function `V(t, x; β) = l(x; β) − c·t` built on the exact target: not a
+//! reachability result, only a stand-in with the right interface and shape (non-increasing
+//! in t, `V(0) = l`) for tests and for trying the panels before learned weights exist.
+
+use crate::gait::Library;
+use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
+
+/// `V(t, x; β) = l(x; β) − rate · t` over horizon `T`.
+#[derive(Clone, Debug)]
+pub struct SyntheticValue {
+    family: TargetFamily,
+    pub horizon_s: f64,
+    /// `c` (weighted units per second).
+    pub rate: f64,
+}
+
+impl SyntheticValue {
+    pub fn new(library: Library, horizon_s: f64, rate: f64) -> Self {
+        Self {
+            family: TargetFamily::new(library),
+            horizon_s,
+            rate,
+        }
+    }
+}
+
+impl ValueFunction for SyntheticValue {
+    fn horizon(&self) -> f64 {
+        self.horizon_s
+    }
+
+    fn beta_range(&self) -> (f64, f64) {
+        self.family.library().range()
+    }
+
+    fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
+        queries
+            .iter()
+            .map(|q| {
+                let l = self.family.value(&q.x, q.beta).unwrap_or(f64::INFINITY);
+                l - self.rate * q.t.clamp(0.0, self.horizon_s)
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,238 @@
+//! The walker view: ground, footprints and hip trail, stance (blue) and swing (orange) legs,
+//! the camera following the hip, step counter, active β and desired β*, switch flashes.
+//! Drags on the robot are handed to [`super::push::PushTool`].
+
+use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
+
+use super::harness::{RunMode, SimHarness};
+use super::push::PushTool;
+
+const STANCE: Color32 = Color32::from_rgb(70, 140, 230);
+const SWING: Color32 = Color32::from_rgb(240, 150, 50);
+/// Seconds of simulated time a gait switch stays flashed.
+const FLASH_S: f64 = 0.6;
+
+/// World ↔ screen mapping of one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewTransform {
+    /// Screen point of world `(camera_x, 0)`.
+    pub origin: Pos2,
+    pub camera_x: f64,
+    pub pixels_per_m: f32,
+}
+
+impl ViewTransform {
+    pub fn to_screen(&self, p: [f64; 2]) -> Pos2 {
+        Pos2::new(
+            self.origin.x + ((p[0] - self.camera_x) as f32) * self.pixels_per_m,
+            self.origin.y - (p[1] as f32) * self.pixels_per_m,
+        )
+    }
+
+    pub fn to_world(&self, p: Pos2) -> [f64; 2] {
+        [
+            self.camera_x + ((p.x - self.origin.x) / self.pixels_per_m) as f64,
+            ((self.origin.y - p.y) / self.pixels_per_m) as f64,
+        ]
+    }
+}
+
+/// Camera state and the last frame's transform.
+#[derive(Clone, Debug, Default)]
+pub struct WalkerView {
+    camera_x: Option<f64>,
+    /// The transform used for the last frame (tests and the web status line read it).
+    pub last_transform: Option<ViewTransform>,
+}
+
+impl WalkerView {
+    /// Screen position of the hip in the last frame drawn.
+    pub fn hip_on_screen(&self, h: &SimHarness) -> Option<Pos2> {
+        Some(self.last_transform?.to_screen(h.hip_in_world()))
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness, push: &mut PushTool) {
+        let rect = ui.available_rect_before_wrap();
+        let resp = ui.allocate_rect(rect, Sense::click_and_drag());
+        resp.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "walker view"));
+        let hip = h.hip_in_world();
+        // Follow the hip; snap when it jumped (reset) or is not finite.
+        let cam = match self.camera_x {
+            Some(c) if (c - hip[0]).abs() < 2.0 && c.is_finite() => c + 0.15 * (hip[0] - c),
+            _ => hip[0],
+        };
+        let cam = if cam.is_finite() { cam } else { 0.0 };
+        self.camera_x = Some(cam);
+        let ppm = (rect.height() / 1.7).clamp(40.0, 600.0);
+        let tf = ViewTransform {
+            origin: Pos2::new(rect.center().x, rect.bottom() - 0.2 * rect.height()),
+            camera_x: cam,
+            pixels_per_m: ppm,
+        };
+        self.last_transform = Some(tf);
+        push.interact(&resp, h, &tf);
+
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, Color32::from_rgb(22, 26, 32));
+        draw_ground(&painter, rect, &tf);
+        draw_trail(&painter, h, &tf);
+        draw_robot(&painter, h, &tf);
+        push.paint(&painter, rect, h, &tf);
+        draw_overlay(&painter, rect, h);
+    }
+}
+
+fn draw_ground(painter: &egui::Painter, rect: Rect, tf: &ViewTransform) {
+    let y = tf.origin.y;
+    painter.rect_filled(
+        Rect::from_min_max(Pos2::new(rect.left(), y), rect.max),
+        0.0,
+        Color32::from_rgb(40, 44, 50),
+    );
+    painter.line_segment(
+        [Pos2::new(rect.left(), y), Pos2::new(rect.right(), y)],
+        Stroke::new(2.0, Color32::from_gray(150)),
+    );
+    // Ticks every 0.25 m so the motion reads even when the camera follows.
+    let w = tf.to_world(Pos2::new(rect.left(), y))[0];
+    let e = tf.to_world(Pos2::new(rect.right(), y))[0];
+    let mut k = (w / 0.25).floor();
+    while k * 0.25 <= e {
+        let p = tf.to_screen([k * 0.25, 0.0]);
+        let len = if (k as i64) % 4 == 0 { 10.0 } else { 5.0 };
+        painter.line_segment(
+            [p, p + Vec2::new(0.0, len)],
+            Stroke::new(1.0, Color32::from_gray(110)),
+        );
+        k += 1.0;
+    }
+}
+
+fn draw_trail(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
+    let w = h.world();
+    for (k, fx) in w.footprints.iter().enumerate() {
+        let a = 60 + (150 * (k + 1) / w.footprints.len().max(1)) as u8;
+        let p = tf.to_screen([*fx, 0.0]);
+        painter.rect_filled(
+            Rect::from_center_size(p + Vec2::new(0.0, 3.0), Vec2::new(10.0, 4.0)),
+            1.0,
+            Color32::from_rgba_unmultiplied(200, 200, 200, a),
+        );
+    }
+    let pts: Vec<Pos2> = w.hip_trail.iter().map(|p| tf.to_screen(*p)).collect();
+    if pts.len() >= 2 {
+        painter.line(
+            pts,
+            Stroke::new(1.5, Color32::from_rgba_unmultiplied(180, 180, 255, 90)),
+        );
+    }
+}
+
+fn draw_robot(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
+    let x = h.state();
+    if !x.iter().all(|v| v.is_finite()) {
+        return;
+    }
+    let p = h.params();
+    let foot = [h.world().stance_foot_x, 0.0];
+    let hip = h.hip_in_world();
+    let sw = p.swing_foot_position(x[0], x[1]);
+    let swing_foot = [foot[0] + sw[0], sw[1]];
+    let (f, hp, s) = (
+        tf.to_screen(foot),
+        tf.to_screen(hip),
+        tf.to_screen(swing_foot),
+    );
+    let fell = h.fall().is_some();
+    let (cs, cw) = if fell {
+        (Color32::from_gray(120), Color32::from_gray(90))
+    } else {
+        (STANCE, SWING)
+    };
+    painter.line_segment([hp, s], Stroke::new(6.0, cw));
+    painter.line_segment([f, hp], Stroke::new(6.0, cs));
+    painter.circle_filled(f.lerp(hp, 0.5), 7.0, cs);
+    painter.circle_filled(hp.lerp(s, 0.5), 7.0, cw);
+    painter.circle_filled(hp, 11.0, Color32::from_gray(230));
+    // Flash a ring around the hip after a gait switch.
+    if let Some(ev) = h.switches().back() {
+        let age = h.sim().t - ev.t;
+        if (0.0..FLASH_S).contains(&age) {
+            let a = (255.0 * (1.0 - age / FLASH_S)) as u8;
+            painter.circle_stroke(
+                hp,
+                22.0 + 30.0 * age as f32,
+                Stroke::new(3.0, Color32::from_rgba_unmultiplied(255, 230, 60, a)),
+            );
+        }
+    }
+}
+
+fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness) {
+    let mut lines = vec![
+        format!(
+            "t = {:7.2} s   steps {:4}   {}   ×{:.1}{}",
+            h.sim().t,
+            h.sim().steps,
+            h.controller_kind().label(),
+            h.speed(),
+            if h.mode() == RunMode::Paused {
+                "   PAUSED"
+            } else {
+                ""
+            }
+        ),
+        format!(
+            "active β = {:.4}   desired β* = {:.4}",
+            h.active_beta(),
+            h.desired_beta()
+        ),
+    ];
+    if let Some(d) = h.last_decision() {
+        if d.none_feasible {
+            lines.push(format!(
+                "B_feas empty: stability not ensured (picked β = {:.4})",
+                d.selected
+            ));
+        } else if d.refused {
+            lines.push(format!(
+                "β* = {:.4} infeasible: switched to β = {:.4}",
+                d.desired, d.selected
+            ));
+        }
+    }
+    if let Some(ev) = h.switches().back()
+        && (0.0..FLASH_S * 2.0).contains(&(h.sim().t - ev.t))
+    {
+        lines.push(format!("gait switch β {:.4} -> {:.4}", ev.from, ev.to));
+    }
+    painter.text(
+        rect.left_top() + Vec2::new(10.0, 8.0),
+        egui::Align2::LEFT_TOP,
+        lines.join("\n"),
+        egui::FontId::monospace(13.0),
+        Color32::from_gray(220),
+    );
+    if let Some(f) = h.fall() {
+        painter.text(
+            rect.center_top() + Vec2::new(0.0, 70.0),
+            egui::Align2::CENTER_TOP,
+            format!("FELL ({f}) — press R or Reset"),
+            egui::FontId::proportional(22.0),
+            Color32::from_rgb(240, 90, 80),
+        );
+    }
+    if let Some(n) = h.notice() {
+        painter.text(
+            rect.left_bottom() + Vec2::new(10.0, -44.0),
+            egui::Align2::LEFT_BOTTOM,
+            &n.text,
+            egui::FontId::proportional(13.0),
+            if n.is_error {
+                Color32::from_rgb(240, 120, 100)
+            } else {
+                Color32::LIGHT_GRAY
+            },
+        );
+    }
+}

@@ -1,0 +1,282 @@
+//! The app's headless harness: the push formula, the fixed-step accumulator, the presets,
+//! the push preview against a synthetic value function, and a soak of random actions.
+
+use std::sync::Arc;
+
+use gaitreach::app::scenario::STRONG_PUSH_DDQ;
+use gaitreach::app::{
+    Action, ControllerKind, PushSpec, RunMode, Scenario, SimHarness, SyntheticValue, ValueModel,
+};
+use gaitreach::gait::Library;
+use gaitreach::walker::State;
+use nalgebra::{Matrix2, Vector2};
+use rand::{Rng, SeedableRng};
+
+fn harness(beta: f64) -> SimHarness {
+    let lib = Arc::new(Library::embedded().unwrap());
+    SimHarness::new(lib, beta).unwrap()
+}
+
+fn synthetic(lib: &Library) -> ValueModel {
+    ValueModel::new(
+        "synthetic",
+        Arc::new(SyntheticValue::new(lib.clone(), 0.5, 0.4)),
+    )
+}
+
+/// World position of the grabbed point, written out independently of the library.
+fn point(x: &State, on_stance: bool, along: f64, l: f64) -> Vector2<f64> {
+    let hip = Vector2::new(-l * x[0].sin(), l * x[0].cos());
+    let a = if on_stance { x[0] } else { x[0] + x[1] };
+    hip + along * Vector2::new(a.sin(), -a.cos())
+}
+
+#[test]
+fn push_jump_is_inverse_inertia_times_jacobian_transpose_impulse() {
+    let mut h = harness(0.12);
+    h.update(0.2);
+    h.queue(Action::Pause);
+    h.update(0.0);
+    for (on_stance, along) in [(true, 0.0), (true, 0.7), (false, 0.4), (false, 1.0)] {
+        let x = h.state();
+        let spec = PushSpec {
+            on_stance_leg: on_stance,
+            along_m: along,
+            impulse_ns: [1.3, -0.4],
+        };
+        h.queue(Action::Push(spec));
+        h.update(0.0);
+        let rec = h.last_push().unwrap();
+        // J by central differences of the point's position.
+        let l = h.params().leg_length_m;
+        let eps = 1e-6;
+        let mut jac = Matrix2::zeros();
+        for k in 0..2 {
+            let (mut xp, mut xm) = (x, x);
+            xp[k] += eps;
+            xm[k] -= eps;
+            let d =
+                (point(&xp, on_stance, along, l) - point(&xm, on_stance, along, l)) / (2.0 * eps);
+            jac.set_column(k, &d);
+        }
+        let d = h.params().inertia(x[1]);
+        let expected = d
+            .lu()
+            .solve(&(jac.transpose() * Vector2::new(1.3, -0.4)))
+            .unwrap();
+        assert!(
+            (rec.ddq[0] - expected[0]).abs() < 1e-6,
+            "{rec:?} vs {expected}"
+        );
+        assert!((rec.ddq[1] - expected[1]).abs() < 1e-6);
+        let xa = h.state();
+        assert!((xa[2] - x[2] - expected[0]).abs() < 1e-9);
+        assert!((xa[3] - x[3] - expected[1]).abs() < 1e-9);
+        assert_eq!(
+            (xa[0], xa[1]),
+            (x[0], x[1]),
+            "a push changes velocities only"
+        );
+    }
+}
+
+#[test]
+fn accumulator_runs_real_time_and_never_spirals() {
+    let mut h = harness(0.13);
+    let t0 = h.sim().t;
+    for _ in 0..30 {
+        h.update(1.0 / 60.0);
+    }
+    assert!(
+        (h.sim().t - t0 - 0.5).abs() < 2e-3,
+        "0.5 s at ×1: {}",
+        h.sim().t - t0
+    );
+    // A 10 s frame is capped: at most MAX_FRAME_DT_S of simulated time.
+    let t1 = h.sim().t;
+    let n = h.update(10.0);
+    assert!(n <= gaitreach::app::harness::MAX_HOLDS_PER_UPDATE);
+    assert!(h.sim().t - t1 <= 0.1 + 1e-9);
+    h.queue(Action::SetSpeed(100.0));
+    h.update(0.0);
+    assert_eq!(h.speed(), 2.0);
+    h.queue(Action::Pause);
+    let t2 = h.sim().t;
+    h.update(0.5);
+    assert_eq!(h.sim().t, t2, "paused");
+    h.queue(Action::Step);
+    h.update(0.5);
+    assert!((h.sim().t - t2 - 0.01).abs() < 1e-6, "one step of 10 ms");
+    assert_eq!(h.mode(), RunMode::Paused);
+}
+
+#[test]
+fn pi0_walks_and_takes_the_desired_gait_at_a_strike() {
+    let mut h = harness(0.13);
+    h.queue(Action::SetDesiredBeta(0.1));
+    for _ in 0..200 {
+        h.update(0.05);
+    }
+    assert!(h.fall().is_none(), "{:?}", h.fall());
+    assert!(h.sim().steps >= 10);
+    assert!((h.active_beta() - 0.1).abs() < 1e-12);
+    assert_eq!(h.switches().front().map(|s| s.to), Some(0.1));
+    assert!(h.world().stance_foot_x > 1.0, "it walks forward");
+}
+
+#[test]
+fn the_strong_push_preset_fells_pi0_on_the_initial_gait() {
+    for beta1 in [0.096, 0.145] {
+        let mut h = harness(0.13);
+        h.queue(Action::StartScenario(Scenario::StrongPush { beta1 }));
+        for _ in 0..200 {
+            h.update(0.05);
+        }
+        let rec = h.last_push().expect("the preset pushes");
+        assert_eq!(rec.ddq, STRONG_PUSH_DDQ);
+        assert!(
+            h.fall().is_some(),
+            "β1 = {beta1}: π0 should not survive the strong push"
+        );
+    }
+}
+
+#[test]
+fn gait_sequence_presets_command_the_paper_sequences() {
+    let lib = Library::embedded().unwrap();
+    let betas = lib.betas();
+    let (lo, hi) = lib.range();
+    let inc: Vec<f64> = (0..4)
+        .filter_map(|k| Scenario::Increasing.desired_beta(k, &betas))
+        .collect();
+    assert_eq!(inc, betas[..4].to_vec());
+    assert_eq!(Scenario::Decreasing.desired_beta(0, &betas), Some(hi));
+    let mm: Vec<f64> = (0..8)
+        .filter_map(|k| Scenario::MinMaxEveryTwoSteps.desired_beta(k, &betas))
+        .collect();
+    assert_eq!(mm, vec![hi, hi, lo, lo, hi, hi, lo, lo]);
+    assert_eq!(
+        Scenario::StrongPush { beta1: 0.1485 }.start_beta((lo, hi)),
+        hi
+    );
+}
+
+#[test]
+fn push_preview_reports_value_and_feasible_set_without_changing_the_state() {
+    let mut h = harness(0.13);
+    let lib = (**h.library()).clone();
+    let spec = PushSpec {
+        on_stance_leg: true,
+        along_m: 0.0,
+        impulse_ns: [0.2, 0.0],
+    };
+    assert!(
+        h.preview_push(&spec).value_at_desired.is_none(),
+        "no value model, no preview"
+    );
+    h.set_value_model(Some(synthetic(&lib)));
+    let x = h.state();
+    let small = h.preview_push(&spec);
+    assert_eq!(h.state(), x, "the preview changes nothing");
+    let (v, delta) = small.value_at_desired.unwrap();
+    // Synthetic V(T) = l(x⁺) − 0.4·0.5, checked against the target directly.
+    let fam = gaitreach::reach::TargetFamily::new(lib);
+    let l = fam.value(&small.x_plus, h.desired_beta()).unwrap();
+    assert!((v - (l - 0.2)).abs() < 1e-12);
+    assert_eq!(delta, 0.0);
+    assert_eq!(small.feasible.len(), 32);
+    for (b, vb, ok) in &small.feasible {
+        assert_eq!(*ok, *vb <= 0.0, "β = {b}");
+    }
+    let huge = h.preview_push(&PushSpec {
+        impulse_ns: [12.0, 0.0],
+        ..spec
+    });
+    assert!(
+        huge.feasible.iter().all(|(_, _, ok)| !ok),
+        "a 12 N s push leaves every tube"
+    );
+}
+
+#[test]
+fn unavailable_controllers_are_refused_and_pi0_keeps_running() {
+    let mut h = harness(0.13);
+    assert!(!h.is_available(ControllerKind::OspSwitching));
+    assert_eq!(h.default_kind(), ControllerKind::Pi0);
+    h.queue(Action::SelectController(ControllerKind::OspSwitching));
+    h.update(0.05);
+    assert_eq!(h.controller_kind(), ControllerKind::Pi0);
+    assert!(h.notice().is_some_and(|n| n.is_error));
+}
+
+#[test]
+fn soak_of_random_actions_keeps_the_shown_state_finite() {
+    let mut h = harness(0.13);
+    let lib = (**h.library()).clone();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+    let mut falls = 0;
+    let mut resets = 0;
+    for i in 0..10_000 {
+        let action = match rng.random_range(0..12) {
+            0 => Action::TogglePlay,
+            1 => Action::Step,
+            2 => {
+                resets += 1;
+                Action::Reset
+            }
+            3 => Action::ResetAt(rng.random_range(-1.0..1.0)),
+            4 => Action::SetSpeed(rng.random_range(-5.0..5.0)),
+            5 => Action::SetDesiredBeta(rng.random_range(0.0..0.3)),
+            6 | 7 => {
+                let mag = 10f64.powf(rng.random_range(-3.0..6.0));
+                let ang: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                Action::Push(PushSpec {
+                    on_stance_leg: rng.random_bool(0.5),
+                    along_m: rng.random_range(-0.5..1.5),
+                    impulse_ns: [mag * ang.cos(), mag * ang.sin()],
+                })
+            }
+            8 => Action::SelectController(match rng.random_range(0..3) {
+                0 => ControllerKind::Pi0,
+                1 => ControllerKind::OspFixed,
+                _ => ControllerKind::OspSwitching,
+            }),
+            9 => Action::StartScenario(Scenario::presets()[rng.random_range(0..5)].0),
+            10 => Action::SetDesiredBeta(f64::NAN),
+            _ => Action::Play,
+        };
+        h.queue(action);
+        if i % 1000 == 500 {
+            let vm = if h.value_model().is_some() {
+                None
+            } else {
+                Some(synthetic(&lib))
+            };
+            h.set_value_model(vm);
+        }
+        h.update(rng.random_range(0.0..0.03));
+        if h.fall().is_some() {
+            falls += 1;
+            if rng.random_bool(0.3) {
+                h.queue(Action::Reset);
+            }
+        }
+        let x = h.state();
+        assert!(
+            x.iter().all(|v| v.is_finite()),
+            "action {i}: {action:?} gave {x:?}"
+        );
+        assert!(h.hip_in_world().iter().all(|v| v.is_finite()));
+        let (lo, hi) = h.library().range();
+        assert!((lo..=hi).contains(&h.desired_beta()));
+        assert!((lo..=hi).contains(&h.active_beta()));
+        if let Some(s) = h.history().back() {
+            assert!(s.x.iter().all(|v| v.is_finite()) && s.u.is_finite());
+            assert!(s.value.is_none_or(f64::is_finite));
+        }
+    }
+    assert!(
+        falls > 0 && resets > 0,
+        "the soak exercised falls ({falls}) and resets ({resets})"
+    );
+}

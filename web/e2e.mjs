@@ -1,0 +1,173 @@
+// Browser end-to-end test of the gaitreach page: serves dist/ on 127.0.0.1, loads it in
+// headless Chromium (Debian /usr/bin/chromium through playwright-core), asserts no console
+// errors, a non-blank canvas, and that a drag on the robot changes what the page reports
+// (the #status line: pushes and velocities); saves a screenshot and prints the figures
+// (wasm size, time to first frame, frame-time median / p95).
+//
+// Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
+
+import { chromium } from 'playwright-core';
+import http from 'node:http';
+import fs from 'node:fs';
+import path from 'node:path';
+import zlib from 'node:zlib';
+
+const distDir = path.resolve(process.argv[2] ?? 'dist');
+const outDir = path.resolve(process.argv[3] ?? 'web/e2e-out');
+fs.mkdirSync(outDir, { recursive: true });
+
+const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.wasm': 'application/wasm',
+  '.css': 'text/css', '.png': 'image/png', '.json': 'application/json' };
+
+function serve(dir) {
+  const server = http.createServer((req, res) => {
+    const url = new URL(req.url, 'http://127.0.0.1');
+    let p = path.join(dir, decodeURIComponent(url.pathname));
+    if (!p.startsWith(dir)) { res.writeHead(403); res.end(); return; }
+    if (fs.existsSync(p) && fs.statSync(p).isDirectory()) p = path.join(p, 'index.html');
+    fs.readFile(p, (err, data) => {
+      if (err) { res.writeHead(404); res.end('not found'); return; }
+      res.writeHead(200, { 'content-type': MIME[path.extname(p)] ?? 'application/octet-stream' });
+      res.end(data);
+    });
+  });
+  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => resolve(server)));
+}
+
+// Minimal PNG decoder (8-bit, non-interlaced RGB/RGBA, as Chromium writes them).
+function decodePng(buf) {
+  let pos = 8, width = 0, height = 0, channels = 4;
+  const idat = [];
+  while (pos < buf.length) {
+    const len = buf.readUInt32BE(pos);
+    const type = buf.toString('ascii', pos + 4, pos + 8);
+    const data = buf.subarray(pos + 8, pos + 8 + len);
+    if (type === 'IHDR') {
+      width = data.readUInt32BE(0); height = data.readUInt32BE(4);
+      channels = { 2: 3, 6: 4 }[data[9]];
+      if (data[8] !== 8 || !channels || data[12] !== 0) throw new Error('unsupported PNG');
+    } else if (type === 'IDAT') idat.push(data);
+    pos += 12 + len;
+  }
+  const raw = zlib.inflateSync(Buffer.concat(idat));
+  const stride = width * channels;
+  const out = Buffer.alloc(height * stride);
+  for (let y = 0; y < height; y++) {
+    const f = raw[y * (stride + 1)];
+    for (let x = 0; x < stride; x++) {
+      const r = raw[y * (stride + 1) + 1 + x];
+      const a = x >= channels ? out[y * stride + x - channels] : 0;
+      const b = y > 0 ? out[(y - 1) * stride + x] : 0;
+      const c = x >= channels && y > 0 ? out[(y - 1) * stride + x - channels] : 0;
+      let v;
+      if (f === 0) v = r; else if (f === 1) v = r + a; else if (f === 2) v = r + b;
+      else if (f === 3) v = r + ((a + b) >> 1);
+      else { const p = a + b - c, pa = Math.abs(p - a), pb = Math.abs(p - b), pc = Math.abs(p - c);
+        v = r + (pa <= pb && pa <= pc ? a : pb <= pc ? b : c); }
+      out[y * stride + x] = v & 255;
+    }
+  }
+  return { width, height, channels, data: out };
+}
+
+function distinctColours(png) {
+  const seen = new Set();
+  const step = Math.max(1, Math.floor(png.width * png.height / 20000));
+  for (let i = 0; i < png.width * png.height; i += step) {
+    const o = i * png.channels;
+    seen.add((png.data[o] << 16) | (png.data[o + 1] << 8) | png.data[o + 2]);
+  }
+  return seen.size;
+}
+
+const quantile = (xs, q) => { const s = [...xs].sort((a, b) => a - b); return s[Math.round((s.length - 1) * q)]; };
+
+async function frameIntervals(page, n) {
+  const ts = await page.evaluate((n) => new Promise((resolve) => {
+    const ts = [];
+    const f = (t) => { ts.push(t); if (ts.length < n) requestAnimationFrame(f); else resolve(ts); };
+    requestAnimationFrame(f);
+  }), n);
+  return ts.slice(1).map((t, i) => t - ts[i]);
+}
+
+const status = async (page) => {
+  const s = await page.textContent('#status');
+  return s ? JSON.parse(s) : null;
+};
+
+const failures = [];
+const check = (ok, what) => { console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`); if (!ok) failures.push(what); };
+
+const wasm = fs.readdirSync(distDir).find((f) => f.endsWith('.wasm'));
+const figures = { wasm_bytes: wasm ? fs.statSync(path.join(distDir, wasm)).size : null };
+const server = await serve(distDir);
+const base = `http://127.0.0.1:${server.address().port}/`;
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+    '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+});
+try {
+  for (const variant of ['', '?synthetic']) {
+    const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+    const errors = [];
+    page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+    page.on('pageerror', (e) => errors.push(String(e)));
+    await page.goto(base + variant);
+    await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
+      null, { timeout: 60000, polling: 'raf' });
+    const firstFrameMs = await page.evaluate(() => performance.now());
+    const tag = variant ? 'synthetic' : 'default';
+    figures[`first_frame_ms_${tag}`] = Math.round(firstFrameMs);
+    await page.waitForTimeout(1500);
+    const intervals = await frameIntervals(page, 301);
+    figures[`frame_ms_median_${tag}`] = +quantile(intervals, 0.5).toFixed(2);
+    figures[`frame_ms_p95_${tag}`] = +quantile(intervals, 0.95).toFixed(2);
+    const s0 = await status(page);
+    figures[`cpu_ms_median_${tag}`] = s0?.cpu_ms_median != null ? +s0.cpu_ms_median.toFixed(2) : null;
+    figures[`cpu_ms_p95_${tag}`] = s0?.cpu_ms_p95 != null ? +s0.cpu_ms_p95.toFixed(2) : null;
+    check(s0 && s0.t > 0.5 && s0.steps > 0, `${tag}: the robot walks (t = ${s0?.t?.toFixed(2)}, steps = ${s0?.steps})`);
+
+    if (!variant) {
+      const png = decodePng(await page.screenshot({ path: path.join(outDir, 'screenshot.png') }));
+      const colours = distinctColours(png);
+      check(colours > 30, `canvas not blank (${colours} distinct colours)`);
+
+      // Pause (Space on the focused canvas), then drag from the hip forward.
+      await page.focus('#gaitreach_canvas');
+      await page.keyboard.press('Space');
+      await page.waitForTimeout(1000);
+      const before = await status(page);
+      await page.waitForTimeout(1000);
+      const still = await status(page);
+      check(still.t === before.t, 'Space pauses the simulation');
+      const [hx, hy] = still.hip_px;
+      await page.mouse.move(hx, hy);
+      await page.mouse.down();
+      for (let k = 1; k <= 10; k++) { await page.mouse.move(hx + 9 * k, hy - 2 * k); await page.waitForTimeout(30); }
+      await page.screenshot({ path: path.join(outDir, 'drag.png') });
+      await page.mouse.up();
+      await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).pushes > n,
+        still.pushes, { timeout: 10000, polling: 'raf' }).catch(() => {});
+      const after = await status(page);
+      check(after.pushes === still.pushes + 1, `the drag applied one push (${still.pushes} → ${after.pushes})`);
+      const ddq = after.last_ddq ?? [0, 0];
+      check(Math.abs(after.x[2] - still.x[2] - ddq[0]) < 1e-9 && Math.abs(after.x[3] - still.x[3] - ddq[1]) < 1e-9
+        && Math.hypot(ddq[0], ddq[1]) > 0.05,
+        `the page reports the velocity jump Δdq = (${ddq.map((v) => v.toFixed(3)).join(', ')})`);
+      await page.keyboard.press('Space');
+      await page.waitForTimeout(500);
+      const resumed = await status(page);
+      check(resumed.t > after.t, 'Space resumes');
+    }
+    check(errors.length === 0, `${tag}: no console errors${errors.length ? ': ' + errors.join(' | ') : ''}`);
+    await page.close();
+  }
+} finally {
+  await browser.close();
+  server.close();
+}
+console.log('figures ' + JSON.stringify(figures));
+fs.writeFileSync(path.join(outDir, 'figures.json'), JSON.stringify(figures, null, 2));
+if (failures.length) { console.error(`${failures.length} check(s) failed`); process.exit(1); }
