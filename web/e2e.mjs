@@ -129,6 +129,7 @@ try {
     figures[`cpu_ms_p95_${tag}`] = s0?.cpu_ms_p95 != null ? +s0.cpu_ms_p95.toFixed(2) : null;
     check(s0 && s0.t > 0.5 && s0.steps > 0, `${tag}: the robot walks (t = ${s0?.t?.toFixed(2)}, steps = ${s0?.steps})`);
 
+    if (variant) await page.screenshot({ path: path.join(outDir, 'screenshot-synthetic.png') });
     if (!variant) {
       const png = decodePng(await page.screenshot({ path: path.join(outDir, 'screenshot.png') }));
       const colours = distinctColours(png);

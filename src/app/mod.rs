@@ -236,7 +236,8 @@ impl Live {
             });
         egui::Panel::bottom("plots")
             .resizable(true)
-            .default_size(230.0)
+            .min_size(200.0)
+            .default_size(240.0)
             .show(ui, |ui| {
                 self.phase.ui(ui, &mut self.harness);
             });

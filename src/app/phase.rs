@@ -26,7 +26,7 @@ impl PhasePanel {
             .filter(|s| s.t >= t_now - TRAIL_S && s.x.iter().all(|v| v.is_finite()))
             .map(|s| s.x)
             .collect();
-        let height = (ui.available_height() - 8.0).max(80.0);
+        let height = (ui.available_height() - 8.0).max(180.0);
         ui.columns(4, |cols| {
             phase_plot(&mut cols[0], "q1–dq1", 0, 2, &orbit, &trail, height);
             phase_plot(&mut cols[1], "q2–dq2", 1, 3, &orbit, &trail, height);

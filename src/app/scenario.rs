@@ -61,7 +61,7 @@ impl Scenario {
         match self {
             Scenario::Increasing => Some(betas[steps.min(n - 1)]),
             Scenario::Decreasing => Some(betas[(n - 1).saturating_sub(steps)]),
-            Scenario::MinMaxEveryTwoSteps => Some(if (steps / 2) % 2 == 0 {
+            Scenario::MinMaxEveryTwoSteps => Some(if (steps / 2).is_multiple_of(2) {
                 betas[n - 1]
             } else {
                 betas[0]

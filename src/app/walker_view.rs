@@ -37,10 +37,9 @@ impl ViewTransform {
     }
 }
 
-/// Camera state and the last frame's transform.
+/// The last frame's transform.
 #[derive(Clone, Debug, Default)]
 pub struct WalkerView {
-    camera_x: Option<f64>,
     /// The transform used for the last frame (tests and the web status line read it).
     pub last_transform: Option<ViewTransform>,
 }
@@ -56,14 +55,10 @@ impl WalkerView {
         let resp = ui.allocate_rect(rect, Sense::click_and_drag());
         resp.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "walker view"));
         let hip = h.hip_in_world();
-        // Follow the hip; snap when it jumped (reset) or is not finite.
-        let cam = match self.camera_x {
-            Some(c) if (c - hip[0]).abs() < 2.0 && c.is_finite() => c + 0.15 * (hip[0] - c),
-            _ => hip[0],
-        };
-        let cam = if cam.is_finite() { cam } else { 0.0 };
-        self.camera_x = Some(cam);
-        let ppm = (rect.height() / 1.7).clamp(40.0, 600.0);
+        // The camera follows the hip exactly: the hip stays put on screen (so a press lands
+        // where it was seen) and the ground ticks and footprints show the motion.
+        let cam = if hip[0].is_finite() { hip[0] } else { 0.0 };
+        let ppm = (rect.height() / 2.0).clamp(40.0, 600.0);
         let tf = ViewTransform {
             origin: Pos2::new(rect.center().x, rect.bottom() - 0.2 * rect.height()),
             camera_x: cam,
