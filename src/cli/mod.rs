@@ -4,12 +4,14 @@ mod eval;
 mod brt_downsample;
 mod compare;
 mod brt;
+mod calibrate;
 mod export;
 mod gaits;
 mod grid;
 mod parse;
 mod simulate;
 mod train;
+mod value;
 
 use clap::{Parser, Subcommand};
 
@@ -35,6 +37,8 @@ pub enum Command {
     Compare(compare::Args),
     /// Downsample a grid file (every k-th node per axis).
     BrtDownsample(brt_downsample::Args),
+    /// Calibrate the learned BRT per gait (scenario-based verification of OSP rollouts).
+    Calibrate(calibrate::Args),
     /// Train the learned value function V(t, x; β) (resumable).
     Train(train::Args),
     /// Export a finished training run as the shipped value asset.
@@ -68,6 +72,7 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Grid(a) => grid::run(a),
         Command::Compare(a) => compare::run(a),
         Command::BrtDownsample(a) => brt_downsample::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
         Command::Train(a) => train::run(a),
         Command::Export(a) => export::run(a),
         Command::Brt(a) => brt::run(a),

@@ -111,7 +111,15 @@ pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
     [(centre - half).max(0.0), (centre + half).min(1.0)]
 }
 
+/// The calibration shipped with the crate (`assets/calibration.json`).
+pub const EMBEDDED_CALIBRATION: &str = include_str!("../../assets/calibration.json");
+
 impl Calibration {
+    /// The embedded calibration.
+    pub fn embedded() -> Result<Self, CalibrationError> {
+        Self::from_json(EMBEDDED_CALIBRATION)
+    }
+
     /// δ = 0 everywhere: the raw learned BRT.
     pub fn uncalibrated(horizon_s: f64) -> Self {
         Self {

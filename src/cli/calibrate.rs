@@ -1,0 +1,137 @@
+//! `gaitreach calibrate`: scenario-based calibration of the learned BRT per gait.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context;
+use gaitreach::control::OspConfig;
+use gaitreach::control::calibration::{
+    CALIBRATION_SCHEMA, Calibration, CalibrationProvenance, CalibrateConfig, calibrate_gait,
+    required_samples,
+};
+use gaitreach::reach::TargetFamily;
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Calibrate one gait (updates its level in the output file).
+    #[arg(long, conflicts_with = "all")]
+    beta: Option<f64>,
+    /// Calibrate every library gait.
+    #[arg(long)]
+    all: bool,
+    /// Violation level ε.
+    #[arg(long, default_value_t = 0.05)]
+    eps: f64,
+    /// Confidence parameter (the bound holds with probability 1 - conf).
+    #[arg(long, default_value_t = 1e-6)]
+    conf: f64,
+    /// Violations allowed (the k-outlier variant).
+    #[arg(long, default_value_t = 0)]
+    outliers: usize,
+    /// Rounds at most.
+    #[arg(long, default_value_t = 5)]
+    rounds: usize,
+    /// Fresh samples for the final empirical check (0: none).
+    #[arg(long, default_value_t = 300)]
+    verify: usize,
+    /// Samples per round (default: the scenario bound for ε, conf, k).
+    #[arg(long)]
+    samples: Option<usize>,
+    /// OSP control period (s).
+    #[arg(long, default_value_t = 0.005)]
+    period: f64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Value weights (default: the embedded asset).
+    #[arg(long)]
+    value: Option<PathBuf>,
+    #[arg(long, default_value = "assets/calibration.json")]
+    out: PathBuf,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if !(a.eps > 0.0 && a.eps < 1.0) || !(a.conf > 0.0 && a.conf < 1.0) {
+        return Err(super::usage("--eps and --conf must lie in (0, 1)"));
+    }
+    if !(a.period > 0.0 && a.period <= 0.05) {
+        return Err(super::usage("--period must lie in (0, 0.05] s"));
+    }
+    let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
+    let lib = super::simulate::load_library(None)?;
+    let betas = match (a.beta, a.all) {
+        (Some(b), _) => {
+            lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
+            vec![b]
+        }
+        (None, true) => lib.betas(),
+        (None, false) => return Err(super::usage("give --beta B or --all")),
+    };
+    let targets = Arc::new(TargetFamily::new(lib));
+    let needed = required_samples(a.eps, a.conf, a.outliers);
+    let samples = a.samples.unwrap_or(needed);
+    let cfg = CalibrateConfig {
+        samples,
+        outliers: a.outliers,
+        max_rounds: a.rounds,
+        verify_samples: a.verify,
+        osp: OspConfig { period_s: a.period, ..Default::default() },
+        seed: a.seed,
+        max_draws: 2_000_000,
+    };
+    let mut calib = match std::fs::read_to_string(&a.out) {
+        Ok(text) if a.beta.is_some() => Calibration::from_json(&text)
+            .with_context(|| format!("{} exists but is not a valid calibration", a.out.display()))?,
+        _ => Calibration::uncalibrated(vf.horizon()),
+    };
+    calib.eps = a.eps;
+    calib.conf = a.conf;
+    calib.outliers = a.outliers;
+    calib.samples_per_round = samples;
+    calib.max_rounds = a.rounds;
+    calib.horizon_s = vf.horizon();
+    calib.schema = CALIBRATION_SCHEMA;
+    let bar = ProgressBar::new((betas.len() * (samples + a.verify)) as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rollouts ({msg}) eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let start = Instant::now();
+    for &beta in &betas {
+        bar.set_message(format!("β {beta:.4}"));
+        let level = calibrate_gait(&vf, &targets, beta, &cfg, &|n| bar.inc(n as u64));
+        calib.levels.retain(|l| (l.beta - beta).abs() > 1e-12);
+        calib.levels.push(level);
+        calib.levels.sort_by(|x, y| x.beta.total_cmp(&y.beta));
+        write(&calib, &a.out)?; // after every gait: a killed run keeps what it finished
+    }
+    bar.finish();
+    calib.generator = CalibrationProvenance {
+        command: super::command_line(),
+        commit: super::git_commit(),
+        value: value_id,
+        controller: format!("osp (period {} s, {} torques)", a.period, cfg.osp.n_controls),
+        wall_time_s: start.elapsed().as_secs_f64(),
+    };
+    write(&calib, &a.out)?;
+    println!("| β | δ | certified | rounds (violations/N) | fresh success | 95 % CI |");
+    println!("|---|---|---|---|---|---|");
+    for l in &calib.levels {
+        let rounds: Vec<String> = l.rounds.iter().map(|r| format!("{}/{}", r.violations, r.samples)).collect();
+        let (rate, ci) = match &l.verification {
+            Some(v) => (format!("{:.1} % ({}/{})", 100.0 * v.rate, v.successes, v.samples), format!("[{:.1}, {:.1}] %", 100.0 * v.ci95[0], 100.0 * v.ci95[1])),
+            None => ("-".into(), "-".into()),
+        };
+        println!("| {:.5} | {:.4} | {} | {} | {} | {} |", l.beta, l.delta, l.certified, rounds.join(", "), rate, ci);
+    }
+    println!("wrote {} in {:.0} s", a.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn write(c: &Calibration, path: &std::path::Path) -> anyhow::Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(c)?).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
