@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use gaitreach::control::OspConfig;
 use gaitreach::control::calibration::{
-    CALIBRATION_SCHEMA, Calibration, CalibrationProvenance, CalibrateConfig, calibrate_gait,
+    CALIBRATION_SCHEMA, CalibrateConfig, Calibration, CalibrationProvenance, calibrate_gait,
     required_samples,
 };
 use gaitreach::reach::TargetFamily;
@@ -76,13 +76,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         outliers: a.outliers,
         max_rounds: a.rounds,
         verify_samples: a.verify,
-        osp: OspConfig { period_s: a.period, ..Default::default() },
+        osp: OspConfig {
+            period_s: a.period,
+            ..Default::default()
+        },
         seed: a.seed,
         max_draws: 2_000_000,
     };
     let mut calib = match std::fs::read_to_string(&a.out) {
-        Ok(text) if a.beta.is_some() => Calibration::from_json(&text)
-            .with_context(|| format!("{} exists but is not a valid calibration", a.out.display()))?,
+        Ok(text) if a.beta.is_some() => Calibration::from_json(&text).with_context(|| {
+            format!("{} exists but is not a valid calibration", a.out.display())
+        })?,
         _ => Calibration::uncalibrated(vf.horizon()),
     };
     calib.eps = a.eps;
@@ -94,8 +98,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     calib.schema = CALIBRATION_SCHEMA;
     let bar = ProgressBar::new((betas.len() * (samples + a.verify)) as u64);
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rollouts ({msg}) eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} rollouts ({msg}) eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let start = Instant::now();
     for &beta in &betas {
@@ -111,27 +117,50 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         command: super::command_line(),
         commit: super::git_commit(),
         value: value_id,
-        controller: format!("osp (period {} s, {} torques)", a.period, cfg.osp.n_controls),
+        controller: format!(
+            "osp (period {} s, {} torques)",
+            a.period, cfg.osp.n_controls
+        ),
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write(&calib, &a.out)?;
     println!("| β | δ | certified | rounds (violations/N) | fresh success | 95 % CI |");
     println!("|---|---|---|---|---|---|");
     for l in &calib.levels {
-        let rounds: Vec<String> = l.rounds.iter().map(|r| format!("{}/{}", r.violations, r.samples)).collect();
+        let rounds: Vec<String> = l
+            .rounds
+            .iter()
+            .map(|r| format!("{}/{}", r.violations, r.samples))
+            .collect();
         let (rate, ci) = match &l.verification {
-            Some(v) => (format!("{:.1} % ({}/{})", 100.0 * v.rate, v.successes, v.samples), format!("[{:.1}, {:.1}] %", 100.0 * v.ci95[0], 100.0 * v.ci95[1])),
+            Some(v) => (
+                format!("{:.1} % ({}/{})", 100.0 * v.rate, v.successes, v.samples),
+                format!("[{:.1}, {:.1}] %", 100.0 * v.ci95[0], 100.0 * v.ci95[1]),
+            ),
             None => ("-".into(), "-".into()),
         };
-        println!("| {:.5} | {:.4} | {} | {} | {} | {} |", l.beta, l.delta, l.certified, rounds.join(", "), rate, ci);
+        println!(
+            "| {:.5} | {:.4} | {} | {} | {} | {} |",
+            l.beta,
+            l.delta,
+            l.certified,
+            rounds.join(", "),
+            rate,
+            ci
+        );
     }
-    println!("wrote {} in {:.0} s", a.out.display(), start.elapsed().as_secs_f64());
+    println!(
+        "wrote {} in {:.0} s",
+        a.out.display(),
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
 fn write(c: &Calibration, path: &std::path::Path) -> anyhow::Result<()> {
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(c)?).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::write(&tmp, serde_json::to_string_pretty(c)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

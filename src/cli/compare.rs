@@ -17,7 +17,8 @@ pub struct Args {
     /// The reference grid file.
     #[arg(long)]
     grid: PathBuf,
-    /// The value function to score: a grid file, or (once wired) a learned model.
+    /// The value function to score: a grid file or a learned value.json (default: the
+    /// embedded asset; `none` only draws the grid's slices).
     #[arg(long)]
     value: Option<PathBuf>,
     /// Time at which both are read (default: the grid's horizon).
@@ -38,8 +39,7 @@ pub struct Args {
 }
 
 /// Loads the value function to score. Grid files are recognised by their magic bytes.
-/// The learned value function plugs in here: add its loader as one more arm, e.g.
-/// `return Ok(Box::new(gaitreach::reach::learned::LearnedValue::load(path)?));`.
+/// Anything else is read as a learned value asset (`value.json`, `value.bin` beside it).
 pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction>> {
     let bytes = std::fs::read(path)
         .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
@@ -48,11 +48,13 @@ pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction>> {
             .map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
         return Ok(Box::new(GridValue::new(file)?));
     }
-    Err(super::usage(format!(
-        "{}: not a grid file, and no loader for learned value functions is wired in yet \
-         (src/cli/compare.rs, load_value)",
-        path.display()
-    )))
+    let lv = gaitreach::reach::learned::LearnedValue::from_path(path).map_err(|e| {
+        super::usage(format!(
+            "{}: neither a grid file nor a value asset: {e}",
+            path.display()
+        ))
+    })?;
+    Ok(Box::new(lv))
 }
 
 fn confusion_json(c: &Confusion) -> serde_json::Value {
@@ -129,18 +131,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         h.remap,
         h.nodes_inside.last().copied().unwrap_or(0)
     );
-    let Some(value_path) = a.value.as_ref() else {
-        let stem_path = out_dir.join(
-            a.grid
-                .file_name()
-                .map_or_else(|| PathBuf::from("grid"), PathBuf::from),
-        );
-        for p in super::grid::write_slices(&grid, t, &stem_path, &slices)? {
-            println!("wrote {}", p.display());
+    let other: Box<dyn ValueFunction> = match a.value.as_ref() {
+        Some(p) if p.as_os_str() == "none" => {
+            let stem_path = out_dir.join(
+                a.grid
+                    .file_name()
+                    .map_or_else(|| PathBuf::from("grid"), PathBuf::from),
+            );
+            for p in super::grid::write_slices(&grid, t, &stem_path, &slices)? {
+                println!("wrote {}", p.display());
+            }
+            return Ok(());
         }
-        return Ok(());
+        Some(p) => load_value(p)?,
+        None => Box::new(
+            gaitreach::reach::learned::LearnedValue::embedded()
+                .map_err(|e| anyhow::anyhow!("the embedded value asset is broken: {e}"))?,
+        ),
     };
-    let other = load_value(value_path)?;
     let (b0, b1) = other.beta_range();
     if !(h.beta >= b0 - 1e-12 && h.beta <= b1 + 1e-12) {
         return Err(super::usage(format!(
@@ -169,7 +177,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let mut j = comparison_json(&c);
     j["grid"] = json!(a.grid.display().to_string());
-    j["value"] = json!(value_path.display().to_string());
+    j["value"] = json!(
+        a.value
+            .as_ref()
+            .map_or("assets/value.json (embedded)".to_string(), |p| p
+                .display()
+                .to_string())
+    );
     j["command"] = json!(super::command_line());
     let path = out_dir.join("compare.json");
     std::fs::write(&path, serde_json::to_string_pretty(&j)?)?;

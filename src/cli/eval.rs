@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Comma-separated controllers (known: io, nmpc).
-    #[arg(long, value_delimiter = ',', default_value = "io,nmpc")]
+    #[arg(long, value_delimiter = ',', default_value = "io,nmpc,osp,osp-switch")]
     controllers: Vec<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
@@ -43,13 +43,17 @@ pub struct Args {
     /// Also report io's success with entry allowed by these later strikes (sensitivity).
     #[arg(long, value_delimiter = ',', default_value = "3,4")]
     sensitivity: Vec<usize>,
-    /// BRT level δ reported beside V <= 0 (when a value function is available).
-    #[arg(long, default_value_t = 0.05)]
-    delta: f64,
-    /// Value function: a grid file (`gaitreach grid`) of the evaluated gait. Enables the BRT
-    /// coverage and the controllers `osp`, `osp-switch`.
+    /// BRT level δ reported beside V <= 0 (default: the calibration's δ(0.13)).
+    #[arg(long)]
+    delta: Option<f64>,
+    /// Value function for the BRT coverage and the controllers `osp`, `osp-switch`: the
+    /// learned asset's value.json (default: the embedded one), a grid file (`gaitreach
+    /// grid`, one gait only), or `none`.
     #[arg(long)]
     value: Option<PathBuf>,
+    /// Calibration file for δ(β) (default: the embedded one; `none` for δ = 0).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
     /// Gait library file (default: the embedded one).
     #[arg(long)]
     gaits: Option<PathBuf>,
@@ -63,7 +67,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.subsample == Some(0) {
         return Err(super::usage("--subsample must be at least 1"));
     }
-    if !a.delta.is_finite() {
+    if a.delta.is_some_and(|d| !d.is_finite()) {
         return Err(super::usage("--delta must be finite"));
     }
     if let Some(t) = a.threads {
@@ -77,21 +81,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let lib = super::simulate::load_library(a.gaits.as_ref())?;
     let vf: Option<SharedValue> = match &a.value {
-        None => None,
-        Some(p) => {
+        Some(p) if p.as_os_str() == "none" => None,
+        Some(p) if std::fs::read(p).is_ok_and(|b| b.starts_with(gaitreach::reach::grid::MAGIC)) => {
             let file =
                 GridFile::read(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?;
             let gv =
                 GridValue::new(file).map_err(|e| super::usage(format!("{}: {e}", p.display())))?;
             Some(Arc::new(gv))
         }
+        other => Some(super::value::load_value(other.as_ref())?.0),
     };
+    let calib = super::value::load_calibration(
+        a.calibration.as_ref(),
+        vf.as_ref().map_or(0.5, |v| v.horizon()),
+    )?;
+    let delta = a.delta.unwrap_or_else(|| calib.delta(0.13));
     let mut entries: Vec<ControllerEntry> = Vec::new();
     for name in &a.controllers {
         let name = name.trim();
         let e = match (builtin_controller(name, &lib), &vf) {
             (Some(e), _) => Some(e),
-            (None, Some(vf)) => value_controller(name, &lib, vf.clone()),
+            (None, Some(vf)) => value_controller(name, &lib, vf.clone(), calib.clone()),
             (None, None) => None,
         };
         match e {
@@ -106,11 +116,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let opts = SuiteOptions {
         subsample: a.subsample,
         seed: a.seed,
-        delta: a.delta,
+        delta,
         progress: true,
         ..SuiteOptions::default()
     };
-    // A learned value function plugs in here the same way as the grid one.
     let vf_ref: Option<&dyn ValueFunction> = vf.as_deref().map(|v| v as &dyn ValueFunction);
     let res = run_suite(&lib, &entries, vf_ref, &opts);
     let scenarios = presets(&lib);

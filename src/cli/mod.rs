@@ -1,10 +1,10 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
-mod eval;
-mod brt_downsample;
-mod compare;
 mod brt;
+mod brt_downsample;
 mod calibrate;
+mod compare;
+mod eval;
 mod export;
 mod gaits;
 mod grid;

@@ -2,8 +2,14 @@
 
 use std::path::PathBuf;
 
-use gaitreach::control::{ConstantTorque, Controller, IoLin, Push, RolloutOptions, rollout};
+use std::sync::Arc;
+
+use gaitreach::control::{
+    ConstantTorque, Controller, Desired, GaitSwitching, IoLin, Observation, Osp, OspConfig,
+    OspDecision, Push, RolloutOptions, SwitchEvent, rollout,
+};
 use gaitreach::gait::{Library, VirtualConstraint};
+use gaitreach::reach::TargetFamily;
 use gaitreach::walker::{Sim, State};
 use serde_json::json;
 
@@ -17,6 +23,10 @@ pub enum ControllerKind {
     Constant,
     /// π0: IO linearisation with the CLF min-norm law.
     Io,
+    /// One-step predictive control on the learned value function, fixed gait `--beta`.
+    Osp,
+    /// OSP with gait switching (Algorithm 1); `--beta` or `--beta-schedule` is β*.
+    OspSwitch,
 }
 
 #[derive(clap::Args, Debug)]
@@ -47,6 +57,18 @@ pub struct Args {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// Desired gait per walking step b1,b2,... (osp-switch; the last one repeats).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    beta_schedule: Option<Vec<f64>>,
+    /// OSP control period (s).
+    #[arg(long, default_value_t = 0.005)]
+    period: f64,
+    /// Value weights value.json (default: the embedded asset).
+    #[arg(long)]
+    value: Option<PathBuf>,
+    /// Calibration file (default: the embedded one; `none` for δ = 0).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
     /// Gait library file (default: the embedded one).
     #[arg(long)]
     gaits: Option<PathBuf>,
@@ -107,19 +129,59 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .clamp(-params.torque_limit_nm, params.torque_limit_nm),
         )),
         ControllerKind::Io => Box::new(IoLin::new(params, vc, lib.gains())),
+        ControllerKind::Osp | ControllerKind::OspSwitch => {
+            if a.coeffs.is_some() {
+                return Err(super::usage(
+                    "--coeffs works with none, constant and io only",
+                ));
+            }
+            if !(a.period > 0.0 && a.period <= 0.05) {
+                return Err(super::usage("--period must lie in (0, 0.05] s"));
+            }
+            let (vf, _) = super::value::load_value(a.value.as_ref())?;
+            let targets = Arc::new(TargetFamily::new(lib.clone()));
+            let osp_cfg = OspConfig {
+                period_s: a.period,
+                ..Default::default()
+            };
+            let osp = Osp::new(vf.clone(), targets, a.beta, osp_cfg)
+                .map_err(|e| super::usage(e.to_string()))?;
+            if a.controller == ControllerKind::Osp {
+                Box::new(osp)
+            } else {
+                let desired = match &a.beta_schedule {
+                    Some(v) => {
+                        for &b in v {
+                            lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
+                        }
+                        Desired::PerStep(v.clone())
+                    }
+                    None => Desired::Fixed(a.beta),
+                };
+                let calib = super::value::load_calibration(a.calibration.as_ref(), vf.horizon())?;
+                Box::new(GaitSwitching::new(osp, desired, calib))
+            }
+        }
     };
     let mut sim = Sim::new(params, cfg, x0);
-    let run = rollout(
-        &mut sim,
-        ctrl.as_mut(),
-        &a.push,
-        RolloutOptions {
-            duration_s: a.duration,
-            max_steps: None,
-            record: a.json,
-        },
-        |_, _| {},
-    );
+    let mut decisions: Vec<OspDecision> = Vec::new();
+    let run = {
+        let mut rec = Recorder {
+            inner: ctrl.as_mut(),
+            decisions: &mut decisions,
+        };
+        rollout(
+            &mut sim,
+            &mut rec,
+            &a.push,
+            RolloutOptions {
+                duration_s: a.duration,
+                max_steps: None,
+                record: a.json,
+            },
+            |_, _| {},
+        )
+    };
     if a.json {
         let obj = json!({
             "final": run.final_state,
@@ -130,6 +192,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "trajectory": run.states,
             "times": run.times,
             "torques": run.torques,
+            "control": decisions,
+            "switches": ctrl.switches(),
+            "no_feasible_gait": ctrl.no_feasible_gait(),
         });
         println!("{obj}");
     } else {
@@ -148,6 +213,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 ev.t, ev.post[0], ev.post[1], ev.post[2], ev.post[3]
             );
         }
+        for ev in ctrl.switches() {
+            println!(
+                "  gait switch at t = {:.4} s (step {}): {:.4} -> {:.4} (desired {:.4}{})",
+                ev.t,
+                ev.step,
+                ev.from,
+                ev.to,
+                ev.desired,
+                if ev.feasible {
+                    ""
+                } else {
+                    ", no feasible gait"
+                }
+            );
+        }
+        if let Some(d) = decisions.last() {
+            println!(
+                "  last OSP decision: β {:.4}, V(T) {:.4}, time to reach {:.4} s",
+                d.beta, d.value_at_horizon, d.ttr
+            );
+        }
         match run.fall {
             Some(f) => println!("fell at t = {:.4} s: {}", run.final_time, f.name()),
             None => println!(
@@ -158,4 +244,35 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// Passes control through and keeps every fresh value-function decision.
+struct Recorder<'a> {
+    inner: &'a mut dyn Controller,
+    decisions: &'a mut Vec<OspDecision>,
+}
+
+impl Controller for Recorder<'_> {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        let u = self.inner.control(obs);
+        if let Some(d) = self.inner.decision()
+            && d.t == obs.t
+            && self.decisions.last().is_none_or(|last| last.t != d.t)
+        {
+            self.decisions.push(d);
+        }
+        u
+    }
+    fn on_impact(&mut self, post: &State, step: usize) {
+        self.inner.on_impact(post, step);
+    }
+    fn active_beta(&self) -> Option<f64> {
+        self.inner.active_beta()
+    }
+    fn switches(&self) -> &[SwitchEvent] {
+        self.inner.switches()
+    }
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
 }

@@ -12,8 +12,9 @@ pub fn load_value(path: Option<&PathBuf>) -> anyhow::Result<(SharedValue, String
     let lv = match path {
         None => LearnedValue::embedded()
             .map_err(|e| anyhow::anyhow!("the embedded value asset is broken: {e}"))?,
-        Some(p) => LearnedValue::from_path(p)
-            .map_err(|e| super::usage(format!("{}: {e}", p.display())))?,
+        Some(p) => {
+            LearnedValue::from_path(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?
+        }
     };
     let prov = &lv.meta().provenance;
     let id = format!(

@@ -4,7 +4,7 @@
 //! When the check runs: at every foot strike (and at the first decision), and at any
 //! control instant where the active gait's BRT has been left
 //! (`V(T, x; β_active) > δ(β_active)`). Between strikes, a gait is only abandoned for one
-//! whose value is lower by `hysteresis`, and the desired gait is re-adopted only at
+//! that is feasible and whose value is lower by `hysteresis`, and the desired gait is re-adopted only at
 //! strikes: at most one switch back per step, so no chattering at a BRT boundary.
 
 use serde::Serialize;
@@ -187,7 +187,8 @@ impl GaitSwitching {
         if !at_strike && to != active {
             // Mid-step: only leave the active gait for a clearly better one.
             let active_margin = vf.value(vf.horizon(), &x, active) - self.calib.delta(active);
-            if sel.margin > active_margin - self.hysteresis {
+            // ... and never for an infeasible one (that only chatters).
+            if !sel.feasible || sel.margin > active_margin - self.hysteresis {
                 to = active;
             }
         }

@@ -42,7 +42,12 @@ impl ControllerEntry {
 
 /// Controllers that need a value function: `osp` (OSP on the evaluated gait) and
 /// `osp-switch` (OSP with Algorithm 1, desired gait = the evaluated one, uncalibrated).
-pub fn value_controller(name: &str, lib: &Library, vf: SharedValue) -> Option<ControllerEntry> {
+pub fn value_controller(
+    name: &str,
+    lib: &Library,
+    vf: SharedValue,
+    calib: Calibration,
+) -> Option<ControllerEntry> {
     let targets = Arc::new(TargetFamily::new(lib.clone()));
     let (lo, hi) = lib.range();
     let osp = move |vf: &SharedValue, t: &Arc<TargetFamily>, beta: f64| {
@@ -67,11 +72,7 @@ pub fn value_controller(name: &str, lib: &Library, vf: SharedValue) -> Option<Co
             "osp-switch",
             Arc::new(move |beta: f64| -> Box<dyn Controller> {
                 match osp(&vf, &targets, beta) {
-                    Ok(c) => Box::new(GaitSwitching::new(
-                        c,
-                        Desired::Fixed(beta),
-                        Calibration::uncalibrated(vf.horizon()),
-                    )),
+                    Ok(c) => Box::new(GaitSwitching::new(c, Desired::Fixed(beta), calib.clone())),
                     Err(_) => Box::new(ConstantTorque(0.0)),
                 }
             }),
