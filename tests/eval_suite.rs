@@ -371,10 +371,26 @@ fn nmpc_forward_difference_gradient_matches_central_differences() {
 fn osp_plugs_in_through_a_value_function() {
     let lib = lib();
     let vf: gaitreach::control::SharedValue = Arc::new(Widened(TargetFamily::new(lib.clone())));
-    assert!(gaitreach::eval::value_controller("nope", &lib, vf.clone()).is_none());
+    assert!(
+        gaitreach::eval::value_controller(
+            "nope",
+            &lib,
+            vf.clone(),
+            gaitreach::control::Calibration::uncalibrated(0.5)
+        )
+        .is_none()
+    );
     let entries: Vec<ControllerEntry> = ["osp", "osp-switch"]
         .iter()
-        .map(|n| gaitreach::eval::value_controller(n, &lib, vf.clone()).unwrap())
+        .map(|n| {
+            gaitreach::eval::value_controller(
+                n,
+                &lib,
+                vf.clone(),
+                gaitreach::control::Calibration::uncalibrated(0.5),
+            )
+            .unwrap()
+        })
         .collect();
     let opts = SuiteOptions {
         subsample: Some(30),

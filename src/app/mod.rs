@@ -17,6 +17,7 @@ pub mod synthetic;
 pub mod walker_view;
 #[cfg(target_arch = "wasm32")]
 pub mod web;
+pub mod wiring;
 
 use std::collections::VecDeque;
 
@@ -253,5 +254,17 @@ impl Live {
 /// The configuration both entry points start with: the one place to wire the embedded
 /// value model, the OSP controllers and the weight loader.
 pub fn default_config() -> AppConfig {
-    AppConfig::default()
+    let value = match wiring::embedded_value_model() {
+        Ok(v) => Some(v),
+        Err(e) => {
+            log::error!("{e}; running with π0 only");
+            None
+        }
+    };
+    AppConfig {
+        value,
+        controllers: wiring::controller_factories(),
+        weight_loader: Some(wiring::weight_loader()),
+        ..AppConfig::default()
+    }
 }

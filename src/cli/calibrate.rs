@@ -52,7 +52,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    if !(a.eps > 0.0 && a.eps < 1.0) || !(a.conf > 0.0 && a.conf < 1.0) {
+    if !(a.eps > 0.0 && a.eps < 1.0 && a.conf > 0.0 && a.conf < 1.0) {
         return Err(super::usage("--eps and --conf must lie in (0, 1)"));
     }
     if !(a.period > 0.0 && a.period <= 0.05) {

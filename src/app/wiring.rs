@@ -1,0 +1,179 @@
+//! The learned value function, its calibration and the OSP controllers, wired into the
+//! app: the embedded model, the two controller factories and the weight loader.
+
+use std::sync::Arc;
+
+use super::plugins::{
+    ControllerFactory, ControllerKind, ControllerSetup, LiveController, SwitchDecision, ValueModel,
+    WeightLoader,
+};
+use crate::control::{
+    Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, OspDecision,
+    SwitchEvent,
+};
+use crate::reach::TargetFamily;
+use crate::reach::learned::LearnedValue;
+use crate::walker::State;
+
+/// The embedded learned value with the embedded calibration δ(β).
+pub fn embedded_value_model() -> Result<ValueModel, String> {
+    let lv = LearnedValue::embedded().map_err(|e| format!("embedded value asset: {e}"))?;
+    let calib = Calibration::embedded().map_err(|e| format!("embedded calibration: {e}"))?;
+    Ok(with_calibration("embedded", lv, calib))
+}
+
+fn with_calibration(name: &str, lv: LearnedValue, calib: Calibration) -> ValueModel {
+    let name = if calib.levels.is_empty() {
+        format!("{name} (uncalibrated: δ = 0)")
+    } else {
+        name.to_string()
+    };
+    ValueModel::new(name, Arc::new(lv)).with_calibration(Arc::new(move |b| calib.delta(b)))
+}
+
+/// "Load weights…": a `value.bin` (burn record bytes) of the same architecture as the
+/// embedded `value.json`; the embedded calibration applies.
+pub fn weight_loader() -> WeightLoader {
+    Arc::new(|name: &str, bytes: &[u8]| {
+        if bytes.first() == Some(&b'{') {
+            return Err(
+                "this is a JSON file: choose the weights file (value.bin) exported \
+                        beside it by `gaitreach export`"
+                    .to_string(),
+            );
+        }
+        let lv = LearnedValue::from_bytes(crate::reach::learned::EMBEDDED_VALUE_JSON, bytes)
+            .map_err(|e| format!("{name}: {e}"))?;
+        let calib = Calibration::embedded().unwrap_or_else(|_| Calibration::uncalibrated(0.5));
+        Ok(with_calibration(name, lv, calib))
+    })
+}
+
+fn osp_for(s: &ControllerSetup<'_>, beta: f64) -> Result<Osp, String> {
+    let value = s
+        .value
+        .ok_or("OSP needs a value function: load weights first")?;
+    let targets = Arc::new(TargetFamily::new((**s.library).clone()));
+    let (lo, hi) = s.library.range();
+    Osp::new(
+        value.function.clone(),
+        targets,
+        beta.clamp(lo, hi),
+        OspConfig::default(),
+    )
+    .map_err(|e| e.to_string())
+}
+
+/// OSP on a fixed gait; a new β* is adopted at the next foot strike.
+struct OspLive {
+    osp: Osp,
+    pending: f64,
+}
+
+impl Controller for OspLive {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.osp.control(obs)
+    }
+    fn on_impact(&mut self, post: &State, step: usize) {
+        if self.pending != self.osp.beta() {
+            // In range by construction; an error leaves the gait as it is.
+            let _ = self.osp.set_beta(self.pending);
+        }
+        self.osp.on_impact(post, step);
+    }
+    fn active_beta(&self) -> Option<f64> {
+        Some(self.osp.beta())
+    }
+    fn decision(&self) -> Option<OspDecision> {
+        Some(self.osp.last)
+    }
+    fn name(&self) -> &'static str {
+        "osp"
+    }
+}
+
+impl LiveController for OspLive {
+    fn set_desired_beta(&mut self, beta: f64) {
+        if beta.is_finite() {
+            self.pending = beta;
+        }
+    }
+}
+
+/// OSP with gait switching (Algorithm 1) and the model's δ(β).
+struct SwitchLive {
+    sw: GaitSwitching,
+}
+
+impl Controller for SwitchLive {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.sw.control(obs)
+    }
+    fn on_impact(&mut self, post: &State, step: usize) {
+        self.sw.on_impact(post, step);
+    }
+    fn active_beta(&self) -> Option<f64> {
+        self.sw.active_beta()
+    }
+    fn decision(&self) -> Option<OspDecision> {
+        self.sw.decision()
+    }
+    fn switches(&self) -> &[SwitchEvent] {
+        self.sw.switches()
+    }
+    fn no_feasible_gait(&self) -> bool {
+        self.sw.infeasible
+    }
+    fn name(&self) -> &'static str {
+        "osp-switch"
+    }
+}
+
+impl LiveController for SwitchLive {
+    fn set_desired_beta(&mut self, beta: f64) {
+        if beta.is_finite() {
+            self.sw.desired = Desired::Fixed(beta);
+        }
+    }
+    fn last_decision(&self) -> Option<SwitchDecision> {
+        let d = self.sw.last_decision();
+        let desired = self.sw.beta_star();
+        let selected = self.sw.osp.beta();
+        Some(SwitchDecision {
+            t: d.t,
+            desired,
+            selected,
+            refused: (selected - desired).abs() > 1e-12,
+            none_feasible: self.sw.infeasible,
+        })
+    }
+}
+
+/// The factories for OSP + switching and OSP on a fixed gait.
+pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
+    let switching: ControllerFactory = Arc::new(|s: &ControllerSetup<'_>| {
+        let osp = osp_for(s, s.beta)?;
+        // The app's model carries δ as a function of the embedded calibration file; the
+        // controller takes the file form itself.
+        let horizon = osp.vf.horizon();
+        let calib = match s.value.and_then(|v| v.calibration.as_ref()) {
+            Some(_) => {
+                Calibration::embedded().unwrap_or_else(|_| Calibration::uncalibrated(horizon))
+            }
+            None => Calibration::uncalibrated(horizon),
+        };
+        let sw = GaitSwitching::new(osp, Desired::Fixed(s.beta_star), calib);
+        Ok(Box::new(SwitchLive { sw }) as Box<dyn LiveController>)
+    });
+    let fixed: ControllerFactory = Arc::new(|s: &ControllerSetup<'_>| {
+        let osp = osp_for(s, s.beta)?;
+        Ok(Box::new(OspLive {
+            osp,
+            pending: s.beta_star,
+        }) as Box<dyn LiveController>)
+    });
+    vec![
+        (ControllerKind::OspSwitching, switching),
+        (ControllerKind::OspFixed, fixed),
+    ]
+}
