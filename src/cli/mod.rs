@@ -1,8 +1,8 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
-mod eval;
 mod brt_downsample;
 mod compare;
+mod eval;
 mod gaits;
 mod grid;
 mod parse;
