@@ -234,12 +234,7 @@ mod native {
             if target.value(&sim.x.into()) <= 0.0 {
                 return true;
             }
-            let obs = Observation {
-                t: sim.t,
-                t_in_step: sim.t_in_step,
-                step: sim.steps,
-                x: sim.x,
-            };
+            let obs = Observation::of(&sim);
             let u = ctrl.control(&obs);
             for ev in sim.advance(u, hold) {
                 ctrl.on_impact(&State::from(ev.post), sim.steps);

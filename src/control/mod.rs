@@ -32,6 +32,18 @@ pub struct Observation {
     pub x: State,
 }
 
+impl Observation {
+    /// What the controller sees of a simulation now.
+    pub fn of(sim: &Sim) -> Self {
+        Self {
+            t: sim.t,
+            t_in_step: sim.t_in_step,
+            step: sim.steps,
+            x: sim.x,
+        }
+    }
+}
+
 /// A feedback law evaluated at every hold instant of the simulator.
 pub trait Controller {
     /// Torque (N m) to hold until the next instant.
@@ -116,12 +128,7 @@ pub fn rollout<C: Controller + ?Sized>(
     let hold = sim.cfg.hold_s;
     let t_end = sim.t + opts.duration_s;
     while sim.fall.is_none() && sim.t < t_end - 1e-12 {
-        let obs = Observation {
-            t: sim.t,
-            t_in_step: sim.t_in_step,
-            step: sim.steps,
-            x: sim.x,
-        };
+        let obs = Observation::of(sim);
         let u = ctrl.control(&obs);
         if opts.record {
             out.times.push(sim.t);

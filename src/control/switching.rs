@@ -15,6 +15,16 @@ use super::{Controller, Observation};
 use crate::reach::{ValueFunction, ValueQuery};
 use crate::walker::State;
 
+/// `V(T, x; β)` for each β, in one batch.
+pub fn values_at_horizon(vf: &dyn ValueFunction, x: &[f64; 4], betas: &[f64]) -> Vec<f64> {
+    let t = vf.horizon();
+    let queries: Vec<ValueQuery> = betas
+        .iter()
+        .map(|&beta| ValueQuery { t, x: *x, beta })
+        .collect();
+    vf.values(&queries)
+}
+
 /// Result of Algorithm 1.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Selection {
@@ -47,15 +57,7 @@ pub fn select_gait(
             kept_desired: true,
         };
     }
-    let queries: Vec<ValueQuery> = candidates
-        .iter()
-        .map(|&beta| ValueQuery {
-            t: horizon,
-            x: *x,
-            beta,
-        })
-        .collect();
-    let values = vf.values(&queries);
+    let values = values_at_horizon(vf, x, candidates);
     let mut best = Selection {
         beta: beta_star,
         margin: margin_star,
@@ -89,16 +91,7 @@ pub fn feasible_gaits(
     let betas: Vec<f64> = (0..n)
         .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
         .collect();
-    let horizon = vf.horizon();
-    let queries: Vec<ValueQuery> = betas
-        .iter()
-        .map(|&beta| ValueQuery {
-            t: horizon,
-            x: *x,
-            beta,
-        })
-        .collect();
-    let values = vf.values(&queries);
+    let values = values_at_horizon(vf, x, &betas);
     betas
         .iter()
         .zip(values)

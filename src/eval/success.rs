@@ -131,12 +131,7 @@ pub fn evaluate_state(
         if sim.steps >= spec.entry_strikes {
             break;
         }
-        let obs = Observation {
-            t: sim.t,
-            t_in_step: sim.t_in_step,
-            step: sim.steps,
-            x: sim.x,
-        };
+        let obs = Observation::of(&sim);
         let u = ctrl.control(&obs);
         let before = sim.steps;
         let events = sim.advance(u, hold);

@@ -1,0 +1,103 @@
+//! OSP benchmark (a bench binary): control-step latency with the shipped model (time to
+//! reach + all candidates, single thread, median of many decisions) and the control-period
+//! study (success rate of OSP at 1, 5 and 10 ms on a fixed sample of the paper's test grid,
+//! with the evaluation's success definition).
+//!
+//! `cargo bench --bench osp [-- --study N]`
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use gaitreach::control::{Controller, Observation, Osp, OspConfig, SharedValue};
+use gaitreach::eval::{ControllerEntry, SuiteOptions, run_suite};
+use gaitreach::gait::Library;
+use gaitreach::reach::TargetFamily;
+use gaitreach::reach::learned::LearnedValue;
+use gaitreach::walker::State;
+
+fn main() {
+    let lib = Library::embedded().expect("embedded library");
+    let vf: SharedValue = Arc::new(LearnedValue::embedded().expect("embedded value"));
+    let targets = Arc::new(TargetFamily::new(lib.clone()));
+
+    // Latency: fresh decisions at states off the target (so OSP really optimises).
+    let mut osp = Osp::new(vf.clone(), targets.clone(), 0.13, OspConfig::default()).unwrap();
+    let gait = lib.gait(0.13).unwrap();
+    let mut times = Vec::new();
+    let mut optimised = 0;
+    for (k, s) in gait.orbit.iter().enumerate().cycle().take(2000) {
+        let x = State::new(
+            s[0],
+            s[1] + 0.08,
+            s[2] - 0.3,
+            s[3] + 0.4 * ((k % 5) as f64 - 2.0),
+        );
+        let obs = Observation {
+            t: k as f64,
+            t_in_step: 0.1,
+            step: 0,
+            x,
+        };
+        let t0 = Instant::now();
+        let d = osp.decide(&obs);
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+        optimised += usize::from(!d.handed_to_pi0);
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "OSP control step ({} torques, TTR bisection to {} s): median {:.3} ms, p95 {:.3} ms ({} of {} decisions optimised)",
+        OspConfig::default().n_controls,
+        OspConfig::default().ttr_tol_s,
+        times[times.len() / 2],
+        times[times.len() * 95 / 100],
+        optimised,
+        times.len()
+    );
+
+    // Control-period study.
+    let n: usize = std::env::args()
+        .skip_while(|a| a != "--study")
+        .nth(1)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(300);
+    let entries: Vec<ControllerEntry> = [0.001, 0.005, 0.010]
+        .iter()
+        .map(|&period| {
+            let vf = vf.clone();
+            let targets = targets.clone();
+            ControllerEntry::new(
+                format!("osp@{:.0}ms", period * 1e3),
+                Arc::new(move |beta: f64| -> Box<dyn Controller> {
+                    let cfg = OspConfig {
+                        period_s: period,
+                        ..Default::default()
+                    };
+                    Box::new(
+                        Osp::new(vf.clone(), targets.clone(), beta, cfg).expect("gait in range"),
+                    )
+                }),
+            )
+        })
+        .collect();
+    let opts = SuiteOptions {
+        subsample: Some(n),
+        seed: 7,
+        ..SuiteOptions::default()
+    };
+    let res = run_suite(&lib, &entries, None, &opts);
+    for c in &res.controllers {
+        println!(
+            "{}: success {:.1} % ({}/{}, 95 % CI [{:.1}, {:.1}] %)",
+            c.name,
+            100.0 * c.success.rate,
+            c.success.count,
+            c.success.n,
+            100.0 * c.success.ci95[0],
+            100.0 * c.success.ci95[1]
+        );
+    }
+    println!(
+        "study wall time {:.1} s on {} threads",
+        res.wall_s, res.threads
+    );
+}
