@@ -104,15 +104,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    for &beta in &betas {
-        bar.set_message(format!("β {beta:.4}"));
-        let level = calibrate_gait(&vf, &targets, beta, &cfg, &|n| bar.inc(n as u64));
-        calib.levels.retain(|l| (l.beta - beta).abs() > 1e-12);
-        calib.levels.push(level);
-        calib.levels.sort_by(|x, y| x.beta.total_cmp(&y.beta));
-        write(&calib, &a.out)?; // after every gait: a killed run keeps what it finished
-    }
-    bar.finish();
+    // Provenance is taken at the start and written with every gait: a run that is
+    // stopped keeps a complete record of what it finished.
     calib.generator = CalibrationProvenance {
         command: super::command_line(),
         commit: super::git_commit(),
@@ -121,9 +114,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "osp (period {} s, {} torques)",
             a.period, cfg.osp.n_controls
         ),
-        wall_time_s: start.elapsed().as_secs_f64(),
+        wall_time_s: 0.0,
     };
-    write(&calib, &a.out)?;
+    for &beta in &betas {
+        bar.set_message(format!("β {beta:.4}"));
+        let level = calibrate_gait(&vf, &targets, beta, &cfg, &|n| bar.inc(n as u64));
+        calib.levels.retain(|l| (l.beta - beta).abs() > 1e-12);
+        calib.levels.push(level);
+        calib.levels.sort_by(|x, y| x.beta.total_cmp(&y.beta));
+        calib.generator.wall_time_s = start.elapsed().as_secs_f64();
+        write(&calib, &a.out)?;
+    }
+    bar.finish();
     println!("| β | δ | certified | rounds (violations/N) | fresh success | 95 % CI |");
     println!("|---|---|---|---|---|---|");
     for l in &calib.levels {
