@@ -246,22 +246,26 @@ fn scenario_bound_and_wilson_interval() {
     assert_eq!(wilson95(0, 0), [0.0, 1.0]);
 }
 
-#[test]
-fn calibration_recovers_a_known_safe_level() {
-    // Samples are values v ~ U(-1, δ]; a rollout succeeds iff v < -0.3. The procedure must
-    // lower δ to just below the smallest violating value seen (≈ -0.3) and then certify.
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
-    let draw = |delta: f64, n: usize| {
-        let v: Vec<(f64, f64)> = (0..n)
+/// A sampler of values `v ~ U(-1, δ]`, each sample being its own value.
+fn uniform_values(seed: u64) -> impl FnMut(f64, usize) -> (Vec<(f64, f64)>, usize) {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    move |delta, n| {
+        let v = (0..n)
             .map(|_| {
                 let v = rng.random_range(-1.0..=delta);
                 (v, v)
             })
             .collect();
         (v, n)
-    };
+    }
+}
+
+#[test]
+fn calibration_recovers_a_known_safe_level() {
+    // Samples are values v ~ U(-1, δ]; a rollout succeeds iff v < -0.3. The procedure must
+    // lower δ to just below the smallest violating value seen (≈ -0.3) and then certify.
     let (delta, certified, rounds, verification) =
-        scenario_levels(draw, |v: &f64| *v < -0.3, 593, 0, 5, 1000);
+        scenario_levels(uniform_values(3), |v: &f64| *v < -0.3, 593, 0, 5, 1000);
     assert!(certified);
     // Just below the smallest violator sampled, which lies barely above -0.3.
     assert!(delta < -0.299 && delta > -0.31, "δ = {delta}");
@@ -271,18 +275,8 @@ fn calibration_recovers_a_known_safe_level() {
     assert_eq!(v.samples, 1000);
     assert!(v.rate >= 0.95 && v.ci95[0] <= v.rate && v.rate <= v.ci95[1]);
     // With k outliers allowed the level may stay higher.
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
-    let draw = |delta: f64, n: usize| {
-        let v: Vec<(f64, f64)> = (0..n)
-            .map(|_| {
-                let v = rng.random_range(-1.0..=delta);
-                (v, v)
-            })
-            .collect();
-        (v, n)
-    };
     // Success probability 0.999 everywhere: k = 5 usually certifies at δ = 0.
     let flaky = |v: &f64| ((v * 1e6).round() as i64) % 1000 != 0;
-    let (delta, certified, _, _) = scenario_levels(draw, flaky, 700, 5, 3, 0);
+    let (delta, certified, _, _) = scenario_levels(uniform_values(4), flaky, 700, 5, 3, 0);
     assert!(certified && delta == 0.0, "δ {delta}");
 }
