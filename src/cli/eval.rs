@@ -46,17 +46,8 @@ pub struct Args {
     /// BRT level δ reported beside V <= 0 (default: the calibration's δ(0.13)).
     #[arg(long)]
     delta: Option<f64>,
-    /// Value function for the BRT coverage and the controllers `osp`, `osp-switch`: the
-    /// learned asset's value.json (default: the embedded one), a grid file (`gaitreach
-    /// grid`, one gait only), or `none`.
-    #[arg(long)]
-    value: Option<PathBuf>,
-    /// Calibration file for δ(β) (default: the embedded one; `none` for δ = 0).
-    #[arg(long)]
-    calibration: Option<PathBuf>,
-    /// Gait library file (default: the embedded one).
-    #[arg(long)]
-    gaits: Option<PathBuf>,
+    #[command(flatten)]
+    assets: super::value::AssetArgs,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -79,8 +70,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .build_global()
             .map_err(|e| anyhow::anyhow!("thread pool: {e}"))?;
     }
-    let lib = super::simulate::load_library(a.gaits.as_ref())?;
-    let vf: Option<SharedValue> = match &a.value {
+    let lib = super::simulate::load_library(a.assets.gaits.as_ref())?;
+    let vf: Option<SharedValue> = match &a.assets.value {
         Some(p) if p.as_os_str() == "none" => None,
         Some(p) if std::fs::read(p).is_ok_and(|b| b.starts_with(gaitreach::reach::grid::MAGIC)) => {
             let file =
@@ -92,7 +83,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         other => Some(super::value::load_value(other.as_ref())?.0),
     };
     let calib = super::value::load_calibration(
-        a.calibration.as_ref(),
+        a.assets.calibration.as_ref(),
         vf.as_ref().map_or(0.5, |v| v.horizon()),
     )?;
     let delta = a.delta.unwrap_or_else(|| calib.delta(0.13));

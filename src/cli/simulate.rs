@@ -63,15 +63,8 @@ pub struct Args {
     /// OSP control period (s).
     #[arg(long, default_value_t = 0.005)]
     period: f64,
-    /// Value weights value.json (default: the embedded asset).
-    #[arg(long)]
-    value: Option<PathBuf>,
-    /// Calibration file (default: the embedded one; `none` for δ = 0).
-    #[arg(long)]
-    calibration: Option<PathBuf>,
-    /// Gait library file (default: the embedded one).
-    #[arg(long)]
-    gaits: Option<PathBuf>,
+    #[command(flatten)]
+    assets: super::value::AssetArgs,
 }
 
 pub fn load_library(path: Option<&PathBuf>) -> anyhow::Result<Library> {
@@ -95,7 +88,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !a.torque.is_finite() {
         return Err(super::usage("--torque must be finite"));
     }
-    let lib = load_library(a.gaits.as_ref())?;
+    let lib = load_library(a.assets.gaits.as_ref())?;
     let params = lib.params();
     let mut cfg = lib.sim_config();
     cfg.hold_s = a.hold;
@@ -138,7 +131,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             if !(a.period > 0.0 && a.period <= 0.05) {
                 return Err(super::usage("--period must lie in (0, 0.05] s"));
             }
-            let (vf, _) = super::value::load_value(a.value.as_ref())?;
+            let (vf, _) = super::value::load_value(a.assets.value.as_ref())?;
             let targets = Arc::new(TargetFamily::new(lib.clone()));
             let osp_cfg = OspConfig {
                 period_s: a.period,
@@ -158,7 +151,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     }
                     None => Desired::Fixed(a.beta),
                 };
-                let calib = super::value::load_calibration(a.calibration.as_ref(), vf.horizon())?;
+                let calib =
+                    super::value::load_calibration(a.assets.calibration.as_ref(), vf.horizon())?;
                 Box::new(GaitSwitching::new(osp, desired, calib))
             }
         }

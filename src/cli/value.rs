@@ -6,6 +6,21 @@ use std::sync::Arc;
 use gaitreach::control::{Calibration, SharedValue};
 use gaitreach::reach::learned::LearnedValue;
 
+/// The asset files a subcommand may take instead of the embedded ones.
+#[derive(clap::Args, Debug, Default)]
+pub struct AssetArgs {
+    /// Value weights: a value.json with value.bin beside it (default: the embedded asset);
+    /// `eval` also takes a grid file (`gaitreach grid`, one gait only) or `none`.
+    #[arg(long)]
+    pub value: Option<PathBuf>,
+    /// Calibration file for δ(β) (default: the embedded one; `none` for δ = 0).
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Gait library file (default: the embedded one).
+    #[arg(long)]
+    pub gaits: Option<PathBuf>,
+}
+
 /// The learned value function: the embedded asset, or `value.json` (with `value.bin`
 /// beside it) at `path`. Returns it with a short identity for provenance records.
 pub fn load_value(path: Option<&PathBuf>) -> anyhow::Result<(SharedValue, String)> {
