@@ -179,6 +179,15 @@ impl Library {
         &self.file.gaits
     }
 
+    /// Whether `q1` decreases strictly along every orbit (the target functions' fast
+    /// sorted search relies on it).
+    pub fn orbits_decrease_in_q1(&self) -> bool {
+        self.file
+            .gaits
+            .iter()
+            .all(|g| g.orbit.windows(2).all(|p| p[1][0] < p[0][0]))
+    }
+
     /// Library β values.
     pub fn betas(&self) -> Vec<f64> {
         self.file.gaits.iter().map(|g| g.beta).collect()

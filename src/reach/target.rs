@@ -37,10 +37,7 @@ pub struct Target<'a> {
 
 impl TargetFamily {
     pub fn new(lib: Library) -> Self {
-        let sorted = lib
-            .records()
-            .iter()
-            .all(|g| g.orbit.windows(2).all(|p| p[1][0] < p[0][0]));
+        let sorted = lib.orbits_decrease_in_q1();
         Self {
             lib,
             sorted,

@@ -35,10 +35,7 @@ impl Clone for TargetCache {
 
 impl TargetCache {
     pub fn new(lib: Library, weights: [f64; 4], radius: f64) -> Self {
-        let sorted = lib
-            .records()
-            .iter()
-            .all(|g| g.orbit.windows(2).all(|p| p[1][0] < p[0][0]));
+        let sorted = lib.orbits_decrease_in_q1();
         Self {
             lib,
             weights,
