@@ -8,12 +8,12 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use gaitreach::control::{Controller, Observation, Osp, OspConfig, SharedValue};
+use gaitreach::control::osp::latency_probe;
+use gaitreach::control::{Controller, Osp, OspConfig, SharedValue};
 use gaitreach::eval::{ControllerEntry, SuiteOptions, run_suite};
 use gaitreach::gait::Library;
 use gaitreach::reach::TargetFamily;
 use gaitreach::reach::learned::LearnedValue;
-use gaitreach::walker::State;
 
 fn main() {
     let lib = Library::embedded().expect("embedded library");
@@ -22,36 +22,16 @@ fn main() {
 
     // Latency: fresh decisions at states off the target (so OSP really optimises).
     let mut osp = Osp::new(vf.clone(), targets.clone(), 0.13, OspConfig::default()).unwrap();
-    let gait = lib.gait(0.13).unwrap();
-    let mut times = Vec::new();
-    let mut optimised = 0;
-    for (k, s) in gait.orbit.iter().enumerate().cycle().take(2000) {
-        let x = State::new(
-            s[0],
-            s[1] + 0.08,
-            s[2] - 0.3,
-            s[3] + 0.4 * ((k % 5) as f64 - 2.0),
-        );
-        let obs = Observation {
-            t: k as f64,
-            t_in_step: 0.1,
-            step: 0,
-            x,
-        };
-        let t0 = Instant::now();
-        let d = osp.decide(&obs);
-        times.push(t0.elapsed().as_secs_f64() * 1e3);
-        optimised += usize::from(!d.handed_to_pi0);
-    }
-    times.sort_by(f64::total_cmp);
+    let clock = Instant::now();
+    let st = latency_probe(&mut osp, 2000, || clock.elapsed().as_secs_f64() * 1e3);
     println!(
         "OSP control step ({} torques, TTR bisection to {} s): median {:.3} ms, p95 {:.3} ms ({} of {} decisions optimised)",
         OspConfig::default().n_controls,
         OspConfig::default().ttr_tol_s,
-        times[times.len() / 2],
-        times[times.len() * 95 / 100],
-        optimised,
-        times.len()
+        st.median_ms,
+        st.p95_ms,
+        st.optimised,
+        st.decisions
     );
 
     // Control-period study.

@@ -53,3 +53,30 @@ fn run_app() -> std::process::ExitCode {
 fn main() {
     gaitreach::app::web::start(gaitreach::app::default_config());
 }
+
+/// Browser measurement of the OSP control-step latency on the embedded model (the same
+/// probe as `cargo bench --bench osp`), called by the end-to-end test as
+/// `window.wasmBindings.osp_latency(n)`; returns JSON `{decisions, optimised, median_ms,
+/// p95_ms}` or `{error}`.
+#[cfg(target_arch = "wasm32")]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn osp_latency(n: u32) -> String {
+    use gaitreach::control::{Osp, OspConfig, SharedValue, osp::latency_probe};
+    use gaitreach::gait::Library;
+    use gaitreach::reach::TargetFamily;
+    use gaitreach::reach::learned::LearnedValue;
+    use std::sync::Arc;
+    let run = || -> Result<String, String> {
+        let lib = Library::embedded().map_err(|e| e.to_string())?;
+        let vf: SharedValue = Arc::new(LearnedValue::embedded().map_err(|e| e.to_string())?);
+        let targets = Arc::new(TargetFamily::new(lib));
+        let mut osp =
+            Osp::new(vf, targets, 0.13, OspConfig::default()).map_err(|e| e.to_string())?;
+        let perf = web_sys::window()
+            .and_then(|w| w.performance())
+            .ok_or("no window.performance")?;
+        let st = latency_probe(&mut osp, n as usize, || perf.now());
+        serde_json::to_string(&st).map_err(|e| e.to_string())
+    };
+    run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
+}

@@ -155,6 +155,7 @@ fn parameter_gradient_of_pde_loss_matches_finite_differences() {
             h4: 1.0,
             torque_max: 4.0,
             lower: 0.0,
+            sup: 0.0,
             lower_bound: -0.2,
             boundary_only: false,
         };

@@ -157,6 +157,13 @@ try {
       check(Math.abs(after.x[2] - still.x[2] - ddq[0]) < 1e-9 && Math.abs(after.x[3] - still.x[3] - ddq[1]) < 1e-9
         && Math.hypot(ddq[0], ddq[1]) > 0.05,
         `the page reports the velocity jump Δdq = (${ddq.map((v) => v.toFixed(3)).join(', ')})`);
+      // OSP control-step latency in this browser (the native bench's probe, paused page).
+      const lat = await page.evaluate(() => JSON.parse(window.wasmBindings.osp_latency(1000)));
+      check(!lat.error && lat.decisions === 1000 && lat.optimised > 0 && lat.mean_ms > 0,
+        `OSP latency probe ran in wasm (${lat.error ?? `mean ${lat.mean_ms?.toFixed(3)} ms`})`);
+      figures.osp_step_ms_mean_wasm = lat.mean_ms != null ? +lat.mean_ms.toFixed(4) : null;
+      figures.osp_step_ms_median_wasm = lat.median_ms ?? null;
+      figures.osp_step_ms_p95_wasm = lat.p95_ms ?? null;
       await page.keyboard.press('Space');
       await page.waitForTimeout(500);
       const resumed = await status(page);

@@ -71,7 +71,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let log_every = cfg.log_every.max(1);
     let outcome = trainer.run(&stop, &mut |p| {
         let msg = format!(
-            "k {}/{} it {}/{} h1 {:.4} h2 {:.4} h3 {:.4} h4 {:.4} {:.0} samples/s",
+            "k {}/{} it {}/{} h1 {:.4} h2 {:.4} h3 {:.4} h4 {:.4} sup {:.4} {:.0} samples/s",
             p.interval + 1,
             p.intervals,
             p.iteration,
@@ -80,6 +80,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             p.losses[1],
             p.losses[2],
             p.losses[3],
+            p.sup,
             p.samples_per_s
         );
         bar.set_position(p.total_iterations);

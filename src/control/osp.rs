@@ -282,3 +282,61 @@ impl Controller for Osp {
         "osp"
     }
 }
+
+/// Per-decision latency of OSP (ms), median and 95th percentile.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LatencyStats {
+    pub decisions: usize,
+    /// Decisions that optimised (not handed to π0).
+    pub optimised: usize,
+    pub median_ms: f64,
+    pub p95_ms: f64,
+    /// Mean (robust to a coarse clock, as in browsers, which round `performance.now()`).
+    pub mean_ms: f64,
+}
+
+/// Times `n` fresh OSP decisions at states off the gait's orbit (so OSP really optimises:
+/// time to reach plus every candidate), with `now_ms` as the clock. The same probe runs in
+/// the native bench (`cargo bench --bench osp`) and in the browser build (the page's
+/// `osp_latency` export), so the two figures are comparable.
+pub fn latency_probe(osp: &mut Osp, n: usize, mut now_ms: impl FnMut() -> f64) -> LatencyStats {
+    let orbit = match osp.targets.library().gait(osp.beta()) {
+        Ok(g) => g.orbit,
+        Err(_) => Vec::new(),
+    };
+    let mut times = Vec::with_capacity(n);
+    let mut optimised = 0;
+    for (k, s) in orbit.iter().enumerate().cycle().take(n) {
+        let x = State::new(
+            s[0],
+            s[1] + 0.08,
+            s[2] - 0.3,
+            s[3] + 0.4 * ((k % 5) as f64 - 2.0),
+        );
+        let obs = Observation {
+            t: k as f64,
+            t_in_step: 0.1,
+            step: 0,
+            x,
+        };
+        let t0 = now_ms();
+        let d = osp.decide(&obs);
+        times.push(now_ms() - t0);
+        optimised += usize::from(!d.handed_to_pi0);
+    }
+    let mean_ms = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    times.sort_by(f64::total_cmp);
+    let pick = |q: f64| {
+        times
+            .get(((times.len() as f64 * q) as usize).min(times.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    LatencyStats {
+        decisions: times.len(),
+        optimised,
+        median_ms: pick(0.5),
+        p95_ms: pick(0.95),
+        mean_ms,
+    }
+}

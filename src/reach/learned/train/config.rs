@@ -34,6 +34,15 @@ fn d_log() -> u64 {
 fn d_eval() -> usize {
     8192
 }
+fn d_sup_batch() -> usize {
+    2048
+}
+fn d_sup_near_below() -> f64 {
+    0.3
+}
+fn d_half() -> f64 {
+    0.5
+}
 
 /// One training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -102,6 +111,22 @@ pub struct TrainConfig {
     /// checkpoints and can be resumed.
     #[serde(default)]
     pub max_wall_s: f64,
+    /// Optional supervised term: full grid files (`gaitreach grid --save-times ...`, same
+    /// horizon) whose values the network is also fitted to; empty (default) trains on the
+    /// PDE losses alone.
+    #[serde(default)]
+    pub supervised: Vec<String>,
+    #[serde(default = "d_one")]
+    pub lambda_sup: f64,
+    /// Supervised rows per iteration.
+    #[serde(default = "d_sup_batch")]
+    pub sup_batch: usize,
+    /// Rows near the grid BRT come from nodes with `V_grid(T) <` this (jittered within a
+    /// cell); a fraction `sup_near_fraction` of rows, the rest uniform over the grid box.
+    #[serde(default = "d_sup_near_below")]
+    pub sup_near_below: f64,
+    #[serde(default = "d_half")]
+    pub sup_near_fraction: f64,
 }
 
 impl TrainConfig {
@@ -120,6 +145,13 @@ impl TrainConfig {
         }
         if !self.lr.is_finite() || self.lr <= 0.0 || !(0.0..=1.0).contains(&self.curriculum) {
             return Err("lr must be positive and curriculum in [0, 1]".into());
+        }
+        if !self.supervised.is_empty()
+            && (self.sup_batch == 0 || !self.lambda_sup.is_finite() || self.lambda_sup < 0.0)
+        {
+            return Err(
+                "with `supervised` grids, sup_batch must be positive and lambda_sup ≥ 0".into(),
+            );
         }
         self.arch((0.0, 1.0)).validate()
     }

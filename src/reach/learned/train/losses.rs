@@ -34,6 +34,11 @@ pub struct Batch {
     pub a_g: Vec<f32>,
     pub f0s: Vec<f32>,
     pub gs: Vec<f32>,
+    /// Supervised rows (after the reset rows): their targets, and the cap above which a
+    /// target is a hinge.
+    pub n_sup: usize,
+    pub sup_target: Vec<f32>,
+    pub sup_cap: f32,
 }
 
 impl Batch {
@@ -49,6 +54,22 @@ pub struct Samples {
     pub ts: Vec<f64>,
     pub n_pde: usize,
     pub n_reset: usize,
+    /// Supervised rows appended last (see [`Samples::push_supervised`]).
+    pub n_sup: usize,
+    pub sup_target: Vec<f64>,
+    pub sup_cap: f64,
+}
+
+impl Samples {
+    /// Appends supervised rows after the reset rows.
+    pub fn push_supervised(&mut self, rows: super::supervised::SupRows) {
+        self.n_sup += rows.xs.len();
+        self.xs.extend(rows.xs);
+        self.betas.extend(rows.betas);
+        self.ts.extend(rows.ts);
+        self.sup_target.extend(rows.targets);
+        self.sup_cap = rows.cap;
+    }
 }
 
 /// Uniform PDE samples with `t ∈ [t_k, t_k + tau]`, and switching-surface samples whose
@@ -119,6 +140,9 @@ pub fn draw_samples(
         ts,
         n_pde,
         n_reset,
+        n_sup: 0,
+        sup_target: Vec::new(),
+        sup_cap: 0.0,
     }
 }
 
@@ -203,6 +227,9 @@ pub fn build_batch(
         k,
         n_pde: s.n_pde,
         n_reset: s.n_reset,
+        n_sup: s.n_sup,
+        sup_target: s.sup_target.iter().map(|&v| v as f32).collect(),
+        sup_cap: s.sup_cap as f32,
         ..Default::default()
     };
     for i in 0..n {
@@ -234,6 +261,8 @@ pub struct LossTerms {
     pub h2: Tensor<1>,
     pub h3: Tensor<1>,
     pub h4: Tensor<1>,
+    /// Supervised term (zero without supervised rows).
+    pub sup: Tensor<1>,
     pub total: Tensor<1>,
 }
 
@@ -248,6 +277,8 @@ pub struct LossWeights {
     /// Weight of the optional lower-bound term and the bound (`-r`).
     pub lower: f64,
     pub lower_bound: f64,
+    /// Weight of the supervised term.
+    pub sup: f64,
     /// Boundary loss alone (DeepReach pretraining).
     pub boundary_only: bool,
 }
@@ -333,6 +364,24 @@ pub fn loss_terms(
             + h3.clone().mul_scalar(w.h3)
             + h4.clone().mul_scalar(w.h4)
     };
+    let sup = if b.n_sup > 0 {
+        // |V - V_grid| where the grid value is below its cap, max(cap - V, 0) at the cap.
+        let v = v_all_for_bound
+            .clone()
+            .narrow(0, r0 + 2 * b.n_reset, b.n_sup);
+        let target = col(&b.sup_target, device);
+        let below_cap: Vec<f32> = b
+            .sup_target
+            .iter()
+            .map(|&y| f32::from(y < b.sup_cap))
+            .collect();
+        let m = col(&below_cap, device);
+        let fit = (v.clone() - target).abs() * m.clone();
+        let hinge = (v.neg().add_scalar(b.sup_cap)).clamp_min(0.0) * m.neg().add_scalar(1.0);
+        (fit + hinge).mean()
+    } else {
+        zero()
+    };
     let total = if w.lower > 0.0 && !w.boundary_only {
         let below = (v_all_for_bound.neg().add_scalar(w.lower_bound))
             .clamp_min(0.0)
@@ -341,11 +390,17 @@ pub fn loss_terms(
     } else {
         total
     };
+    let total = if w.sup > 0.0 && b.n_sup > 0 {
+        total + sup.clone().mul_scalar(w.sup)
+    } else {
+        total
+    };
     LossTerms {
         h1,
         h2,
         h3,
         h4,
+        sup,
         total,
     }
 }

@@ -5,10 +5,12 @@
 mod config;
 mod export;
 pub mod losses;
+pub mod supervised;
 
 pub use config::TrainConfig;
 pub use export::{Exported, export_run};
 pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
+pub use supervised::{GridSupervision, SupRows};
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -71,6 +73,9 @@ pub struct TrainState {
     pub rng: Pcg64,
     /// Last logged losses.
     pub last_losses: [f64; 4],
+    /// Last supervised loss (0 without supervision).
+    #[serde(default)]
+    pub last_sup: f64,
 }
 
 impl TrainState {
@@ -89,6 +94,8 @@ pub struct Progress {
     pub total_iterations: u64,
     pub total_planned: u64,
     pub losses: [f64; 4],
+    /// Supervised loss (0 without supervision).
+    pub sup: f64,
     pub samples_per_s: f64,
     pub wall_s: f64,
 }
@@ -107,9 +114,23 @@ pub struct Trainer {
     current: SineNet,
     optim: ModuleOptimizer,
     target: TargetCache,
+    sup: Option<GridSupervision>,
     params: Params,
     device: Device,
     out: PathBuf,
+}
+
+fn load_supervision(cfg: &TrainConfig, arch: &ValueArch) -> Result<Option<GridSupervision>> {
+    if cfg.supervised.is_empty() {
+        return Ok(None);
+    }
+    let s = GridSupervision::load(
+        &cfg.supervised,
+        arch,
+        cfg.sup_near_below,
+        cfg.sup_near_fraction,
+    )?;
+    Ok(Some(s))
 }
 
 fn new_net(cfg: &TrainConfig, k: usize, device: &Device) -> SineNet {
@@ -151,7 +172,9 @@ impl Trainer {
             wall_s: 0.0,
             interval_wall_s: 0.0,
             last_losses: [0.0; 4],
+            last_sup: 0.0,
         };
+        let sup = load_supervision(&state.config, &state.arch)?;
         let _ = std::fs::remove_file(out.join("losses.jsonl"));
         Ok(Self {
             state,
@@ -160,6 +183,7 @@ impl Trainer {
             optim: AdamConfig::new().init(),
             params: lib.params(),
             target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
+            sup,
             device,
             out: out.to_path_buf(),
         })
@@ -221,6 +245,7 @@ impl Trainer {
                 (keep.join("\n") + if keep.is_empty() { "" } else { "\n" }).as_bytes(),
             )?;
         }
+        let sup = load_supervision(&state.config, &state.arch)?;
         Ok(Self {
             state,
             frozen,
@@ -228,6 +253,7 @@ impl Trainer {
             optim,
             params: lib.params(),
             target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
+            sup,
             device,
             out: dir.to_path_buf(),
         })
@@ -279,6 +305,7 @@ impl Trainer {
             torque_max: c.torque_max,
             lower: c.lambda_lower,
             lower_bound: -TARGET_RADIUS,
+            sup: c.lambda_sup,
             boundary_only,
         }
     }
@@ -337,7 +364,7 @@ impl Trainer {
         let k = self.state.interval;
         let tau = self.tau();
         let boundary_only = self.fraction() < self.pretrain();
-        let s = draw_samples(
+        let mut s = draw_samples(
             &mut self.state.rng,
             &self.state.arch,
             &self.params,
@@ -346,6 +373,20 @@ impl Trainer {
             cfg.batch,
             cfg.reset_batch,
         );
+        if let Some(sup) = &self.sup {
+            if !boundary_only {
+                let t0 = self.state.arch.interval_start(k);
+                let rows = sup.draw(
+                    &mut self.state.rng,
+                    &self.state.arch,
+                    &self.target,
+                    t0,
+                    tau,
+                    cfg.sup_batch,
+                );
+                s.push_supervised(rows);
+            }
+        }
         let b = build_batch(
             &s,
             k,
@@ -358,6 +399,7 @@ impl Trainer {
         let w = self.weights(boundary_only);
         let terms = loss_terms(&self.current, &b, &self.state.arch, &w, &self.device);
         let vals = [&terms.h1, &terms.h2, &terms.h3, &terms.h4].map(|t| scalar(t.clone()));
+        self.state.last_sup = scalar(terms.sup.clone());
         let grads = terms.total.backward();
         let grads = GradientsParams::from_grads(grads, &self.current);
         let lr = self.lr();
@@ -385,6 +427,7 @@ impl Trainer {
             "interval": self.state.interval,
             "iter": self.state.iteration,
             "h1": losses[0], "h2": losses[1], "h3": losses[2], "h4": losses[3],
+            "sup": self.state.last_sup,
             "lr": self.lr(),
             "tau": self.tau(),
             "samples_per_s": samples_per_s,
@@ -410,7 +453,8 @@ impl Trainer {
         let mut last = Instant::now();
         let mut window = (Instant::now(), 0u64);
         let mut sps = 0.0;
-        let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch) as f64;
+        let sup_rows = if self.sup.is_some() { cfg.sup_batch } else { 0 };
+        let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch + sup_rows) as f64;
         while !self.state.finished() {
             if self.interval_done() {
                 // A checkpoint taken exactly at the end of a sub-interval.
@@ -456,6 +500,7 @@ impl Trainer {
                 total_iterations: self.state.total_iterations,
                 total_planned,
                 losses,
+                sup: self.state.last_sup,
                 samples_per_s: sps,
                 wall_s: self.state.wall_s,
             });
@@ -516,6 +561,7 @@ pub fn evaluate_residuals(
         torque_max: cfg.torque_max,
         lower: 0.0,
         lower_bound: -TARGET_RADIUS,
+        sup: 0.0,
         boundary_only: false,
     };
     let n = nets.len().min(arch.intervals);

@@ -1,0 +1,181 @@
+//! Optional supervised term from grid references (`gaitreach grid` files): rows
+//! `(t, x, β_g) → V_grid(t, x)` drawn near each grid's BRT and across its box, with the
+//! value linear in `t` between the saved times (and `min(l, cap)` at `t = 0`).
+//!
+//! The grid value is capped (`cap`, only its zero level matters), so a row whose target is
+//! the cap only asks `V ≥ cap` (a hinge); every other row asks `V = V_grid`.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use rand::Rng;
+use rand_pcg::Pcg64;
+
+use crate::reach::grid::{GridFile, GridValue};
+use crate::reach::learned::ValueArch;
+use crate::reach::learned::target_batch::TargetCache;
+
+/// Where the supervised rows come from.
+pub struct GridSupervision {
+    grids: Vec<SupGrid>,
+    /// Fraction of rows drawn near the BRT (the rest uniform over the grid box).
+    near_fraction: f64,
+}
+
+struct SupGrid {
+    value: GridValue,
+    /// Nodes whose value at the last saved time is below the `near` threshold.
+    near: Vec<u32>,
+}
+
+/// Supervised rows for one batch.
+#[derive(Clone, Debug, Default)]
+pub struct SupRows {
+    pub xs: Vec<[f64; 4]>,
+    pub betas: Vec<f64>,
+    pub ts: Vec<f64>,
+    pub targets: Vec<f64>,
+    /// The grids' value cap (a target equal to it is a hinge `V ≥ cap`).
+    pub cap: f64,
+}
+
+impl GridSupervision {
+    /// Loads grid files; each must cover the value's horizon and lie in its β range.
+    pub fn load(
+        paths: &[impl AsRef<Path>],
+        arch: &ValueArch,
+        near_below: f64,
+        near_fraction: f64,
+    ) -> Result<Self> {
+        if !(0.0..=1.0).contains(&near_fraction) {
+            bail!("sup_near_fraction must be in [0, 1]");
+        }
+        let mut grids = Vec::new();
+        for p in paths {
+            let p = p.as_ref();
+            let file = GridFile::read(p).with_context(|| {
+                format!(
+                    "supervision grid {} (make it with `gaitreach grid --save-times ...`)",
+                    p.display()
+                )
+            })?;
+            let value = GridValue::new(file).with_context(|| format!("grid {}", p.display()))?;
+            let h = &value.file.header;
+            if (h.horizon - arch.horizon).abs() > 1e-9 {
+                bail!(
+                    "grid {} has horizon {} s, the value {} s",
+                    p.display(),
+                    h.horizon,
+                    arch.horizon
+                );
+            }
+            let (lo, hi) = arch.beta_range;
+            if h.beta < lo - 1e-9 || h.beta > hi + 1e-9 {
+                bail!(
+                    "grid {} is for β = {}, outside the value's range [{lo}, {hi}]",
+                    p.display(),
+                    h.beta
+                );
+            }
+            if h.sparse.is_some() || h.downsampled.is_some() {
+                bail!(
+                    "grid {} is sparse or downsampled; supervise with the full solver output",
+                    p.display()
+                );
+            }
+            let last = value
+                .file
+                .values
+                .last()
+                .context("grid without value blocks")?;
+            let near: Vec<u32> = last
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| (**v as f64) < near_below)
+                .map(|(i, _)| i as u32)
+                .collect();
+            grids.push(SupGrid { value, near });
+        }
+        if grids.is_empty() {
+            bail!("no supervision grids given");
+        }
+        Ok(Self {
+            grids,
+            near_fraction,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.grids.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.grids.is_empty()
+    }
+
+    /// β and the number of near nodes of each grid.
+    pub fn summary(&self) -> Vec<(f64, usize)> {
+        self.grids
+            .iter()
+            .map(|g| (g.value.beta(), g.near.len()))
+            .collect()
+    }
+
+    /// `n` rows with `t ∈ [t0, t0 + tau]`, inside the value's domain.
+    pub fn draw(
+        &self,
+        rng: &mut Pcg64,
+        arch: &ValueArch,
+        target: &TargetCache,
+        t0: f64,
+        tau: f64,
+        n: usize,
+    ) -> SupRows {
+        let cap = self.grids[0].value.file.header.cap;
+        let mut rows = SupRows {
+            cap,
+            ..Default::default()
+        };
+        let mut tries = 0;
+        while rows.xs.len() < n && tries < 20 * n.max(1) {
+            tries += 1;
+            let g = &self.grids[rng.random_range(0..self.grids.len())];
+            let axes = g.value.axes();
+            let h = axes.spacing();
+            let x: [f64; 4] = if !g.near.is_empty() && rng.random::<f64>() < self.near_fraction {
+                let node = axes.node(g.near[rng.random_range(0..g.near.len())] as usize);
+                std::array::from_fn(|j| node[j] + h[j] * (rng.random::<f64>() - 0.5))
+            } else {
+                let hd = &g.value.file.header;
+                std::array::from_fn(|j| rng.random_range(hd.lo[j]..hd.hi[j]))
+            };
+            if !(0..4).all(|j| x[j] >= arch.domain_lo[j] && x[j] <= arch.domain_hi[j]) {
+                continue;
+            }
+            let beta = g.value.beta();
+            let t = t0 + tau * rng.random::<f64>();
+            let Some(v) = grid_value(&g.value, target, t, &x) else {
+                continue;
+            };
+            rows.xs.push(x);
+            rows.betas.push(beta);
+            rows.ts.push(t);
+            rows.targets.push(v.min(cap));
+        }
+        rows
+    }
+}
+
+/// `V_grid(t, x)`: linear in `t` between the saved times, from `min(l, cap)` at `t = 0`.
+fn grid_value(g: &GridValue, target: &TargetCache, t: f64, x: &[f64; 4]) -> Option<f64> {
+    let times = &g.file.header.times;
+    let cap = g.file.header.cap;
+    let first = *times.first()?;
+    if t >= first || first <= 0.0 {
+        return Some(g.at(t, x));
+    }
+    let l0 = target.value(x, g.beta()).ok()?.min(cap);
+    let v1 = g.at_block(0, x);
+    let w = t / first;
+    Some(l0 + w * (v1 - l0))
+}

@@ -1,0 +1,146 @@
+//! The optional supervised term: rows drawn from a real (small) grid solve carry the grid's
+//! value (linear in t between saved times, from min(l, cap) at t = 0); training on the
+//! term alone fits it; bad supervision files are clear errors.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use gaitreach::gait::Library;
+use gaitreach::reach::grid::{GridFile, GridValue};
+use gaitreach::reach::learned::target_batch::TargetCache;
+use gaitreach::reach::learned::train::{GridSupervision, TrainConfig, Trainer};
+use gaitreach::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gaitreach-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A coarse grid around the gait β = 0.13 with values saved every 0.1 s, by the CLI.
+fn small_grid(dir: &Path) -> PathBuf {
+    let out = dir.join("small.grid");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_gaitreach"))
+        .args([
+            "grid",
+            "--beta",
+            "0.13",
+            "--horizon",
+            "0.5",
+            "--grid",
+            "9,11,9,9",
+            "--lo=-0.25,-0.5,-1.6,-2.0",
+            "--hi=0.25,0.5,0.4,3.0",
+            "--hold",
+            "0.002",
+            "--save-times",
+            "0.1,0.2,0.3,0.4",
+            "--slice",
+            "gait",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("running gaitreach grid");
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    out
+}
+
+#[test]
+fn supervised_rows_carry_the_grid_value_and_training_fits_them() {
+    let dir = tmp("sup");
+    let grid_path = small_grid(&dir);
+    let lib = Library::embedded().unwrap();
+    let tiny = include_str!("../configs/tiny.toml");
+    let text = format!(
+        "{}\nsupervised = [{:?}]\nlambda_sup = 1.0\nsup_batch = 256\nsup_near_fraction = 0.7\n",
+        tiny
+            .replace("iterations = 5", "iterations = 250")
+            .replace("width = 16", "width = 32")
+            .replace("checkpoint_every = 3", "checkpoint_every = 1000")
+            .replace("lr = 1e-4", "lr = 3e-3")
+            .replace("log_every = 1", "log_every = 10"),
+        grid_path.display().to_string()
+    )
+    .replace("eval_samples = 512", "eval_samples = 256\nlambda_h1 = 0.0\nlambda_h2 = 0.0\nlambda_h3 = 0.0\nlambda_h4 = 0.0\ncurriculum = 0.0");
+    let cfg = TrainConfig::from_toml(&text).expect("config");
+    let arch = cfg.arch(lib.range());
+
+    // Rows: exact grid values at t >= 0.1, interpolated from min(l, cap) below.
+    let sup = GridSupervision::load(&[&grid_path], &arch, 0.3, 0.7).expect("load");
+    assert_eq!(sup.len(), 1);
+    let gv = GridValue::new(GridFile::read(&grid_path).unwrap()).unwrap();
+    let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
+    let mut rng = Pcg64::seed_from_u64(3);
+    let rows = sup.draw(&mut rng, &arch, &target, 0.0, 0.5, 400);
+    assert_eq!(rows.xs.len(), 400);
+    let mut early = 0;
+    for i in 0..rows.xs.len() {
+        let (t, x, y) = (rows.ts[i], rows.xs[i], rows.targets[i]);
+        assert!((rows.betas[i] - 0.13).abs() < 1e-12);
+        let expect = if t >= 0.1 {
+            gv.at(t, &x)
+        } else {
+            early += 1;
+            let l = target.value(&x, 0.13).unwrap().min(1.0);
+            l + t / 0.1 * (gv.at_block(0, &x) - l)
+        };
+        assert!(
+            (y - expect.min(1.0)).abs() < 1e-9,
+            "row {i}: {y} vs {expect}"
+        );
+        assert!(y <= 1.0 && y >= -TARGET_RADIUS - 1e-6);
+    }
+    assert!(early > 20, "t is drawn over the whole window");
+    // Most rows come from near the BRT: their targets are below the cap.
+    let below = rows.targets.iter().filter(|&&y| y < 1.0).count();
+    assert!(below > 200, "{below} of 400 rows below the cap");
+
+    // Training on the supervised term alone lowers it well below its starting level (on the
+    // first sub-interval; later ones start from the fitted anchor).
+    let run = dir.join("run");
+    let mut tr = Trainer::new(cfg, &text, &run, lib.clone()).expect("trainer");
+    let mut sups = Vec::new();
+    tr.run(&AtomicBool::new(false), &mut |p| {
+        if p.interval == 0 {
+            sups.push(p.sup)
+        }
+    })
+    .expect("training");
+    let first: f64 = sups[..20].iter().sum::<f64>() / 20.0;
+    let last: f64 = sups[sups.len() - 20..].iter().sum::<f64>() / 20.0;
+    assert!(first.is_finite() && last.is_finite());
+    assert!(
+        last < 0.6 * first,
+        "supervised loss {first:.4} -> {last:.4} on the first sub-interval"
+    );
+}
+
+#[test]
+fn bad_supervision_is_a_clear_error() {
+    let lib = Library::embedded().unwrap();
+    let cfg = TrainConfig::from_toml(include_str!("../configs/tiny.toml")).unwrap();
+    let arch = cfg.arch(lib.range());
+    let e = GridSupervision::load(&["/nonexistent/x.grid"], &arch, 0.3, 0.5)
+        .err()
+        .expect("missing file");
+    assert!(format!("{e:#}").contains("gaitreach grid"), "{e:#}");
+    // The committed reference grids are sparse copies: refused with the reason.
+    let e = GridSupervision::load(&["reports/grid/beta0.1300_T0.50.grid"], &arch, 0.3, 0.5)
+        .err()
+        .expect("sparse file");
+    assert!(format!("{e:#}").contains("sparse"), "{e:#}");
+    let e = GridSupervision::load(&["reports/grid/beta0.1300_T0.50.grid"], &arch, 0.3, 1.5)
+        .err()
+        .expect("bad fraction");
+    assert!(format!("{e:#}").contains("fraction"), "{e:#}");
+    let bad = "name = \"x\"\nseed = 1\nwidth = 8\nlayers = 2\nform = \"exact_boundary\"\nscale = 1.0\nbatch = 8\nreset_batch = 2\niterations = 1\nlr = 1e-3\nsupervised = [\"a.grid\"]\nsup_batch = 0\n";
+    assert!(TrainConfig::from_toml(bad).is_err());
+}
