@@ -6,6 +6,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs=${1:-60}
+# Same dependency versions as the crate; a build directory of its own (nightly flags).
+cp Cargo.lock fuzz/Cargo.lock
+export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$HOME/.cache/gaitreach/fuzz-target}"
 corpus=fuzz/corpus
 mkdir -p $corpus/{gaits,calibration,value_json,value_bin,grid_file}
 cp assets/gaits.json $corpus/gaits/

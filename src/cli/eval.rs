@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use gaitreach::control::SharedValue;
+use gaitreach::control::{Calibration, SharedValue};
 use gaitreach::reach::ValueFunction;
 use gaitreach::reach::grid::{GridFile, GridValue};
 
@@ -46,8 +46,36 @@ pub struct Args {
     /// BRT level δ reported beside V <= 0 (default: the calibration's δ(0.13)).
     #[arg(long)]
     delta: Option<f64>,
+    /// A grid reference with saved times (`gaitreach grid --beta 0.13 --save-times ...`):
+    /// adds the controller `osp-grid`, OSP on the grid solver's value instead of the
+    /// network (a yardstick for the learned value function).
+    #[arg(long)]
+    reference_grid: Option<PathBuf>,
     #[command(flatten)]
     assets: super::value::AssetArgs,
+}
+
+/// `osp-grid`: OSP on a grid reference of the evaluated gait.
+fn grid_controller(
+    path: &std::path::Path,
+    lib: &gaitreach::gait::Library,
+    beta: f64,
+) -> anyhow::Result<ControllerEntry> {
+    let file =
+        GridFile::read(path).map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
+    let gv = GridValue::new(file).map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
+    if (gv.beta() - beta).abs() > 1e-9 {
+        return Err(super::usage(format!(
+            "{} is a grid for β = {}, the suite evaluates β = {beta}",
+            path.display(),
+            gv.beta()
+        )));
+    }
+    let horizon = gv.horizon();
+    let mut e = value_controller("osp", lib, Arc::new(gv), Calibration::uncalibrated(horizon))
+        .ok_or_else(|| anyhow::anyhow!("osp controller unavailable"))?;
+    e.name = "osp-grid".into();
+    Ok(e)
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -103,6 +131,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 )));
             }
         }
+    }
+    if let Some(p) = &a.reference_grid {
+        entries.push(grid_controller(p, &lib, SuccessSpec::paper().beta)?);
     }
     let opts = SuiteOptions {
         subsample: a.subsample,

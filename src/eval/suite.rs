@@ -676,6 +676,7 @@ fn report_md(
     let paper_of = |name: &str| match name {
         "osp" => format!("{PAPER_OSP} %"),
         "osp-switch" => "n/a".to_string(),
+        "osp-grid" => "n/a (OSP on our grid reference's value)".to_string(),
         "io" | "nmpc" => "≈ 15.7 % (\"about 10 % lower\" than 25.7 %)".to_string(),
         _ => "—".to_string(),
     };
@@ -692,7 +693,7 @@ fn report_md(
         if !res.controllers.iter().any(|c| c.name == name) {
             let _ = writeln!(
                 s,
-                "| success: {name} | {} | not run (controller not yet merged) |",
+                "| success: {name} | {} | not run (not in --controllers) |",
                 paper_of(name)
             );
         }

@@ -19,16 +19,28 @@ impl NetF32 {
 
     /// `NN(z)`.
     pub fn forward(&self, z: &[f32; 6]) -> f32 {
-        let w = self.width();
-        let mut a = vec![0f32; w.max(6)];
-        let mut b = vec![0f32; w.max(6)];
+        let w = self.width().max(6);
+        if w <= STACK_WIDTH {
+            let mut a = [0f32; STACK_WIDTH];
+            let mut b = [0f32; STACK_WIDTH];
+            self.forward_in(z, &mut a, &mut b)
+        } else {
+            self.forward_in(z, &mut vec![0f32; w], &mut vec![0f32; w])
+        }
+    }
+
+    fn forward_in(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
+        let (mut a, mut b) = (a, b);
         a[..6].copy_from_slice(z);
         let mut n = 6;
         for l in &self.layers {
+            // Pre-activations first, then one pass of sines the compiler can vectorise.
             for (o, out) in b.iter_mut().enumerate().take(l.n_out) {
                 let row = &l.w_t[o * l.n_in..(o + 1) * l.n_in];
-                let s = dot(row, &a[..n]) + l.b[o];
-                *out = (self.w0 * s).sin();
+                *out = self.w0 * (dot(row, &a[..n]) + l.b[o]);
+            }
+            for v in b[..l.n_out].iter_mut() {
+                *v = sin_f32(*v);
             }
             n = l.n_out;
             std::mem::swap(&mut a, &mut b);
@@ -77,20 +89,75 @@ impl NetF32 {
     }
 }
 
+/// Widths up to this use stack scratch buffers.
+const STACK_WIDTH: usize = 256;
+
+/// `sin(x)` in f32 without a libm call: Cody–Waite reduction by 2π to `[-π, π]`, folding
+/// to `[-π/2, π/2]`, then the odd Taylor polynomial to `x¹¹` (truncation < 6e-8 there).
+/// Absolute error ≤ 1e-6 for `|x| ≤ 1000` (tested against f64), where f32 `sin` itself is
+/// only as good as the rounding of `x`.
+#[inline]
+pub fn sin_f32(x: f32) -> f32 {
+    const INV_TAU: f32 = 0.159_154_94;
+    // 2π split so that k·TAU_HI is exact for |k| < 2^11.
+    const TAU_HI: f32 = 6.281_25;
+    const TAU_LO: f32 = 1.935_307_2e-3;
+    const PI: f32 = std::f32::consts::PI;
+    const HALF_PI: f32 = std::f32::consts::FRAC_PI_2;
+    // Round to nearest by the 1.5·2²³ trick (no libm call without SSE4.1); exact for the
+    // |x / 2π| < 2²² that sine networks produce. Beyond that the reduction is meaningless
+    // in f32 anyway.
+    const MAGIC: f32 = 12_582_912.0;
+    let k = (x * INV_TAU + MAGIC) - MAGIC;
+    let mut r = (x - k * TAU_HI) - k * TAU_LO;
+    if r > HALF_PI {
+        r = PI - r;
+    } else if r < -HALF_PI {
+        r = -PI - r;
+    }
+    let r2 = r * r;
+    let p = -2.505_210_8e-8f32;
+    let p = p * r2 + 2.755_731_9e-6;
+    let p = p * r2 - 1.984_127e-4;
+    let p = p * r2 + 8.333_333e-3;
+    let p = p * r2 - 0.166_666_67;
+    r + r * r2 * p
+}
+
 #[inline]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
-    // Four accumulators let the compiler vectorise; the order is fixed, so results are
-    // deterministic on every target.
-    let mut acc = [0f32; 4];
-    let chunks = a.len() / 4;
-    for c in 0..chunks {
-        for r in 0..4 {
-            acc[r] += a[4 * c + r] * b[4 * c + r];
+    // Eight accumulators let the compiler vectorise (two 4-lane chains); the order is
+    // fixed, so results are deterministic on every target.
+    let mut acc = [0f32; 8];
+    let chunks = a.len().min(b.len()) / 8;
+    for (ca, cb) in a.chunks_exact(8).zip(b.chunks_exact(8)).take(chunks) {
+        for r in 0..8 {
+            acc[r] += ca[r] * cb[r];
         }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for i in 4 * chunks..a.len().min(b.len()) {
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for i in 8 * chunks..a.len().min(b.len()) {
         s += a[i] * b[i];
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sin_f32;
+
+    #[test]
+    fn fast_sine_matches_f64_sine() {
+        let mut worst = 0f64;
+        let n = 2_000_000;
+        for i in 0..=n {
+            let x = -1000.0 + 2000.0 * i as f64 / n as f64;
+            let xf = x as f32;
+            let e = (sin_f32(xf) as f64 - (xf as f64).sin()).abs();
+            worst = worst.max(e);
+        }
+        assert!(worst < 1e-6, "max error {worst:e}");
+        assert_eq!(sin_f32(0.0), 0.0);
+        assert!((sin_f32(std::f32::consts::FRAC_PI_2) - 1.0).abs() < 1e-6);
+    }
 }
