@@ -33,6 +33,11 @@ pub struct Args {
     /// Rounds at most.
     #[arg(long, default_value_t = 5)]
     rounds: usize,
+    /// Uniform draws of the test domain per round at most (the sublevel sets are thin:
+    /// at δ < 0 a few per 100,000 draws fall inside); a round that finds fewer than N
+    /// states is not certified.
+    #[arg(long, default_value_t = 20_000_000)]
+    max_draws: usize,
     /// Fresh samples for the final empirical check (0: none).
     #[arg(long, default_value_t = 300)]
     verify: usize,
@@ -58,6 +63,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(a.period > 0.0 && a.period <= 0.05) {
         return Err(super::usage("--period must lie in (0, 0.05] s"));
     }
+    if a.max_draws == 0 {
+        return Err(super::usage("--max-draws must be positive"));
+    }
     let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
     let lib = super::simulate::load_library(None)?;
     let betas = match (a.beta, a.all) {
@@ -81,7 +89,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             ..Default::default()
         },
         seed: a.seed,
-        max_draws: 2_000_000,
+        max_draws: a.max_draws,
     };
     let mut calib = match std::fs::read_to_string(&a.out) {
         Ok(text) if a.beta.is_some() => Calibration::from_json(&text).with_context(|| {

@@ -258,7 +258,7 @@ mod native {
         let horizon = vf.horizon();
         let mut out = Vec::with_capacity(n);
         let mut draws = 0;
-        let batch = 4096;
+        let batch = 16384;
         while out.len() < n && draws < max_draws {
             let xs: Vec<[f64; 4]> = (0..batch)
                 .map(|_| {
@@ -274,7 +274,10 @@ mod native {
                     beta,
                 })
                 .collect();
-            let values = vf.values(&queries);
+            let values: Vec<f64> = queries
+                .par_chunks(512)
+                .flat_map_iter(|c| vf.values(c))
+                .collect();
             for (x, v) in xs.iter().zip(values) {
                 if v <= delta && params.swing_foot_height(x[0], x[1]) >= 0.0 && out.len() < n {
                     out.push((State::from(*x), v));
