@@ -10,6 +10,14 @@
 //! With at most `k` violations among `N ≥ (2/ε)(ln(1/conf) + 1 + k)` samples (the
 //! scenario bound with one decision variable and `k` discarded scenarios), the violating
 //! fraction of `{V ≤ δ}` is at most `ε` with confidence `1 − conf`.
+//!
+//! Sampling: round 1 (δ = 0) draws uniformly over the whole test domain. The sets at
+//! δ < 0 are nested in `{V ≤ 0}` and thin (a few states per 10⁵ draws), so later rounds
+//! and the verification draw uniformly over a *proposal box*: the bounding box of round 1's
+//! samples widened by half its width on every side (clipped to the domain). Uniform on the
+//! box and inside the set is uniform on the set as long as the set lies in the box — an
+//! assumption, checked only empirically (round 1's samples span the box's core); the box
+//! and its volume fraction are recorded per gait.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -52,6 +60,45 @@ pub struct Level {
     pub rounds: Vec<Round>,
     pub verification: Option<Verification>,
     pub wall_time_s: f64,
+    /// The proposal box of the rounds after the first (`[lo, hi]`) and its share of the
+    /// test domain's volume; absent if every round drew from the whole domain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub proposal: Option<Proposal>,
+}
+
+/// A box the later rounds draw from (see the module docs).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Proposal {
+    pub lo: [f64; 4],
+    pub hi: [f64; 4],
+    pub volume_fraction: f64,
+}
+
+impl Proposal {
+    /// Bounding box of `xs`, widened by `margin` times its width per side, clipped to the
+    /// test domain; `None` without points.
+    pub fn around(xs: &[[f64; 4]], margin: f64) -> Option<Self> {
+        let first = xs.first()?;
+        let (mut lo, mut hi) = (*first, *first);
+        for x in xs {
+            for r in 0..4 {
+                lo[r] = lo[r].min(x[r]);
+                hi[r] = hi[r].max(x[r]);
+            }
+        }
+        let mut frac = 1.0;
+        for r in 0..4 {
+            let w = (hi[r] - lo[r]).max(1e-3 * (TEST_DOMAIN_HI[r] - TEST_DOMAIN_LO[r]));
+            lo[r] = (lo[r] - margin * w).max(TEST_DOMAIN_LO[r]);
+            hi[r] = (hi[r] + margin * w).min(TEST_DOMAIN_HI[r]);
+            frac *= (hi[r] - lo[r]) / (TEST_DOMAIN_HI[r] - TEST_DOMAIN_LO[r]);
+        }
+        Some(Self {
+            lo,
+            hi,
+            volume_fraction: frac,
+        })
+    }
 }
 
 /// How the calibration was made.
@@ -193,7 +240,7 @@ mod native {
     use rand::{Rng, SeedableRng};
     use rayon::prelude::*;
 
-    use super::{Level, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, wilson95};
+    use super::{Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, wilson95};
     use crate::control::osp::{Osp, OspConfig, SharedValue};
     use crate::control::{Controller, Observation};
     use crate::reach::TargetFamily;
@@ -245,6 +292,7 @@ mod native {
 
     /// Draws `n` states of the test domain with `V(T, x; β) ≤ δ` (swing foot above the
     /// ground); returns them with their values and the number of draws.
+    #[allow(clippy::too_many_arguments)]
     fn draw_inside(
         vf: &SharedValue,
         targets: &TargetFamily,
@@ -253,6 +301,7 @@ mod native {
         n: usize,
         rng: &mut rand_pcg::Pcg64,
         max_draws: usize,
+        region: ([f64; 4], [f64; 4]),
     ) -> (Vec<(State, f64)>, usize) {
         let params = targets.library().params();
         let horizon = vf.horizon();
@@ -261,9 +310,7 @@ mod native {
         let batch = 16384;
         while out.len() < n && draws < max_draws {
             let xs: Vec<[f64; 4]> = (0..batch)
-                .map(|_| {
-                    std::array::from_fn(|r| rng.random_range(TEST_DOMAIN_LO[r]..TEST_DOMAIN_HI[r]))
-                })
+                .map(|_| std::array::from_fn(|r| rng.random_range(region.0[r]..region.1[r])))
                 .collect();
             draws += batch;
             let queries: Vec<_> = xs
@@ -352,8 +399,20 @@ mod native {
         let start = Instant::now();
         let horizon = vf.horizon();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ beta.to_bits());
+        let mut proposal: Option<Proposal> = None;
         let (delta, certified, rounds, verification) = scenario_levels(
-            |delta, n| draw_inside(vf, targets, beta, delta, n, &mut rng, cfg.max_draws),
+            |delta, n| {
+                let region = proposal
+                    .as_ref()
+                    .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
+                let (batch, draws) =
+                    draw_inside(vf, targets, beta, delta, n, &mut rng, cfg.max_draws, region);
+                if proposal.is_none() {
+                    let xs: Vec<[f64; 4]> = batch.iter().map(|(x, _)| (*x).into()).collect();
+                    proposal = Proposal::around(&xs, 0.5);
+                }
+                (batch, draws)
+            },
             |x| {
                 let ok = reaches_target(vf, targets, beta, cfg.osp, *x, horizon);
                 progress(1);
@@ -371,6 +430,7 @@ mod native {
             rounds,
             verification,
             wall_time_s: start.elapsed().as_secs_f64(),
+            proposal,
         }
     }
 }
