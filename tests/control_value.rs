@@ -185,6 +185,7 @@ fn algorithm_1_keeps_switches_or_reports_infeasible() {
         rounds: vec![],
         verification: None,
         wall_time_s: 0.0,
+        proposal: None,
     }];
     assert_eq!(strict.delta(0.13), -0.009);
     let s = select_gait(&vf, &strict, &x, 0.105, &betas);
@@ -279,4 +280,28 @@ fn calibration_recovers_a_known_safe_level() {
     let flaky = |v: &f64| ((v * 1e6).round() as i64) % 1000 != 0;
     let (delta, certified, _, _) = scenario_levels(uniform_values(4), flaky, 700, 5, 3, 0);
     assert!(certified && delta == 0.0, "δ {delta}");
+}
+
+#[test]
+fn proposal_box_covers_its_points_with_a_margin_inside_the_domain() {
+    use gaitreach::control::calibration::{Proposal, TEST_DOMAIN_HI, TEST_DOMAIN_LO};
+    let xs = [
+        [0.0, 0.1, -0.5, 0.2],
+        [0.1, -0.1, -0.3, 1.0],
+        [0.05, 0.0, -0.4, 0.4],
+    ];
+    let p = Proposal::around(&xs, 0.5).unwrap();
+    for r in 0..4 {
+        let (lo, hi) = xs
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, x| (a.0.min(x[r]), a.1.max(x[r])));
+        let w = hi - lo;
+        assert!((p.lo[r] - (lo - 0.5 * w).max(TEST_DOMAIN_LO[r])).abs() < 1e-12);
+        assert!((p.hi[r] - (hi + 0.5 * w).min(TEST_DOMAIN_HI[r])).abs() < 1e-12);
+    }
+    let vol: f64 = (0..4)
+        .map(|r| (p.hi[r] - p.lo[r]) / (TEST_DOMAIN_HI[r] - TEST_DOMAIN_LO[r]))
+        .product();
+    assert!((p.volume_fraction - vol).abs() < 1e-12 && vol > 0.0 && vol < 1.0);
+    assert!(Proposal::around(&[], 0.5).is_none());
 }
