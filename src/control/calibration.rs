@@ -12,12 +12,13 @@
 //! fraction of `{V ≤ δ}` is at most `ε` with confidence `1 − conf`.
 //!
 //! Sampling: round 1 (δ = 0) draws uniformly over the whole test domain. The sets at
-//! δ < 0 are nested in `{V ≤ 0}` and thin (a few states per 10⁵ draws), so later rounds
-//! and the verification draw uniformly over a *proposal box*: the bounding box of round 1's
-//! samples widened by half its width on every side (clipped to the domain). Uniform on the
-//! box and inside the set is uniform on the set as long as the set lies in the box — an
-//! assumption, checked only empirically (round 1's samples span the box's core); the box
-//! and its volume fraction are recorded per gait.
+//! δ < 0 are nested in the earlier ones and thin (a few states per 10⁵ draws), so each
+//! later round and the verification draw uniformly over a *proposal box*: the bounding box
+//! of every state drawn so far whose value is ≤ the new δ, widened by half its width on
+//! every side (clipped to the domain). Uniform on the box and inside the set is uniform on
+//! the set as long as the set lies in the box — an assumption, checked only empirically
+//! (the earlier samples below δ span the box's core); the last box and its volume fraction
+//! are recorded per gait.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -400,17 +401,23 @@ mod native {
         let horizon = vf.horizon();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ beta.to_bits());
         let mut proposal: Option<Proposal> = None;
+        let mut seen: Vec<([f64; 4], f64)> = Vec::new();
         let (delta, certified, rounds, verification) = scenario_levels(
             |delta, n| {
+                let below: Vec<[f64; 4]> = seen
+                    .iter()
+                    .filter(|(_, v)| *v <= delta)
+                    .map(|(x, _)| *x)
+                    .collect();
+                if let Some(p) = Proposal::around(&below, 0.5) {
+                    proposal = Some(p);
+                }
                 let region = proposal
                     .as_ref()
                     .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
                 let (batch, draws) =
                     draw_inside(vf, targets, beta, delta, n, &mut rng, cfg.max_draws, region);
-                if proposal.is_none() {
-                    let xs: Vec<[f64; 4]> = batch.iter().map(|(x, _)| (*x).into()).collect();
-                    proposal = Proposal::around(&xs, 0.5);
-                }
+                seen.extend(batch.iter().map(|(x, v)| ((*x).into(), *v)));
                 (batch, draws)
             },
             |x| {
