@@ -66,6 +66,12 @@ pub trait Controller {
     fn no_feasible_gait(&self) -> bool {
         false
     }
+    /// Takes a commanded gait β* as its desired gait (gait switching: Algorithm 1 decides
+    /// at the next check whether to adopt it); `false` for controllers that track one fixed
+    /// gait, which the caller then rebuilds for the new gait.
+    fn set_desired(&mut self, _beta: f64) -> bool {
+        false
+    }
     fn name(&self) -> &'static str;
 }
 

@@ -199,6 +199,10 @@ impl GaitSwitching {
 }
 
 impl Controller for GaitSwitching {
+    fn set_desired(&mut self, beta: f64) -> bool {
+        self.desired = Desired::Fixed(beta);
+        true
+    }
     fn control(&mut self, obs: &Observation) -> f64 {
         self.step = obs.step;
         let decision_due =

@@ -205,7 +205,13 @@ pub fn run_scenario(
             let next = sc.beta_at(k);
             if next != cmd {
                 cmd = next;
-                ctrl = factory(cmd);
+                // Gait switching takes the command as β* and keeps its state; fixed-gait
+                // controllers are rebuilt for the commanded gait.
+                if ctrl.set_desired(cmd) {
+                    ctrl.on_impact(&State::from(ev.post), k);
+                } else {
+                    ctrl = factory(cmd);
+                }
             } else {
                 ctrl.on_impact(&State::from(ev.post), k);
             }

@@ -790,7 +790,7 @@ fn report_md(
     }
     let _ = writeln!(
         s,
-        "\n## Experiments (paper Figs. 6–7)\n\nβ = 0.1485 of the paper lies outside our library's range [0.072, 0.145]; its push scenario tracks 0.145. Gait switching (OSP + Algorithm 1) is not merged yet: the runs below use the controllers of this suite; the commanded β is given to the controller factory at each strike, and `push_0096_switch` is a *scripted* switch to β = 0.13 at the strike after the push. With the switching controller added to `--controllers`, the same scenarios run with it.\n"
+        "\n## Experiments (paper Figs. 6–7)\n\nβ = 0.1485 of the paper lies outside our library's range [0.072, 0.145]; its push scenario tracks 0.145. Every controller of the suite runs every scenario. Fixed-gait controllers (π0, NMPC, OSP) are rebuilt for the commanded β at each strike where it changes; `osp-switch` takes the command as its desired gait β* and Algorithm 1 decides at that strike whether to adopt it (it may refuse an infeasible one and pick another). `push_0096_switch` is a *scripted* switch to β = 0.13 at the strike after the push, for comparison with what Algorithm 1 chooses by itself in `push_0096`.\n"
     );
     let _ = writeln!(
         s,
