@@ -406,3 +406,60 @@ fn osp_plugs_in_through_a_value_function() {
         );
     }
 }
+
+/// π0 that accepts commanded gaits as its desired gait (as gait switching does), counting
+/// them; the scenario runner must hand it the command instead of rebuilding it.
+struct Commandable {
+    pi0: IoLin,
+    commands: Arc<std::sync::Mutex<Vec<f64>>>,
+}
+
+impl Controller for Commandable {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.pi0.control(obs)
+    }
+    fn set_desired(&mut self, beta: f64) -> bool {
+        self.commands.lock().unwrap().push(beta);
+        true
+    }
+    fn name(&self) -> &'static str {
+        "commandable"
+    }
+}
+
+#[test]
+fn scenarios_hand_commands_to_switching_controllers_and_rebuild_fixed_ones() {
+    let lib = lib();
+    let sc = presets(&lib);
+    let seq = sc.iter().find(|s| s.name == "seq_increasing").unwrap();
+    let builds = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let commands = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let (b, c, l) = (builds.clone(), commands.clone(), lib.clone());
+    let make: gaitreach::eval::Factory = Arc::new(move |beta: f64| -> Box<dyn Controller> {
+        b.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        Box::new(Commandable {
+            pi0: IoLin::new(l.params(), l.gait(beta).unwrap().vc, l.gains()),
+            commands: c.clone(),
+        })
+    });
+    let r = run_scenario(seq, &lib, lib.params(), lib.sim_config(), "c", &make).unwrap();
+    let changes = r.beta_cmd.windows(2).filter(|w| w[1] != w[0]).count();
+    assert!(changes >= 5, "{changes} command changes");
+    assert_eq!(
+        builds.load(std::sync::atomic::Ordering::SeqCst),
+        1,
+        "built once"
+    );
+    assert_eq!(commands.lock().unwrap().len(), changes);
+    // A fixed-gait controller is rebuilt at every change.
+    let io = builtin_controller("io", &lib).unwrap();
+    let n = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let (n2, f) = (n.clone(), io.make.clone());
+    let counting: gaitreach::eval::Factory = Arc::new(move |beta: f64| {
+        n2.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        f(beta)
+    });
+    let r = run_scenario(seq, &lib, lib.params(), lib.sim_config(), "io", &counting).unwrap();
+    let changes = r.beta_cmd.windows(2).filter(|w| w[1] != w[0]).count();
+    assert_eq!(n.load(std::sync::atomic::Ordering::SeqCst), changes + 1);
+}
