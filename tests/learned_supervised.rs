@@ -96,7 +96,7 @@ fn supervised_rows_carry_the_grid_value_and_training_fits_them() {
             (y - expect.min(1.0)).abs() < 1e-9,
             "row {i}: {y} vs {expect}"
         );
-        assert!(y <= 1.0 && y >= -TARGET_RADIUS - 1e-6);
+        assert!((-TARGET_RADIUS - 1e-6..=1.0).contains(&y));
     }
     assert!(early > 20, "t is drawn over the whole window");
     // Most rows come from near the BRT: their targets are below the cap.

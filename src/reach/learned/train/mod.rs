@@ -373,19 +373,19 @@ impl Trainer {
             cfg.batch,
             cfg.reset_batch,
         );
-        if let Some(sup) = &self.sup {
-            if !boundary_only {
-                let t0 = self.state.arch.interval_start(k);
-                let rows = sup.draw(
-                    &mut self.state.rng,
-                    &self.state.arch,
-                    &self.target,
-                    t0,
-                    tau,
-                    cfg.sup_batch,
-                );
-                s.push_supervised(rows);
-            }
+        if let Some(sup) = &self.sup
+            && !boundary_only
+        {
+            let t0 = self.state.arch.interval_start(k);
+            let rows = sup.draw(
+                &mut self.state.rng,
+                &self.state.arch,
+                &self.target,
+                t0,
+                tau,
+                cfg.sup_batch,
+            );
+            s.push_supervised(rows);
         }
         let b = build_batch(
             &s,
