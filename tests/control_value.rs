@@ -305,3 +305,42 @@ fn proposal_box_covers_its_points_with_a_margin_inside_the_domain() {
     assert!((p.volume_fraction - vol).abs() < 1e-12 && vol > 0.0 && vol < 1.0);
     assert!(Proposal::around(&[], 0.5).is_none());
 }
+
+#[test]
+fn nearest_feasible_policy_approaches_the_desired_gait() {
+    use gaitreach::control::{SwitchPolicy, select_gait_with};
+    let lib = lib();
+    let betas = lib.betas();
+    let vf = step_length_value();
+    let calib = Calibration::uncalibrated(0.5);
+    // V(T, x; β) = |β − q1| − 0.01: gaits within 0.01 of q1 = 0.1 are feasible.
+    let x = [0.1, -0.2, -0.7, 0.3];
+    let paper = select_gait_with(&vf, &calib, &x, 0.145, &betas, SwitchPolicy::SmallestMargin);
+    let near = select_gait_with(
+        &vf,
+        &calib,
+        &x,
+        0.145,
+        &betas,
+        SwitchPolicy::NearestFeasible,
+    );
+    assert!(paper.feasible && near.feasible && !near.kept_desired);
+    // The paper's rule takes the deepest gait (nearest q1); the variant the feasible gait
+    // nearest β* = 0.145, which lies above the paper's choice and within 0.01 of q1.
+    let feasible: Vec<f64> = betas
+        .iter()
+        .copied()
+        .filter(|b| (b - 0.1).abs() - 0.01 <= 0.0)
+        .collect();
+    let highest = feasible.iter().copied().fold(f64::MIN, f64::max);
+    assert_eq!(near.beta, highest);
+    assert!(near.beta > paper.beta, "{} vs {}", near.beta, paper.beta);
+    // Desired gait feasible: both keep it; nothing feasible: both report the least infeasible.
+    for p in [SwitchPolicy::SmallestMargin, SwitchPolicy::NearestFeasible] {
+        let s = select_gait_with(&vf, &calib, &x, 0.105, &betas, p);
+        assert!(s.kept_desired && s.beta == 0.105);
+        let far = [0.3, -0.6, -0.7, 0.3];
+        let s = select_gait_with(&vf, &calib, &far, 0.072, &betas, p);
+        assert!(!s.feasible && s.beta == 0.145);
+    }
+}

@@ -74,6 +74,9 @@ pub type WeightLoader = Arc<dyn Fn(&str, &[u8]) -> Result<ValueModel, String> + 
 pub enum ControllerKind {
     /// One-step predictive control with gait switching (Algorithm 1): the default once wired.
     OspSwitching,
+    /// The same with the nearest-feasible policy (`SwitchPolicy::NearestFeasible`): a far
+    /// β* is approached through the gaits in between.
+    OspSwitchingNearest,
     /// One-step predictive control on a fixed gait (β* changes only on request).
     OspFixed,
     /// π0: input-output linearisation (always available).
@@ -81,8 +84,9 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 3] = [
+    pub const ALL: [ControllerKind; 4] = [
         ControllerKind::OspSwitching,
+        ControllerKind::OspSwitchingNearest,
         ControllerKind::OspFixed,
         ControllerKind::Pi0,
     ];
@@ -90,6 +94,7 @@ impl ControllerKind {
     pub fn label(self) -> &'static str {
         match self {
             ControllerKind::OspSwitching => "OSP + gait switching",
+            ControllerKind::OspSwitchingNearest => "OSP + gait switching, nearest feasible",
             ControllerKind::OspFixed => "OSP, fixed gait",
             ControllerKind::Pi0 => "π0 (IO linearisation)",
         }

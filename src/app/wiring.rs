@@ -9,7 +9,7 @@ use super::plugins::{
 };
 use crate::control::{
     Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, OspDecision,
-    SwitchEvent,
+    SwitchEvent, SwitchPolicy,
 };
 use crate::reach::TargetFamily;
 use crate::reach::learned::LearnedValue;
@@ -149,9 +149,9 @@ impl LiveController for SwitchLive {
     }
 }
 
-/// The factories for OSP + switching and OSP on a fixed gait.
-pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
-    let switching: ControllerFactory = Arc::new(|s: &ControllerSetup<'_>| {
+/// OSP + switching under a selection policy.
+fn switching_factory(policy: SwitchPolicy) -> ControllerFactory {
+    Arc::new(move |s: &ControllerSetup<'_>| {
         let osp = osp_for(s, s.beta)?;
         // The app's model carries δ as a function of the embedded calibration file; the
         // controller takes the file form itself.
@@ -162,9 +162,14 @@ pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
             }
             None => Calibration::uncalibrated(horizon),
         };
-        let sw = GaitSwitching::new(osp, Desired::Fixed(s.beta_star), calib);
+        let mut sw = GaitSwitching::new(osp, Desired::Fixed(s.beta_star), calib);
+        sw.policy = policy;
         Ok(Box::new(SwitchLive { sw }) as Box<dyn LiveController>)
-    });
+    })
+}
+
+/// The factories for OSP + switching (both policies) and OSP on a fixed gait.
+pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
     let fixed: ControllerFactory = Arc::new(|s: &ControllerSetup<'_>| {
         let osp = osp_for(s, s.beta)?;
         Ok(Box::new(OspLive {
@@ -173,7 +178,14 @@ pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
         }) as Box<dyn LiveController>)
     });
     vec![
-        (ControllerKind::OspSwitching, switching),
+        (
+            ControllerKind::OspSwitching,
+            switching_factory(SwitchPolicy::SmallestMargin),
+        ),
+        (
+            ControllerKind::OspSwitchingNearest,
+            switching_factory(SwitchPolicy::NearestFeasible),
+        ),
         (ControllerKind::OspFixed, fixed),
     ]
 }

@@ -127,7 +127,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Some(e) => entries.push(e),
             None => {
                 return Err(super::usage(format!(
-                    "unknown controller `{name}` (known: io, nmpc; osp, osp-switch with --value)"
+                    "unknown controller `{name}` (known: io, nmpc; osp, osp-switch, osp-switch-nearest with a value function)"
                 )));
             }
         }

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use gaitreach::control::{
     ConstantTorque, Controller, Desired, GaitSwitching, IoLin, Observation, Osp, OspConfig,
-    OspDecision, Push, RolloutOptions, SwitchEvent, rollout,
+    OspDecision, Push, RolloutOptions, SwitchEvent, SwitchPolicy, rollout,
 };
 use gaitreach::gait::{Library, VirtualConstraint};
 use gaitreach::reach::TargetFamily;
@@ -63,8 +63,19 @@ pub struct Args {
     /// OSP control period (s).
     #[arg(long, default_value_t = 0.005)]
     period: f64,
+    /// osp-switch: the gait taken when β* is infeasible (the paper's smallest margin, or the
+    /// feasible gait nearest β*).
+    #[arg(long, value_enum, default_value = "smallest-margin")]
+    switch_policy: PolicyArg,
     #[command(flatten)]
     assets: super::value::AssetArgs,
+}
+
+/// `--switch-policy`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyArg {
+    SmallestMargin,
+    NearestFeasible,
 }
 
 pub fn load_library(path: Option<&PathBuf>) -> anyhow::Result<Library> {
@@ -153,7 +164,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 };
                 let calib =
                     super::value::load_calibration(a.assets.calibration.as_ref(), vf.horizon())?;
-                Box::new(GaitSwitching::new(osp, desired, calib))
+                let mut s = GaitSwitching::new(osp, desired, calib);
+                s.policy = match a.switch_policy {
+                    PolicyArg::SmallestMargin => SwitchPolicy::SmallestMargin,
+                    PolicyArg::NearestFeasible => SwitchPolicy::NearestFeasible,
+                };
+                Box::new(s)
             }
         }
     };

@@ -13,7 +13,10 @@ pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
 pub use osp::{Osp, OspConfig, OspDecision, SharedValue};
-pub use switching::{Desired, GaitSwitching, Selection, SwitchEvent, feasible_gaits, select_gait};
+pub use switching::{
+    Desired, GaitSwitching, Selection, SwitchEvent, SwitchPolicy, feasible_gaits, select_gait,
+    select_gait_with,
+};
 
 use nalgebra::Vector2;
 use serde::Serialize;

@@ -37,6 +37,23 @@ pub struct Selection {
     pub kept_desired: bool,
 }
 
+/// Which gait Algorithm 1 takes when the desired one is infeasible.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchPolicy {
+    /// The paper's rule: the candidate with the smallest margin `V(T, x; β) − δ(β)`.
+    #[default]
+    SmallestMargin,
+    /// The feasible candidate closest to β* (ties: the smaller margin), so that a commanded
+    /// gait far away is approached through the gaits in between; the smallest margin when
+    /// none is feasible. Mid-step, the active gait counts as left only outside its raw BRT
+    /// (`V(T, x; β) > 0`, not `> δ`): a gait is entered at δ and left at 0. With small
+    /// calibrated sets the paper's rule keeps the current gait, whose set the state is
+    /// deepest in, and leaves a new gait as soon as the state drifts out of its small set:
+    /// a commanded sequence stalls.
+    NearestFeasible,
+}
+
 /// Algorithm 1: keep `beta_star` if `V(T, x; β*) ≤ δ(β*)`; otherwise the candidate with
 /// the smallest `V(T, x; β) - δ(β)` (the calibrated margin; with δ = 0 this is the paper's
 /// smallest value), flagged infeasible when even that is positive.
@@ -46,6 +63,25 @@ pub fn select_gait(
     x: &[f64; 4],
     beta_star: f64,
     candidates: &[f64],
+) -> Selection {
+    select_gait_with(
+        vf,
+        calib,
+        x,
+        beta_star,
+        candidates,
+        SwitchPolicy::SmallestMargin,
+    )
+}
+
+/// [`select_gait`] under a [`SwitchPolicy`].
+pub fn select_gait_with(
+    vf: &dyn ValueFunction,
+    calib: &Calibration,
+    x: &[f64; 4],
+    beta_star: f64,
+    candidates: &[f64],
+    policy: SwitchPolicy,
 ) -> Selection {
     let horizon = vf.horizon();
     let margin_star = vf.value(horizon, x, beta_star) - calib.delta(beta_star);
@@ -73,6 +109,20 @@ pub fn select_gait(
                 feasible: m <= 0.0,
                 kept_desired: false,
             };
+        }
+    }
+    if policy == SwitchPolicy::NearestFeasible && best.feasible {
+        let key = |beta: f64, m: f64| ((beta - beta_star).abs(), m);
+        for (&beta, &v) in candidates.iter().zip(&values) {
+            let m = v - calib.delta(beta);
+            if m <= 0.0 && key(beta, m) < key(best.beta, best.margin) {
+                best = Selection {
+                    beta,
+                    margin: m,
+                    feasible: true,
+                    kept_desired: false,
+                };
+            }
         }
     }
     best
@@ -137,6 +187,8 @@ pub struct GaitSwitching {
     pub candidates: Vec<f64>,
     /// Value margin a mid-step alternative must beat the active gait by.
     pub hysteresis: f64,
+    /// The choice when β* is infeasible.
+    pub policy: SwitchPolicy,
     pub events: Vec<SwitchEvent>,
     /// Whether the last check found no feasible gait.
     pub infeasible: bool,
@@ -153,6 +205,7 @@ impl GaitSwitching {
             calib,
             candidates,
             hysteresis: 0.01,
+            policy: SwitchPolicy::default(),
             events: Vec::new(),
             infeasible: false,
             check_pending: true,
@@ -173,7 +226,14 @@ impl GaitSwitching {
         let x: [f64; 4] = obs.x.into();
         let beta_star = self.beta_star();
         let vf = self.osp.vf.clone();
-        let sel = select_gait(vf.as_ref(), &self.calib, &x, beta_star, &self.candidates);
+        let sel = select_gait_with(
+            vf.as_ref(),
+            &self.calib,
+            &x,
+            beta_star,
+            &self.candidates,
+            self.policy,
+        );
         self.infeasible = !sel.feasible;
         let active = self.osp.beta();
         let mut to = sel.beta;
@@ -215,7 +275,11 @@ impl Controller for GaitSwitching {
                 let x: [f64; 4] = obs.x.into();
                 let active = self.osp.beta();
                 let vf = self.osp.vf.as_ref();
-                if vf.value(vf.horizon(), &x, active) > self.calib.delta(active) {
+                let exit = match self.policy {
+                    SwitchPolicy::SmallestMargin => self.calib.delta(active),
+                    SwitchPolicy::NearestFeasible => 0.0,
+                };
+                if vf.value(vf.horizon(), &x, active) > exit {
                     self.check(obs, false);
                 }
             }

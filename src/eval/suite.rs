@@ -17,7 +17,7 @@ use super::{
 };
 use crate::control::{
     Calibration, ConstantTorque, Controller, Desired, GaitSwitching, IoLin, Nmpc, NmpcConfig,
-    NmpcLog, NmpcStats, Osp, OspConfig, SharedValue,
+    NmpcLog, NmpcStats, Osp, OspConfig, SharedValue, SwitchPolicy,
 };
 use crate::gait::Library;
 use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
@@ -68,15 +68,26 @@ pub fn value_controller(
                 }
             }),
         )),
-        "osp-switch" => Some(ControllerEntry::new(
-            "osp-switch",
-            Arc::new(move |beta: f64| -> Box<dyn Controller> {
-                match osp(&vf, &targets, beta) {
-                    Ok(c) => Box::new(GaitSwitching::new(c, Desired::Fixed(beta), calib.clone())),
-                    Err(_) => Box::new(ConstantTorque(0.0)),
-                }
-            }),
-        )),
+        "osp-switch" | "osp-switch-nearest" => {
+            let policy = if name == "osp-switch" {
+                SwitchPolicy::SmallestMargin
+            } else {
+                SwitchPolicy::NearestFeasible
+            };
+            Some(ControllerEntry::new(
+                name,
+                Arc::new(move |beta: f64| -> Box<dyn Controller> {
+                    match osp(&vf, &targets, beta) {
+                        Ok(c) => {
+                            let mut s = GaitSwitching::new(c, Desired::Fixed(beta), calib.clone());
+                            s.policy = policy;
+                            Box::new(s)
+                        }
+                        Err(_) => Box::new(ConstantTorque(0.0)),
+                    }
+                }),
+            ))
+        }
         _ => None,
     }
 }
@@ -676,6 +687,7 @@ fn report_md(
     let paper_of = |name: &str| match name {
         "osp" => format!("{PAPER_OSP} %"),
         "osp-switch" => "n/a".to_string(),
+        "osp-switch-nearest" => "n/a (our policy variant)".to_string(),
         "osp-grid" => "n/a (OSP on our grid reference's value)".to_string(),
         "io" | "nmpc" => "≈ 15.7 % (\"about 10 % lower\" than 25.7 %)".to_string(),
         _ => "—".to_string(),
