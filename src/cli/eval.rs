@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use gaitreach::control::{Calibration, SharedValue};
 use gaitreach::reach::ValueFunction;
-use gaitreach::reach::grid::{GridFile, GridValue};
+use gaitreach::reach::grid::{GridFile, GridFileError, GridValue};
 
 use gaitreach::eval::{
     ControllerEntry, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller, presets,
@@ -55,15 +55,19 @@ pub struct Args {
     assets: super::value::AssetArgs,
 }
 
+/// A grid file as a value function; a bad file is a usage error naming it.
+fn read_grid_value(path: &std::path::Path) -> anyhow::Result<GridValue> {
+    let usage = |e: GridFileError| super::usage(format!("{}: {e}", path.display()));
+    GridValue::new(GridFile::read(path).map_err(usage)?).map_err(usage)
+}
+
 /// `osp-grid`: OSP on a grid reference of the evaluated gait.
 fn grid_controller(
     path: &std::path::Path,
     lib: &gaitreach::gait::Library,
     beta: f64,
 ) -> anyhow::Result<ControllerEntry> {
-    let file =
-        GridFile::read(path).map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
-    let gv = GridValue::new(file).map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
+    let gv = read_grid_value(path)?;
     if (gv.beta() - beta).abs() > 1e-9 {
         return Err(super::usage(format!(
             "{} is a grid for β = {}, the suite evaluates β = {beta}",
@@ -102,11 +106,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let vf: Option<SharedValue> = match &a.assets.value {
         Some(p) if p.as_os_str() == "none" => None,
         Some(p) if std::fs::read(p).is_ok_and(|b| b.starts_with(gaitreach::reach::grid::MAGIC)) => {
-            let file =
-                GridFile::read(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?;
-            let gv =
-                GridValue::new(file).map_err(|e| super::usage(format!("{}: {e}", p.display())))?;
-            Some(Arc::new(gv))
+            Some(Arc::new(read_grid_value(p)?))
         }
         other => Some(super::value::load_value(other.as_ref())?.0),
     };

@@ -66,16 +66,9 @@ pub struct Args {
     /// osp-switch: the gait taken when β* is infeasible (the paper's smallest margin, or the
     /// feasible gait nearest β*).
     #[arg(long, value_enum, default_value = "smallest-margin")]
-    switch_policy: PolicyArg,
+    switch_policy: SwitchPolicy,
     #[command(flatten)]
     assets: super::value::AssetArgs,
-}
-
-/// `--switch-policy`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PolicyArg {
-    SmallestMargin,
-    NearestFeasible,
 }
 
 pub fn load_library(path: Option<&PathBuf>) -> anyhow::Result<Library> {
@@ -165,10 +158,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let calib =
                     super::value::load_calibration(a.assets.calibration.as_ref(), vf.horizon())?;
                 let mut s = GaitSwitching::new(osp, desired, calib);
-                s.policy = match a.switch_policy {
-                    PolicyArg::SmallestMargin => SwitchPolicy::SmallestMargin,
-                    PolicyArg::NearestFeasible => SwitchPolicy::NearestFeasible,
-                };
+                s.policy = a.switch_policy;
                 Box::new(s)
             }
         }

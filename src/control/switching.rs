@@ -39,6 +39,7 @@ pub struct Selection {
 
 /// Which gait Algorithm 1 takes when the desired one is infeasible.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(not(target_arch = "wasm32"), derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum SwitchPolicy {
     /// The paper's rule: the candidate with the smallest margin `V(T, x; β) − δ(β)`.
@@ -93,15 +94,18 @@ pub fn select_gait_with(
             kept_desired: true,
         };
     }
-    let values = values_at_horizon(vf, x, candidates);
+    let margins: Vec<f64> = values_at_horizon(vf, x, candidates)
+        .iter()
+        .zip(candidates)
+        .map(|(v, &beta)| v - calib.delta(beta))
+        .collect();
     let mut best = Selection {
         beta: beta_star,
         margin: margin_star,
         feasible: false,
         kept_desired: true,
     };
-    for (&beta, &v) in candidates.iter().zip(&values) {
-        let m = v - calib.delta(beta);
+    for (&beta, &m) in candidates.iter().zip(&margins) {
         if m < best.margin {
             best = Selection {
                 beta,
@@ -113,8 +117,7 @@ pub fn select_gait_with(
     }
     if policy == SwitchPolicy::NearestFeasible && best.feasible {
         let key = |beta: f64, m: f64| ((beta - beta_star).abs(), m);
-        for (&beta, &v) in candidates.iter().zip(&values) {
-            let m = v - calib.delta(beta);
+        for (&beta, &m) in candidates.iter().zip(&margins) {
             if m <= 0.0 && key(beta, m) < key(best.beta, best.margin) {
                 best = Selection {
                     beta,
