@@ -47,50 +47,47 @@ fn phase_plot(
 ) {
     let orbit: PlotPoints = orbit.iter().map(|s| [s[a], s[b]]).collect();
     let trail: PlotPoints = trail.iter().map(|s| [s[a], s[b]]).collect();
+    static_plot(name, height).show(ui, |p| {
+        p.line(Line::new(format!("{name} gait"), orbit).color(Color32::from_rgb(80, 160, 255)));
+        p.line(
+            Line::new(format!("{name} trajectory"), trail).color(Color32::from_rgb(240, 150, 50)),
+        );
+    });
+}
+
+/// A plot with a legend that does not scroll, drag or zoom (the panel redraws it live).
+fn static_plot(name: &str, height: f32) -> Plot<'_> {
     Plot::new(name)
         .height(height)
         .legend(Legend::default())
         .allow_scroll(false)
         .allow_drag(false)
         .allow_zoom(false)
-        .show(ui, |p| {
-            p.line(Line::new(format!("{name} gait"), orbit).color(Color32::from_rgb(80, 160, 255)));
-            p.line(
-                Line::new(format!("{name} trajectory"), trail)
-                    .color(Color32::from_rgb(240, 150, 50)),
-            );
-        });
 }
 
 fn series_plot(ui: &mut egui::Ui, name: &str, h: &SimHarness, height: f32, value: bool) {
     let hist = h.history();
     let has_value = hist.iter().any(|s| s.value.is_some());
-    Plot::new(name)
-        .height(height)
-        .legend(Legend::default())
-        .allow_scroll(false)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .show(ui, |p| {
-            let series = |f: &dyn Fn(&super::harness::Sample) -> Option<f64>| -> PlotPoints {
-                hist.iter()
-                    .filter_map(|s| f(s).filter(|v| v.is_finite()).map(|v| [s.t, v]))
-                    .collect()
-            };
-            if value {
-                if has_value {
-                    p.line(Line::new("V(T, x; β)", series(&|s| s.value)));
-                    p.line(Line::new("TTR", series(&|s| s.ttr)));
-                } else {
-                    p.line(Line::new("no value function", PlotPoints::default()));
-                }
+    static_plot(name, height).show(ui, |p| {
+        let series = |f: &dyn Fn(&super::harness::Sample) -> Option<f64>| -> PlotPoints {
+            hist.iter()
+                .filter_map(|s| f(s).filter(|v| v.is_finite()).map(|v| [s.t, v]))
+                .collect()
+        };
+        if value {
+            if has_value {
+                p.line(Line::new("V(T, x; β)", series(&|s| s.value)));
+                p.line(Line::new("TTR", series(&|s| s.ttr)));
             } else {
-                p.line(Line::new("u", series(&|s| Some(s.u))));
-                p.line(Line::new(
-                    "β active ×10",
-                    series(&|s| Some(10.0 * s.beta_active)),
-                ));
-                p.line(Line::new("β* ×10", series(&|s| Some(10.0 * s.beta_star))));
+                p.line(Line::new("no value function", PlotPoints::default()));
             }
-        });
+        } else {
+            p.line(Line::new("u", series(&|s| Some(s.u))));
+            p.line(Line::new(
+                "β active ×10",
+                series(&|s| Some(10.0 * s.beta_active)),
+            ));
+            p.line(Line::new("β* ×10", series(&|s| Some(10.0 * s.beta_star))));
+        }
+    });
 }

@@ -486,33 +486,30 @@ pub fn scenario_svg(runs: &[&ScenarioRun], sc: &Scenario) -> String {
         ylabel: "dq1 (rad/s)".into(),
         series: vec![],
     };
+    // β against time as a line.
+    let over_time = |name: String, color: String, times: &[f64], betas: &[f64]| Series {
+        name,
+        color,
+        points: times.iter().zip(betas).map(|(t, b)| (*t, *b)).collect(),
+        markers: false,
+    };
     if let Some(r) = runs.first() {
-        beta.series.push(Series {
-            name: "commanded".into(),
-            color: PALETTE[5].into(),
-            points: r
-                .times
-                .iter()
-                .zip(&r.beta_cmd)
-                .map(|(t, b)| (*t, *b))
-                .collect(),
-            markers: false,
-        });
+        beta.series.push(over_time(
+            "commanded".into(),
+            PALETTE[5].into(),
+            &r.times,
+            &r.beta_cmd,
+        ));
     }
     for (k, r) in runs.iter().enumerate() {
         let color = PALETTE[k % 5].to_string();
         let fell = if r.fall.is_some() { " (fell)" } else { "" };
-        beta.series.push(Series {
-            name: format!("{} active{fell}", r.controller),
-            color: color.clone(),
-            points: r
-                .times
-                .iter()
-                .zip(&r.beta_active)
-                .map(|(t, b)| (*t, *b))
-                .collect(),
-            markers: false,
-        });
+        beta.series.push(over_time(
+            format!("{} active{fell}", r.controller),
+            color.clone(),
+            &r.times,
+            &r.beta_active,
+        ));
         // Lines break at each strike (the impact map jumps the state).
         let broken = |f: &dyn Fn(&[f64; 4]) -> (f64, f64)| {
             let mut v = Vec::with_capacity(r.states.len() + r.steps + 1);
