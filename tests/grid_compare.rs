@@ -41,6 +41,7 @@ fn ball_grid() -> GridValue {
         dt: 0.05,
         hold_s: 0.001,
         controls: vec![],
+        segments: 1,
         scheme: "synthetic".into(),
         remap: "off".into(),
         cap: 10.0,

@@ -17,6 +17,7 @@ fn header(shape: Vec<usize>, times: Vec<f64>) -> GridHeader {
         dt: 0.05,
         hold_s: 0.001,
         controls: vec![-4.0, 0.0, 4.0],
+        segments: 1,
         scheme: "test".into(),
         remap: "off".into(),
         cap: 1.0,

@@ -5,11 +5,12 @@
 
 use std::path::{Path, PathBuf};
 
-use gaitreach::reach::ValueFunction;
+use gaitreach::eval::{Grid, GridSpec};
 use gaitreach::reach::grid::{
     CompareOptions, Comparison, Confusion, GridFile, GridValue, compare as score,
     comparison_picture,
 };
+use gaitreach::reach::{ValueFunction, ValueQuery};
 use serde_json::json;
 
 #[derive(clap::Args, Debug)]
@@ -40,7 +41,7 @@ pub struct Args {
 
 /// Loads the value function to score. Grid files are recognised by their magic bytes.
 /// Anything else is read as a learned value asset (`value.json`, `value.bin` beside it).
-pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction>> {
+pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction + Send + Sync>> {
     let bytes = std::fs::read(path)
         .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
     if bytes.starts_with(gaitreach::reach::grid::MAGIC) {
@@ -165,6 +166,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let c = score(&grid, other.as_ref(), &opts);
     println!("scored at t = {t} s, every {} node(s) per axis", c.stride);
     print_line("whole grid", &c.whole);
+    // Membership of the paper's test-grid states (the states the evaluation starts from).
+    let test = Grid::new(GridSpec::paper(), &lib.params());
+    let queries: Vec<ValueQuery> = test
+        .states
+        .iter()
+        .map(|x| ValueQuery {
+            t,
+            x: *x,
+            beta: h.beta,
+        })
+        .collect();
+    let mut test_grid = Confusion::default();
+    for (g, o) in grid.values(&queries).iter().zip(other.values(&queries)) {
+        test_grid.add(*g <= 0.0, o <= 0.0);
+    }
+    print_line("test-grid states", &test_grid);
     for s in &c.slices {
         print_line(&format!("slice {}", s.label), &s.confusion);
         let path = out_dir.join(format!("compare_{}.png", s.label));
@@ -176,6 +193,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
     }
     let mut j = comparison_json(&c);
+    j["test_grid"] = confusion_json(&test_grid);
     j["grid"] = json!(a.grid.display().to_string());
     j["value"] = json!(
         a.value

@@ -44,6 +44,10 @@ pub struct Args {
     /// RK4 step of the characteristics (s); the simulator's hold by default.
     #[arg(long, default_value_t = 0.001)]
     hold: f64,
+    /// Control segments per DP step: the torque may switch `segments - 1` times inside a
+    /// step (all 3^segments sequences are tried; memory and setup grow by 3^(segments-1)).
+    #[arg(long, default_value_t = 1)]
+    segments: usize,
     /// Switching-surface handling.
     #[arg(long, value_enum, default_value = "on")]
     remap: RemapArg,
@@ -171,7 +175,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         WalkerSystem::bang_zero_bang(&params),
         a.hold,
         remap,
-    )?;
+    )?
+    .with_segments(a.segments)
+    .map_err(super::usage)?;
     eprintln!(
         "grid {:?} ({} nodes), β {}, T {} s, Δ {} s, RK4 step {} s, remap {}, {} threads",
         a.grid,
@@ -232,6 +238,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         dt: a.dt,
         hold_s: a.hold,
         controls: WalkerSystem::bang_zero_bang(&params),
+        segments: a.segments,
         scheme: SCHEME.to_string(),
         remap: remap.name().to_string(),
         cap: a.cap,

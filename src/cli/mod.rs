@@ -1,5 +1,6 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
+mod audit;
 mod brt;
 mod brt_downsample;
 mod calibrate;
@@ -45,6 +46,9 @@ pub enum Command {
     Export(export::Args),
     /// Query the value function: V, time-to-reach, BRT membership.
     Brt(brt::Args),
+    /// Trajectory witnesses against a value function: certain under-estimates, unconfirmed
+    /// insides, and (--success) a lower bound on what any controller can reach.
+    Audit(audit::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -76,6 +80,7 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Train(a) => train::run(a),
         Command::Export(a) => export::run(a),
         Command::Brt(a) => brt::run(a),
+        Command::Audit(a) => audit::run(a),
     }
 }
 

@@ -14,6 +14,8 @@ mod success;
 #[cfg(not(target_arch = "wasm32"))]
 mod suite;
 pub mod svg;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod witness;
 
 pub use grid::{Grid, GridSpec};
 pub use scenario::{PUSH_0096, PUSH_0145, PushAt, Scenario, ScenarioRun, presets, run_scenario};

@@ -49,6 +49,9 @@ pub struct GridHeader {
     pub hold_s: f64,
     /// Control set (N m).
     pub controls: Vec<f64>,
+    /// Control segments per DP step (the control may switch inside a step; absent: 1).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub segments: usize,
     /// Scheme name and a one-line description.
     pub scheme: String,
     /// Switching-surface handling (`characteristic-multilinear` or `off`).
@@ -72,6 +75,14 @@ pub struct GridHeader {
     /// Sparse encoding of the value blocks (absent: dense).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sparse: Option<Sparse>,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 /// The sparse encoding: nodes with a value below `fill` are listed, the rest are `fill`.

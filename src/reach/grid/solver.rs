@@ -48,6 +48,23 @@ pub trait System<const D: usize>: Sync {
     /// skip exact `l` evaluations far away.
     fn characteristic(&self, x: &[f64; D], l0: f64, u: f64, dt: f64, cap: f64)
     -> Characteristic<D>;
+    /// Number of actions per DP step: by default one per control, held over the step; a
+    /// system may offer control *sequences* (switching inside the step) instead.
+    fn actions(&self) -> usize {
+        self.controls().len()
+    }
+    /// The characteristic of action `a` (`a < actions()`); by default control `a` held.
+    fn action_characteristic(
+        &self,
+        x: &[f64; D],
+        l0: f64,
+        a: usize,
+        dt: f64,
+        cap: f64,
+    ) -> Characteristic<D> {
+        let u = self.controls().get(a).copied().unwrap_or(0.0);
+        self.characteristic(x, l0, u, dt, cap)
+    }
 }
 
 /// Solver settings.
@@ -187,8 +204,7 @@ pub fn solve<const D: usize, S: System<D>>(
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Solution<D>, GridError> {
     let (steps, saved) = schedule(opts)?;
-    let controls = system.controls().to_vec();
-    let m = controls.len();
+    let m = system.actions();
     if m == 0 {
         return Err(GridError::Invalid("the control set is empty".into()));
     }
@@ -216,8 +232,8 @@ pub fn solve<const D: usize, S: System<D>>(
                 let l0 = system.target_capped(&x, cap);
                 v0[j] = cap.min(l0) as f32;
                 let mut best = cap.min(l0);
-                for (k, &u) in controls.iter().enumerate() {
-                    let ch = system.characteristic(&x, l0, u, opts.dt, cap);
+                for k in 0..m {
+                    let ch = system.action_characteristic(&x, l0, k, opts.dt, cap);
                     best = best.min(ch.l_min);
                     let foot = match ch.end {
                         None => {

@@ -36,6 +36,9 @@ pub struct WalkerSystem {
     controls: Vec<f64>,
     hold_s: f64,
     remap: Remap,
+    /// Control segments per DP step: the actions are every sequence of `segments`
+    /// controls, each held for `Δ / segments` (1: one control held over the step).
+    segments: usize,
 }
 
 impl WalkerSystem {
@@ -61,7 +64,29 @@ impl WalkerSystem {
             controls,
             hold_s,
             remap,
+            segments: 1,
         })
+    }
+
+    /// Lets the control switch `segments - 1` times inside each DP step: the actions become
+    /// all `m^segments` control sequences (memory and setup grow by the same factor).
+    pub fn with_segments(mut self, segments: usize) -> Result<Self, String> {
+        let m = self.controls.len().max(1);
+        let actions = (0..segments).try_fold(1usize, |a, _| a.checked_mul(m));
+        match actions {
+            Some(a) if segments >= 1 && a <= 729 => {
+                self.segments = segments;
+                Ok(self)
+            }
+            _ => Err(format!(
+                "{segments} control segments per step give {m}^{segments} actions; use 1 to {} segments",
+                (729f64.ln() / (m as f64).ln()).floor()
+            )),
+        }
+    }
+
+    pub fn segments(&self) -> usize {
+        self.segments
     }
 
     /// The controls `{-u_max, 0, u_max}` at the model's torque limit.
@@ -104,8 +129,47 @@ impl System<4> for WalkerSystem {
         dt: f64,
         cap: f64,
     ) -> Characteristic<4> {
-        let steps = ((dt / self.hold_s).round() as usize).max(1);
-        let h = dt / steps as f64;
+        self.sequence_characteristic(x0, l0, &[u], dt, cap)
+    }
+
+    fn actions(&self) -> usize {
+        self.controls.len().pow(self.segments as u32)
+    }
+
+    fn action_characteristic(
+        &self,
+        x0: &[f64; 4],
+        l0: f64,
+        a: usize,
+        dt: f64,
+        cap: f64,
+    ) -> Characteristic<4> {
+        // Action `a` in base m: its first digit is the first segment's control.
+        let m = self.controls.len().max(1);
+        let mut seq = [0.0f64; 8];
+        let mut code = a;
+        let k = self.segments.min(seq.len());
+        for s in seq[..k].iter_mut().rev() {
+            *s = self.controls.get(code % m).copied().unwrap_or(0.0);
+            code /= m;
+        }
+        self.sequence_characteristic(x0, l0, &seq[..k], dt, cap)
+    }
+}
+
+impl WalkerSystem {
+    /// The characteristic under the control sequence `us`, each held for `dt / us.len()`.
+    fn sequence_characteristic(
+        &self,
+        x0: &[f64; 4],
+        l0: f64,
+        us: &[f64],
+        dt: f64,
+        cap: f64,
+    ) -> Characteristic<4> {
+        let seg = dt / us.len().max(1) as f64;
+        let steps = ((seg / self.hold_s).round() as usize).max(1);
+        let h = seg / steps as f64;
         let mut x = State::from(*x0);
         let mut last_l = l0;
         let mut l_min = last_l.min(cap);
@@ -114,40 +178,42 @@ impl System<4> for WalkerSystem {
         // those evaluations changes nothing.
         let mut path = 0.0;
         let mut t_in_step = 0.0;
-        for _ in 0..steps {
-            let prev = x;
-            let jumped = match self.remap {
-                Remap::Characteristic => {
-                    let out = flow(&self.params, &self.cfg, &mut x, &mut t_in_step, u, h);
-                    // The pre-impact states are on the path too.
-                    for (_, _, pre) in &out.impacts {
-                        l_min = l_min.min(
-                            self.target
-                                .value_capped(&[pre[0], pre[1], pre[2], pre[3]], cap),
-                        );
+        for &u in us {
+            for _ in 0..steps {
+                let prev = x;
+                let jumped = match self.remap {
+                    Remap::Characteristic => {
+                        let out = flow(&self.params, &self.cfg, &mut x, &mut t_in_step, u, h);
+                        // The pre-impact states are on the path too.
+                        for (_, _, pre) in &out.impacts {
+                            l_min = l_min.min(
+                                self.target
+                                    .value_capped(&[pre[0], pre[1], pre[2], pre[3]], cap),
+                            );
+                        }
+                        if out.fall.is_some() {
+                            return Characteristic { end: None, l_min };
+                        }
+                        !out.impacts.is_empty()
                     }
-                    if out.fall.is_some() {
-                        return Characteristic { end: None, l_min };
+                    Remap::Off => {
+                        x = rk4(&self.params, &x, u, h);
+                        if !x.iter().all(|v| v.is_finite()) {
+                            return Characteristic { end: None, l_min };
+                        }
+                        false
                     }
-                    !out.impacts.is_empty()
+                };
+                path = if jumped {
+                    f64::INFINITY
+                } else {
+                    path + self.weighted_norm(&x, &prev)
+                };
+                if path >= last_l - l_min {
+                    last_l = self.target.value_capped(&[x[0], x[1], x[2], x[3]], cap);
+                    l_min = l_min.min(last_l);
+                    path = 0.0;
                 }
-                Remap::Off => {
-                    x = rk4(&self.params, &x, u, h);
-                    if !x.iter().all(|v| v.is_finite()) {
-                        return Characteristic { end: None, l_min };
-                    }
-                    false
-                }
-            };
-            path = if jumped {
-                f64::INFINITY
-            } else {
-                path + self.weighted_norm(&x, &prev)
-            };
-            if path >= last_l - l_min {
-                last_l = self.target.value_capped(&[x[0], x[1], x[2], x[3]], cap);
-                l_min = l_min.min(last_l);
-                path = 0.0;
             }
         }
         Characteristic {
