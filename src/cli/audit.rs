@@ -77,6 +77,22 @@ pub struct Args {
     /// Also run this controller from every state and record whether it enters L within T.
     #[arg(long, value_enum)]
     check_controller: Option<CheckArg>,
+    /// OSP of the controller check: lookahead segments after the first period (0: the
+    /// paper's one-step rule).
+    #[arg(long, default_value_t = OspConfig::default().lookahead)]
+    osp_lookahead: usize,
+    /// OSP of the controller check: length of a lookahead segment (s).
+    #[arg(long, default_value_t = OspConfig::default().lookahead_segment_s)]
+    osp_segment: f64,
+    /// OSP of the controller check: plans tried per replanning by the shooting law (0: off).
+    #[arg(long, default_value_t = OspConfig::default().shooting)]
+    osp_shooting: usize,
+    /// OSP of the controller check: plans tried by the shooting law without an entering plan.
+    #[arg(long, default_value_t = OspConfig::default().shooting_first)]
+    osp_shooting_first: usize,
+    /// OSP of the controller check: control period (s).
+    #[arg(long, default_value_t = OspConfig::default().period_s)]
+    osp_period: f64,
     /// Print the whole audit as one JSON object.
     #[arg(long)]
     json: bool,
@@ -122,6 +138,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "--check-controller runs OSP on the learned value; drop --grid",
         ));
     }
+    let osp_cfg = OspConfig {
+        period_s: a.osp_period,
+        lookahead: a.osp_lookahead,
+        lookahead_segment_s: a.osp_segment,
+        shooting: a.osp_shooting,
+        shooting_first: a.osp_shooting_first,
+        ..OspConfig::default()
+    };
+    osp_cfg.validate().map_err(super::usage)?;
     let cfg = SearchConfig {
         segment_s: a.segment,
         budget: a.budget,
@@ -242,7 +267,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .par_iter()
                 .map(|x| {
                     let Ok(mut osp) =
-                        Osp::new(value.clone(), targets.clone(), a.beta, OspConfig::default())
+                        Osp::new(value.clone(), targets.clone(), a.beta, osp_cfg)
                     else {
                         return None;
                     };
@@ -287,7 +312,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             (None, true, false) => "uniform in the test domain",
             (None, true, true) => "uniform in the test domain, inside the value's BRT",
         },
-        "check_controller": a.check_controller.map(|_| "osp"),
+        "check_controller": a.check_controller.map(|_| json!({"controller": "osp", "osp": osp_cfg})),
         "commit": super::git_commit(),
         "command": super::command_line(),
         "search_s": search_s,

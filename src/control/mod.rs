@@ -6,6 +6,7 @@ mod io_lin;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
 pub mod osp;
+pub mod shooting;
 pub mod switching;
 
 pub use calibration::Calibration;

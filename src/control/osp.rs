@@ -16,9 +16,13 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+use super::shooting::{Parameterisation, PlanController, Start, reach_run};
 use super::{Controller, IoGains, IoLin, Observation};
 use crate::gait::Library;
-use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
+use crate::reach::{TargetFamily, TargetIndex, ValueFunction, ValueQuery};
 use crate::walker::{Params, SimConfig, State, flow};
 
 /// A value function shared between controllers, the app and threads.
@@ -33,6 +37,50 @@ pub struct OspConfig {
     pub n_controls: usize,
     /// Bisection tolerance of the time to reach (s).
     pub ttr_tol_s: f64,
+    /// Lookahead segments after the first period (0: the paper's one-step rule). Each
+    /// candidate torque is followed by every sequence of `lookahead` segments of
+    /// `lookahead_segment_s`, each holding one of `{-u_max, 0, u_max}`; a candidate scores
+    /// the best `V(t_i - τ, x̂(τ); β)` over its sequences (the dynamic-programming
+    /// principle: a state in the tube of `t_i` has a control whose state at `τ` lies in
+    /// the tube of `t_i - τ`).
+    #[serde(default)]
+    pub lookahead: usize,
+    /// Length of one lookahead segment (s).
+    #[serde(default = "default_lookahead_segment_s")]
+    pub lookahead_segment_s: f64,
+    /// The shooting law (0: off): plans tried per replanning when the current plan no
+    /// longer enters the target. A plan is a π0 residual (or open-loop torques) per
+    /// `shooting_segment_s`, run through the simulator for the horizon `T`; once one
+    /// enters `L(β)` it is followed (the prediction is exact, the simulator being the
+    /// model) and re-checked every `shooting_period_s`. While none enters, the one-step
+    /// (or lookahead) rule on `V` acts.
+    #[serde(default)]
+    pub shooting: usize,
+    /// Plans tried when there is no entering plan to start from.
+    #[serde(default = "default_shooting_first")]
+    pub shooting_first: usize,
+    /// Replanning period of the shooting law (s).
+    #[serde(default = "default_shooting_period_s")]
+    pub shooting_period_s: f64,
+    /// Segment length of a shooting plan (s).
+    #[serde(default = "default_shooting_segment_s")]
+    pub shooting_segment_s: f64,
+}
+
+fn default_lookahead_segment_s() -> f64 {
+    0.02
+}
+
+fn default_shooting_first() -> usize {
+    32
+}
+
+fn default_shooting_period_s() -> f64 {
+    0.02
+}
+
+fn default_shooting_segment_s() -> f64 {
+    0.025
 }
 
 impl Default for OspConfig {
@@ -41,7 +89,63 @@ impl Default for OspConfig {
             period_s: 0.005,
             n_controls: 17,
             ttr_tol_s: 1e-4,
+            lookahead: 0,
+            lookahead_segment_s: default_lookahead_segment_s(),
+            shooting: 0,
+            shooting_first: default_shooting_first(),
+            shooting_period_s: default_shooting_period_s(),
+            shooting_segment_s: default_shooting_segment_s(),
         }
+    }
+}
+
+impl OspConfig {
+    /// The paper's one-step rule (no lookahead).
+    pub fn paper() -> Self {
+        Self::default()
+    }
+
+    /// Checks the settings; the message names the bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.period_s.is_finite() && self.period_s > 0.0 && self.period_s <= 0.05) {
+            return Err(format!("OSP period must lie in (0, 0.05] s, got {}", self.period_s));
+        }
+        if self.n_controls < 2 || self.n_controls > 1001 {
+            return Err(format!("OSP needs 2 to 1001 torques, got {}", self.n_controls));
+        }
+        if self.lookahead > 4 {
+            return Err(format!(
+                "lookahead of {} segments means 3^{} sequences per torque; use 0 to 4",
+                self.lookahead, self.lookahead
+            ));
+        }
+        if self.shooting > 10_000 || self.shooting_first > 10_000 {
+            return Err("shooting tries at most 10000 plans per replanning".into());
+        }
+        if self.shooting > 0
+            && !(self.shooting_period_s.is_finite()
+                && self.shooting_period_s > 0.0
+                && self.shooting_period_s <= 0.5
+                && self.shooting_segment_s.is_finite()
+                && self.shooting_segment_s >= 1e-3
+                && self.shooting_segment_s <= 0.5)
+        {
+            return Err(format!(
+                "shooting period must lie in (0, 0.5] s and its segments in [0.001, 0.5] s, got {} and {}",
+                self.shooting_period_s, self.shooting_segment_s
+            ));
+        }
+        if self.lookahead > 0
+            && !(self.lookahead_segment_s.is_finite()
+                && self.lookahead_segment_s > 0.0
+                && self.lookahead_segment_s <= 0.2)
+        {
+            return Err(format!(
+                "lookahead segments must last (0, 0.2] s, got {}",
+                self.lookahead_segment_s
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -145,6 +249,93 @@ pub fn osp_choose(
     best
 }
 
+/// The lookahead step: like [`osp_choose`], but each candidate's prediction is followed by
+/// every sequence of `segments` lookahead segments (torques `{-u_max, 0, u_max}`, each
+/// held `segment_s`); a candidate scores the smallest `V(max(t_i - τ, 0), x̂(τ); β)` over
+/// the ends of its sequences. Returns `(torque, objective)`; `None` if every candidate
+/// falls within its first period.
+#[allow(clippy::too_many_arguments)]
+pub fn lookahead_choose(
+    vf: &dyn ValueFunction,
+    params: &Params,
+    sim: &SimConfig,
+    x: &State,
+    t_in_step: f64,
+    beta: f64,
+    ttr: f64,
+    period_s: f64,
+    controls: &[f64],
+    segments: usize,
+    segment_s: f64,
+    u_tie: f64,
+) -> Option<(f64, f64)> {
+    let u_max = params.torque_limit_nm;
+    let branch = [-u_max, 0.0, u_max];
+    let tau = period_s + segments as f64 * segment_s;
+    let t_leaf = (ttr - tau).max(0.0);
+    // Breadth-first over the tree; `owner` is the candidate a node descends from.
+    let mut level: Vec<(State, f64, usize)> = Vec::with_capacity(controls.len());
+    let mut alive = vec![false; controls.len()];
+    for (k, &u) in controls.iter().enumerate() {
+        let mut xp = *x;
+        let mut tis = t_in_step;
+        if flow(params, sim, &mut xp, &mut tis, u, period_s).fall.is_none() {
+            level.push((xp, tis, k));
+            alive[k] = true;
+        }
+    }
+    if level.is_empty() {
+        return None;
+    }
+    for _ in 0..segments {
+        let mut next = Vec::with_capacity(level.len() * branch.len());
+        for (xs, tis, k) in &level {
+            for &u in &branch {
+                let (mut xp, mut t) = (*xs, *tis);
+                if flow(params, sim, &mut xp, &mut t, u, segment_s).fall.is_none() {
+                    next.push((xp, t, *k));
+                }
+            }
+        }
+        level = next;
+    }
+    let queries: Vec<ValueQuery> = level
+        .iter()
+        .map(|(xs, _, _)| ValueQuery {
+            t: t_leaf,
+            x: (*xs).into(),
+            beta,
+        })
+        .collect();
+    let values = vf.values(&queries);
+    let mut score = vec![f64::INFINITY; controls.len()];
+    for ((_, _, k), v) in level.iter().zip(&values) {
+        if v.is_finite() && *v < score[*k] {
+            score[*k] = *v;
+        }
+    }
+    let mut best: Option<(f64, f64)> = None;
+    for (k, &u) in controls.iter().enumerate() {
+        if !alive[k] {
+            continue;
+        }
+        let v = score[k];
+        best = match best {
+            None => Some((u, v)),
+            Some((bu, bv)) => {
+                if v < bv - 1e-9
+                    || ((v - bv).abs() <= 1e-9 && (u - u_tie).abs() < (bu - u_tie).abs())
+                {
+                    Some((u, v))
+                } else {
+                    Some((bu, bv))
+                }
+            }
+        };
+    }
+    best
+}
+
 /// OSP on one gait (which [`super::GaitSwitching`] may change between decisions).
 #[derive(Clone)]
 pub struct Osp {
@@ -159,6 +350,24 @@ pub struct Osp {
     pi0: IoLin,
     held: Option<(f64, f64)>, // (decision time, torque)
     pub last: OspDecision,
+    /// `l(·; β)` of the current gait, indexed (the shooting law's rollouts).
+    index: TargetIndex,
+    plan: Option<ShotPlan>,
+    rng: Pcg64Mcg,
+}
+
+/// The shooting law's current plan.
+#[derive(Clone, Debug)]
+struct ShotPlan {
+    par: Parameterisation,
+    seq: Vec<f64>,
+    /// When the plan starts (absolute s).
+    t0: f64,
+    /// When it was last checked.
+    checked: f64,
+    /// Whether its rollout enters `L` within `T`.
+    enters: bool,
+    cost: f64,
 }
 
 impl Osp {
@@ -173,7 +382,11 @@ impl Osp {
         let gait = lib.gait(beta)?;
         let params = lib.params();
         let gains = lib.gains();
+        let index = TargetIndex::new(&targets.at(beta)?, targets.weights, targets.radius);
         Ok(Self {
+            index,
+            plan: None,
+            rng: Pcg64Mcg::seed_from_u64(0x05ee_d0f5_4007),
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
             sim: lib.sim_config(),
@@ -196,9 +409,12 @@ impl Osp {
     pub fn set_beta(&mut self, beta: f64) -> Result<(), crate::gait::LibraryError> {
         if beta != self.beta {
             let gait = self.targets.library().gait(beta)?;
+            let target = self.targets.at(beta)?;
+            self.index = TargetIndex::new(&target, self.targets.weights, self.targets.radius);
             self.pi0 = IoLin::new(self.params, gait.vc, self.gains);
             self.beta = beta;
             self.held = None;
+            self.plan = None;
         }
         Ok(())
     }
@@ -227,18 +443,36 @@ impl Osp {
             } else {
                 time_to_reach(vf, &x, self.beta, self.cfg.ttr_tol_s)
             };
-            if let Some((u, v)) = osp_choose(
-                vf,
-                &self.params,
-                &self.sim,
-                &obs.x,
-                obs.t_in_step,
-                self.beta,
-                d.ttr,
-                self.cfg.period_s,
-                &self.controls,
-                u_pi0,
-            ) {
+            let choice = if self.cfg.lookahead == 0 {
+                osp_choose(
+                    vf,
+                    &self.params,
+                    &self.sim,
+                    &obs.x,
+                    obs.t_in_step,
+                    self.beta,
+                    d.ttr,
+                    self.cfg.period_s,
+                    &self.controls,
+                    u_pi0,
+                )
+            } else {
+                lookahead_choose(
+                    vf,
+                    &self.params,
+                    &self.sim,
+                    &obs.x,
+                    obs.t_in_step,
+                    self.beta,
+                    d.ttr,
+                    self.cfg.period_s,
+                    &self.controls,
+                    self.cfg.lookahead,
+                    self.cfg.lookahead_segment_s,
+                    u_pi0,
+                )
+            };
+            if let Some((u, v)) = choice {
                 d.torque = u;
                 d.objective = v;
                 d.handed_to_pi0 = false;
@@ -249,8 +483,164 @@ impl Osp {
     }
 }
 
+impl Osp {
+    /// The cost of a plan from `obs`: `-1 + t_entry / T` when it enters `L` within `T`
+    /// (earlier is better), else `min l` along it (positive).
+    fn plan_cost(&self, obs: &Observation, par: Parameterisation, seq: &[f64], t0: f64) -> f64 {
+        let start = Start {
+            params: &self.params,
+            cfg: &self.sim,
+            x: obs.x.into(),
+            t: obs.t,
+            t_in_step: obs.t_in_step,
+        };
+        let mut ctrl = PlanController {
+            par,
+            seq,
+            segment_s: self.cfg.shooting_segment_s,
+            t0,
+            u_max: self.params.torque_limit_nm,
+            pi0: &self.pi0,
+        };
+        let horizon = self.vf.horizon();
+        match reach_run(start, &self.index, self.targets.weights, &mut ctrl, horizon) {
+            (_, Some(t)) => -1.0 + t / horizon.max(1e-9),
+            (l, None) => l,
+        }
+    }
+
+    /// Re-checks the current plan from `obs` and, when it no longer enters, searches.
+    fn replan(&mut self, obs: &Observation) {
+        let seg = self.cfg.shooting_segment_s;
+        let dims = ((self.vf.horizon() / seg).ceil() as usize).max(1);
+        // The current plan as it is (its own start time), then π0.
+        type Best = Option<(f64, Parameterisation, Vec<f64>, f64)>;
+        let consider = |this: &Self, best: &mut Best, par, seq: Vec<f64>, t0: f64| {
+            let c = this.plan_cost(obs, par, &seq, t0);
+            if best.as_ref().is_none_or(|b| c < b.0) {
+                *best = Some((c, par, seq, t0));
+            }
+        };
+        let mut best: Best = None;
+        let had_plan = self.plan.as_ref().is_some_and(|p| p.enters);
+        if let Some(p) = &self.plan {
+            // Long enough to cover the horizon from now.
+            let mut seq = p.seq.clone();
+            let need = (((obs.t - p.t0) + self.vf.horizon()) / seg).ceil() as usize;
+            let fill = match p.par {
+                Parameterisation::OpenLoop => seq.last().copied().unwrap_or(0.0),
+                Parameterisation::Pi0Residual => 0.0,
+            };
+            if seq.len() < need {
+                seq.resize(need, fill);
+            }
+            consider(self, &mut best, p.par, seq, p.t0);
+        }
+        if best.as_ref().is_none_or(|b| b.0 >= 0.0) {
+            consider(self, &mut best, Parameterisation::Pi0Residual, vec![0.0; dims], obs.t);
+        }
+        let tries = if had_plan {
+            self.cfg.shooting
+        } else {
+            self.cfg.shooting_first.max(self.cfg.shooting)
+        };
+        let u_max = self.params.torque_limit_nm;
+        for i in 0..tries {
+            if best.as_ref().is_some_and(|b| b.0 < 0.0) {
+                break;
+            }
+            let (par, seq, t0) = match (&best, i % 3) {
+                // Around the best so far (same parameterisation and start).
+                (Some((_, par, base, t0)), 0 | 1) => {
+                    let sd = if i % 3 == 0 { 0.25 * u_max } else { 0.5 * u_max };
+                    let seq = base
+                        .iter()
+                        .map(|v| v + sd * gaussian(&mut self.rng))
+                        .collect();
+                    (*par, seq, *t0)
+                }
+                // Fresh: a residual on π0 or open-loop torques.
+                _ => {
+                    if (i / 3) % 2 == 0 {
+                        let seq = (0..dims).map(|_| 0.5 * u_max * gaussian(&mut self.rng)).collect();
+                        (Parameterisation::Pi0Residual, seq, obs.t)
+                    } else {
+                        let seq = (0..dims).map(|_| u_max * gaussian(&mut self.rng)).collect();
+                        (Parameterisation::OpenLoop, seq, obs.t)
+                    }
+                }
+            };
+            consider(self, &mut best, par, seq, t0);
+        }
+        self.plan = best.map(|(cost, par, seq, t0)| ShotPlan {
+            par,
+            seq,
+            t0,
+            checked: obs.t,
+            enters: cost < 0.0,
+            cost,
+        });
+    }
+
+    /// The shooting law's torque, or `None` where the one-step rule (or π0) acts.
+    fn shoot(&mut self, obs: &Observation) -> Option<f64> {
+        let x: [f64; 4] = obs.x.into();
+        if self.index.value_capped(&x, 0.0) <= 0.0 {
+            return None; // inside the target: π0
+        }
+        let due = self
+            .plan
+            .as_ref()
+            .is_none_or(|p| obs.t >= p.checked + self.cfg.shooting_period_s - 1e-9);
+        if due {
+            self.replan(obs);
+            if !self.plan.as_ref().is_some_and(|p| p.enters) {
+                return None;
+            }
+        }
+        let p = self.plan.as_ref().filter(|p| p.enters)?;
+        let u = PlanController {
+            par: p.par,
+            seq: &p.seq,
+            segment_s: self.cfg.shooting_segment_s,
+            t0: p.t0,
+            u_max: self.params.torque_limit_nm,
+            pi0: &self.pi0,
+        }
+        .torque(obs.t, &obs.x);
+        let cost = p.cost;
+        if due || obs.t >= self.last.t + self.cfg.period_s - 1e-9 {
+            let horizon = self.vf.horizon();
+            self.last = OspDecision {
+                t: obs.t,
+                beta: self.beta,
+                value_at_horizon: self.vf.value(horizon, &x, self.beta),
+                ttr: (1.0 + cost) * horizon,
+                target_value: self.index.value(&x),
+                handed_to_pi0: false,
+                torque: u,
+                objective: cost,
+            };
+        }
+        self.held = None;
+        Some(u)
+    }
+}
+
+/// A standard normal draw (Box–Muller).
+fn gaussian(rng: &mut impl Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 impl Controller for Osp {
     fn control(&mut self, obs: &Observation) -> f64 {
+        if self.cfg.shooting > 0
+            && let Some(u) = self.shoot(obs)
+        {
+            return u;
+        }
         // π0 runs at every hold inside the target set; OSP decisions are held a period.
         if let Some((t0, u)) = self.held
             && obs.t < t0 + self.cfg.period_s - 1e-9

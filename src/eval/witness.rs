@@ -27,11 +27,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::success::{EntryPhase, SuccessSpec, evaluate_state};
+pub use crate::control::shooting::Parameterisation;
+use crate::control::shooting::{PlanController, RunningMin, Start};
 use crate::control::{Controller, IoGains, IoLin, Observation};
 use crate::gait::LibraryError;
-use crate::reach::TargetFamily;
-use crate::reach::grid::TargetIndex;
-use crate::walker::{Params, Sim, SimConfig, State};
+use crate::reach::{TargetFamily, TargetIndex};
+use crate::walker::{Params, SimConfig};
 
 /// What a witness must show.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -41,16 +42,6 @@ pub enum Goal {
     Reach { horizon: f64 },
     /// The evaluation's success definition.
     Success(SuccessSpec),
-}
-
-/// How the torque is parameterised.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Parameterisation {
-    /// `u(t) = u_k` on segment `k`.
-    OpenLoop,
-    /// `u(t) = clamp(π0(x(t)) + v_k)` on segment `k`.
-    Pi0Residual,
 }
 
 /// Settings of the search.
@@ -152,56 +143,6 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// The running minimum of `l` along a path, exact, with evaluations skipped where the
-/// 1-Lipschitz bound (in the weighted norm) proves `l` cannot reach the minimum.
-struct RunningMin<'a> {
-    index: &'a TargetIndex,
-    weights: [f64; 4],
-    /// `min l` so far.
-    best: f64,
-    /// A lower bound on `l` at `last`.
-    bound: f64,
-    last: [f64; 4],
-}
-
-impl<'a> RunningMin<'a> {
-    fn new(index: &'a TargetIndex, weights: [f64; 4], x0: &[f64; 4]) -> Self {
-        let l = index.value(x0);
-        Self {
-            index,
-            weights,
-            best: l,
-            bound: l,
-            last: *x0,
-        }
-    }
-
-    /// The path moved continuously to `x`; returns `l(x)` when it was evaluated.
-    fn flow_to(&mut self, x: &[f64; 4]) -> Option<f64> {
-        let d = (0..4)
-            .map(|r| (self.weights[r] * (x[r] - self.last[r])).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        self.bound -= d;
-        self.last = *x;
-        (self.bound < self.best).then(|| self.eval(x))
-    }
-
-    /// The path jumped to `x` (an impact): evaluated.
-    fn jump_to(&mut self, x: &[f64; 4]) -> f64 {
-        self.last = *x;
-        self.eval(x)
-    }
-
-    fn eval(&mut self, x: &[f64; 4]) -> f64 {
-        // Exact below `best`; above it, a lower bound (the index's box distance).
-        let l = self.index.value_capped(x, self.best);
-        self.bound = l;
-        self.best = self.best.min(l);
-        l
-    }
-}
-
 /// The best trajectory found from one state.
 #[derive(Clone, Debug, Serialize)]
 pub struct Witness {
@@ -219,36 +160,6 @@ pub struct Witness {
     pub rollouts: usize,
 }
 
-/// A torque sequence as a controller: what the simulator runs, for both goals.
-struct Sequence<'a> {
-    seq: &'a [f64],
-    segment_s: f64,
-    u_max: f64,
-    pi0: Option<&'a IoLin>,
-    t0: f64,
-}
-
-impl Sequence<'_> {
-    fn torque(&self, t: f64, x: &State) -> f64 {
-        let k = (((t - self.t0) / self.segment_s).max(0.0) as usize).min(self.seq.len() - 1);
-        let v = self.seq[k];
-        let u = match self.pi0 {
-            Some(p) => p.torque(x) + v,
-            None => v,
-        };
-        u.clamp(-self.u_max, self.u_max)
-    }
-}
-
-impl Controller for Sequence<'_> {
-    fn control(&mut self, obs: &Observation) -> f64 {
-        self.torque(obs.t, &obs.x)
-    }
-    fn name(&self) -> &'static str {
-        "witness sequence"
-    }
-}
-
 /// One rollout: `(cost, time)`; cost ≤ 0 (reach) or < 0 (success) means the goal is met.
 fn rollout_cost(
     p: &Problem<'_>,
@@ -258,13 +169,13 @@ fn rollout_cost(
     segment_s: f64,
     x0: &[f64; 4],
 ) -> (f64, Option<f64>) {
-    let ctrl_pi0 = (par == Parameterisation::Pi0Residual).then_some(pi0);
-    let mut ctrl = Sequence {
+    let mut ctrl = PlanController {
+        par,
         seq,
         segment_s,
-        u_max: p.params.torque_limit_nm,
-        pi0: ctrl_pi0,
         t0: 0.0,
+        u_max: p.params.torque_limit_nm,
+        pi0,
     };
     match p.goal {
         Goal::Reach { horizon } => reach_run(p, &mut ctrl, x0, horizon),
@@ -286,50 +197,27 @@ fn rollout_cost(
     }
 }
 
-/// Runs `ctrl` from `x0` (a fresh step) for at most `horizon` seconds and watches for
-/// `L(β)`: returns `(min l, first time in L)`, checking every hold instant and both sides
-/// of every foot strike before a fall. `min l` is `+∞` for a state that starts fallen.
+/// Runs `ctrl` from `x0` (a fresh step) for at most `horizon` seconds: `(min l, first
+/// time in L)` (see [`crate::control::shooting::reach_run`]).
 pub fn reach_run(
     p: &Problem<'_>,
     ctrl: &mut dyn Controller,
     x0: &[f64; 4],
     horizon: f64,
 ) -> (f64, Option<f64>) {
-    let mut sim = Sim::new(p.params, p.cfg, State::from(*x0));
-    if sim.fall.is_some() {
-        return (f64::INFINITY, None);
-    }
-    let mut l = RunningMin::new(&p.index, p.family.weights, x0);
-    if l.best <= 0.0 {
-        return (l.best, Some(0.0));
-    }
-    let hold = p.cfg.hold_s;
-    while sim.fall.is_none() && sim.t < horizon - 1e-12 {
-        let u = ctrl.control(&Observation::of(&sim));
-        let before = sim.steps;
-        let events = sim.advance(u, hold.min(horizon - sim.t));
-        for (i, ev) in events.iter().enumerate() {
-            ctrl.on_impact(&State::from(ev.post), before + i + 1);
-            // The path reaches the pre-impact state continuously, then jumps.
-            for v in [l.flow_to(&ev.pre), Some(l.jump_to(&ev.post))] {
-                if v.is_some_and(|v| v <= 0.0) {
-                    return (l.best, Some(ev.t));
-                }
-            }
-        }
-        if sim.fall.is_some() {
-            break;
-        }
-        if l.flow_to(&sim.x.into()).is_some_and(|v| v <= 0.0) {
-            return (l.best, Some(sim.t));
-        }
-    }
-    (l.best, None)
+    let start = Start {
+        params: &p.params,
+        cfg: &p.cfg,
+        x: *x0,
+        t: 0.0,
+        t_in_step: 0.0,
+    };
+    crate::control::shooting::reach_run(start, &p.index, p.family.weights, ctrl, horizon)
 }
 
 /// Wraps the sequence and records `min l` over the entry window (the success goal's cost).
 struct MinL<'a> {
-    inner: Sequence<'a>,
+    inner: PlanController<'a>,
     l: RunningMin<'a>,
     entry_strikes: usize,
     /// Strikes seen so far (a strike is a jump of the path).

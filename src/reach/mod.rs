@@ -5,9 +5,11 @@
 #[cfg(not(target_arch = "wasm32"))]
 pub mod grid;
 mod target;
+mod target_index;
 
 pub mod learned;
 pub use target::{TARGET_RADIUS, TARGET_WEIGHTS, Target, TargetFamily};
+pub use target_index::TargetIndex;
 
 /// Lower corner of the reference state domain `(q1, q2, dq1, dq2)`.
 pub const DOMAIN_LO: [f64; 4] = [-0.52, -1.04, -4.0, -8.0];

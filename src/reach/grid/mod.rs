@@ -11,7 +11,6 @@ mod compare;
 mod file;
 mod image;
 mod solver;
-mod target_index;
 mod validation;
 mod value;
 mod walker_system;
@@ -23,7 +22,7 @@ pub use compare::{CompareOptions, Comparison, Confusion, SliceRaster, compare, s
 pub use file::{Downsampled, FORMAT_VERSION, GridFile, GridFileError, GridHeader, MAGIC, Sparse};
 pub use image::{Picture, comparison_picture, disagreement_panel, value_panel};
 pub use solver::{Characteristic, Progress, Solution, SolveOptions, SolveStats, System, solve};
-pub use target_index::TargetIndex;
+pub use crate::reach::TargetIndex;
 pub use validation::{DoubleIntegrator, Speed1d};
 pub use value::GridValue;
 pub use walker_system::{Remap, WalkerSystem};

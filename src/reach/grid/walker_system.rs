@@ -3,7 +3,7 @@
 //! continuous flow alone (remap off, for comparison).
 
 use super::solver::{Characteristic, System};
-use super::target_index::TargetIndex;
+use crate::reach::TargetIndex;
 use crate::reach::TargetFamily;
 use crate::walker::{Params, SimConfig, State, flow, rk4};
 

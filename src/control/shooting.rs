@@ -1,0 +1,163 @@
+//! Torque plans run through the simulator: the piece shared by the witness search
+//! (`eval::witness`) and OSP's shooting law.
+//!
+//! A plan is a piecewise-constant sequence, either open-loop torques `u_k` or residuals on
+//! π0 (`u = clamp(π0(x) + v_k)`); both keep `|u| ≤ u_max`. [`reach_run`] flows a
+//! controller from a state and watches for the target `L(β)`, with the exact `l` (its
+//! [`TargetIndex`]) evaluated only where the 1-Lipschitz bound says it could matter.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Controller, IoLin, Observation};
+use crate::reach::TargetIndex;
+use crate::walker::{Params, Sim, SimConfig, State};
+
+/// How a plan's segment values become torques.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Parameterisation {
+    /// `u(t) = u_k` on segment `k`.
+    OpenLoop,
+    /// `u(t) = clamp(π0(x(t)) + v_k)` on segment `k`.
+    Pi0Residual,
+}
+
+/// A plan as a controller: segment `k` covers `[t0 + k s, t0 + (k + 1) s)`; past the end
+/// the last value holds (open loop) or the residual is zero (π0 alone).
+#[derive(Clone, Copy, Debug)]
+pub struct PlanController<'a> {
+    pub par: Parameterisation,
+    pub seq: &'a [f64],
+    pub segment_s: f64,
+    pub t0: f64,
+    pub u_max: f64,
+    pub pi0: &'a IoLin,
+}
+
+impl PlanController<'_> {
+    /// The torque at absolute time `t` in state `x`.
+    pub fn torque(&self, t: f64, x: &State) -> f64 {
+        let k = ((t - self.t0) / self.segment_s).max(0.0) as usize;
+        let u = match self.par {
+            Parameterisation::OpenLoop => self.seq.get(k).or(self.seq.last()).copied().unwrap_or(0.0),
+            Parameterisation::Pi0Residual => {
+                self.pi0.torque(x) + self.seq.get(k).copied().unwrap_or(0.0)
+            }
+        };
+        u.clamp(-self.u_max, self.u_max)
+    }
+}
+
+impl Controller for PlanController<'_> {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.torque(obs.t, &obs.x)
+    }
+    fn name(&self) -> &'static str {
+        "plan"
+    }
+}
+
+/// The running minimum of `l` along a path, exact, with evaluations skipped where the
+/// 1-Lipschitz bound (in the weighted norm) proves `l` cannot reach the minimum.
+pub struct RunningMin<'a> {
+    index: &'a TargetIndex,
+    weights: [f64; 4],
+    /// `min l` so far.
+    pub best: f64,
+    /// A lower bound on `l` at `last`.
+    bound: f64,
+    last: [f64; 4],
+}
+
+impl<'a> RunningMin<'a> {
+    pub fn new(index: &'a TargetIndex, weights: [f64; 4], x0: &[f64; 4]) -> Self {
+        let l = index.value(x0);
+        Self {
+            index,
+            weights,
+            best: l,
+            bound: l,
+            last: *x0,
+        }
+    }
+
+    /// The path moved continuously to `x`; returns `l(x)` when it was evaluated.
+    pub fn flow_to(&mut self, x: &[f64; 4]) -> Option<f64> {
+        let d = (0..4)
+            .map(|r| (self.weights[r] * (x[r] - self.last[r])).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        self.bound -= d;
+        self.last = *x;
+        (self.bound < self.best).then(|| self.eval(x))
+    }
+
+    /// The path jumped to `x` (an impact): evaluated.
+    pub fn jump_to(&mut self, x: &[f64; 4]) -> f64 {
+        self.last = *x;
+        self.eval(x)
+    }
+
+    fn eval(&mut self, x: &[f64; 4]) -> f64 {
+        // Exact below `best`; above it, a lower bound (the index's box distance).
+        let l = self.index.value_capped(x, self.best);
+        self.bound = l;
+        self.best = self.best.min(l);
+        l
+    }
+}
+
+/// Where a run starts: the simulator, the state, the clock and the time into the step.
+#[derive(Clone, Copy, Debug)]
+pub struct Start<'a> {
+    pub params: &'a Params,
+    pub cfg: &'a SimConfig,
+    pub x: [f64; 4],
+    pub t: f64,
+    pub t_in_step: f64,
+}
+
+/// Runs `ctrl` from `start` for at most `horizon` seconds and watches for `L`: returns
+/// `(min l, first time in L after the start)`, checking every hold instant and both sides
+/// of every foot strike before a fall. `min l` is `+∞` for a state that starts fallen.
+pub fn reach_run(
+    start: Start<'_>,
+    index: &TargetIndex,
+    weights: [f64; 4],
+    ctrl: &mut dyn Controller,
+    horizon: f64,
+) -> (f64, Option<f64>) {
+    let mut sim = Sim::new(*start.params, *start.cfg, State::from(start.x));
+    sim.t = start.t;
+    sim.t_in_step = start.t_in_step;
+    if sim.fall.is_some() {
+        return (f64::INFINITY, None);
+    }
+    let mut l = RunningMin::new(index, weights, &start.x);
+    if l.best <= 0.0 {
+        return (l.best, Some(0.0));
+    }
+    let hold = start.cfg.hold_s;
+    let t_end = start.t + horizon;
+    while sim.fall.is_none() && sim.t < t_end - 1e-12 {
+        let u = ctrl.control(&Observation::of(&sim));
+        let before = sim.steps;
+        let events = sim.advance(u, hold.min(t_end - sim.t));
+        for (i, ev) in events.iter().enumerate() {
+            ctrl.on_impact(&State::from(ev.post), before + i + 1);
+            // The path reaches the pre-impact state continuously, then jumps.
+            for v in [l.flow_to(&ev.pre), Some(l.jump_to(&ev.post))] {
+                if v.is_some_and(|v| v <= 0.0) {
+                    return (l.best, Some(ev.t - start.t));
+                }
+            }
+        }
+        if sim.fall.is_some() {
+            break;
+        }
+        if l.flow_to(&sim.x.into()).is_some_and(|v| v <= 0.0) {
+            return (l.best, Some(sim.t - start.t));
+        }
+    }
+    (l.best, None)
+}
