@@ -47,6 +47,9 @@ pub struct Args {
     /// OSP control period (s).
     #[arg(long, default_value_t = 0.005)]
     period: f64,
+    /// OSP's shooting law: plans tried per replanning (0: the paper's one-step rule alone).
+    #[arg(long, default_value_t = OspConfig::default().shooting)]
+    shooting: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Value weights (default: the embedded asset).
@@ -86,6 +89,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         verify_samples: a.verify,
         osp: OspConfig {
             period_s: a.period,
+            shooting: a.shooting,
             ..Default::default()
         },
         seed: a.seed,
@@ -119,8 +123,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         commit: super::git_commit(),
         value: value_id,
         controller: format!(
-            "osp (period {} s, {} torques)",
-            a.period, cfg.osp.n_controls
+            "osp (period {} s, {} torques, {})",
+            a.period,
+            cfg.osp.n_controls,
+            if cfg.osp.shooting > 0 {
+                format!(
+                    "shooting law: {} plans per replanning, {} without a plan, every {} s",
+                    cfg.osp.shooting, cfg.osp.shooting_first, cfg.osp.shooting_period_s
+                )
+            } else {
+                "the paper's one-step rule".to_string()
+            }
         ),
         wall_time_s: 0.0,
     };

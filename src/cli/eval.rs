@@ -8,7 +8,7 @@ use gaitreach::reach::ValueFunction;
 use gaitreach::reach::grid::{GridFile, GridFileError, GridValue};
 
 use gaitreach::eval::{
-    ControllerEntry, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller, presets,
+    ControllerEntry, Limit, Rate, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller, presets,
     run_experiments, run_suite, value_controller, write_report,
 };
 
@@ -25,6 +25,10 @@ pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "reports/paper")]
     out: PathBuf,
+    /// A success-witness audit (`gaitreach audit --success --out FILE`) for the report's
+    /// limit row.
+    #[arg(long)]
+    limit: Option<PathBuf>,
     /// Evaluate a random subset of this many grid states.
     #[arg(long)]
     subsample: Option<usize>,
@@ -32,7 +36,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Comma-separated controllers (known: io, nmpc).
-    #[arg(long, value_delimiter = ',', default_value = "io,nmpc,osp,osp-switch")]
+    #[arg(long, value_delimiter = ',', default_value = "io,nmpc,osp-paper,osp,osp-switch")]
     controllers: Vec<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
@@ -59,6 +63,31 @@ pub struct Args {
 fn read_grid_value(path: &std::path::Path) -> anyhow::Result<GridValue> {
     let usage = |e: GridFileError| super::usage(format!("{}: {e}", path.display()));
     GridValue::new(GridFile::read(path).map_err(usage)?).map_err(usage)
+}
+
+/// The limit row from a success-witness audit file.
+fn read_limit(path: &std::path::Path) -> anyhow::Result<Limit> {
+    let bad = |what: &str| super::usage(format!("{}: {what}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(&format!("cannot read: {e}")))?;
+    let j: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(&format!("not JSON: {e}")))?;
+    if j["goal"] != "success" {
+        return Err(bad("not a success audit (run `gaitreach audit --success`)"));
+    }
+    let count = |k: &str| j["summary"][k].as_u64().map(|v| v as usize);
+    let (Some(n), Some(w), Some(budget)) = (
+        count("n"),
+        count("witnessed"),
+        j["search"]["budget"].as_u64(),
+    ) else {
+        return Err(bad("missing summary.n, summary.witnessed or search.budget"));
+    };
+    Ok(Limit {
+        success: Rate::new(w, n),
+        budget: budget as usize,
+        source: path.display().to_string(),
+        command: j["command"].as_str().unwrap_or("").to_string(),
+    })
 }
 
 /// `osp-grid`: OSP on a grid reference of the evaluated gait.
@@ -127,7 +156,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Some(e) => entries.push(e),
             None => {
                 return Err(super::usage(format!(
-                    "unknown controller `{name}` (known: io, nmpc; osp, osp-switch, osp-switch-nearest with a value function)"
+                    "unknown controller `{name}` (known: io, nmpc; osp, osp-paper, osp-switch, osp-switch-paper, osp-switch-nearest with a value function)"
                 )));
             }
         }
@@ -155,6 +184,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut extras = ReportExtras {
         sensitivity: Vec::new(),
         experiments_wall_s,
+        limit: a.limit.as_deref().map(read_limit).transpose()?,
     };
     if let Some(io) = entries.iter().find(|e| e.name == "io") {
         for &k in &a.sensitivity {

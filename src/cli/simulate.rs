@@ -63,6 +63,9 @@ pub struct Args {
     /// OSP control period (s).
     #[arg(long, default_value_t = 0.005)]
     period: f64,
+    /// OSP's shooting law: plans tried per replanning (0: the paper's one-step rule alone).
+    #[arg(long, default_value_t = OspConfig::default().shooting)]
+    shooting: usize,
     /// osp-switch: the gait taken when β* is infeasible (the paper's smallest margin, or the
     /// feasible gait nearest β*).
     #[arg(long, value_enum, default_value = "smallest-margin")]
@@ -139,8 +142,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let targets = Arc::new(TargetFamily::new(lib.clone()));
             let osp_cfg = OspConfig {
                 period_s: a.period,
+                shooting: a.shooting,
                 ..Default::default()
             };
+            osp_cfg.validate().map_err(super::usage)?;
             let osp = Osp::new(vf.clone(), targets, a.beta, osp_cfg)
                 .map_err(|e| super::usage(e.to_string()))?;
             if a.controller == ControllerKind::Osp {

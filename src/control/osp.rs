@@ -65,6 +65,11 @@ pub struct OspConfig {
     /// Segment length of a shooting plan (s).
     #[serde(default = "default_shooting_segment_s")]
     pub shooting_segment_s: f64,
+    /// The shooting law searches only where `V(T, x; β)` is at most this (the value's
+    /// claim that a plan exists); elsewhere the one-step rule descends the value. A plan
+    /// that enters is followed wherever it goes.
+    #[serde(default)]
+    pub shooting_below: f64,
 }
 
 fn default_lookahead_segment_s() -> f64 {
@@ -91,18 +96,22 @@ impl Default for OspConfig {
             ttr_tol_s: 1e-4,
             lookahead: 0,
             lookahead_segment_s: default_lookahead_segment_s(),
-            shooting: 0,
+            shooting: 4,
             shooting_first: default_shooting_first(),
             shooting_period_s: default_shooting_period_s(),
             shooting_segment_s: default_shooting_segment_s(),
+            shooting_below: 0.0,
         }
     }
 }
 
 impl OspConfig {
-    /// The paper's one-step rule (no lookahead).
+    /// The paper's one-step rule alone (no lookahead, no shooting).
     pub fn paper() -> Self {
-        Self::default()
+        Self {
+            shooting: 0,
+            ..Self::default()
+        }
     }
 
     /// Checks the settings; the message names the bad one.
@@ -353,6 +362,8 @@ pub struct Osp {
     /// `l(·; β)` of the current gait, indexed (the shooting law's rollouts).
     index: TargetIndex,
     plan: Option<ShotPlan>,
+    /// Last time the shooting law looked at the state (s).
+    shot_checked: f64,
     rng: Pcg64Mcg,
 }
 
@@ -363,8 +374,6 @@ struct ShotPlan {
     seq: Vec<f64>,
     /// When the plan starts (absolute s).
     t0: f64,
-    /// When it was last checked.
-    checked: f64,
     /// Whether its rollout enters `L` within `T`.
     enters: bool,
     cost: f64,
@@ -386,6 +395,7 @@ impl Osp {
         Ok(Self {
             index,
             plan: None,
+            shot_checked: f64::NEG_INFINITY,
             rng: Pcg64Mcg::seed_from_u64(0x05ee_d0f5_4007),
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
@@ -415,6 +425,7 @@ impl Osp {
             self.beta = beta;
             self.held = None;
             self.plan = None;
+            self.shot_checked = f64::NEG_INFINITY;
         }
         Ok(())
     }
@@ -576,7 +587,6 @@ impl Osp {
             par,
             seq,
             t0,
-            checked: obs.t,
             enters: cost < 0.0,
             cost,
         });
@@ -588,10 +598,19 @@ impl Osp {
         if self.index.value_capped(&x, 0.0) <= 0.0 {
             return None; // inside the target: π0
         }
-        let due = self
-            .plan
-            .as_ref()
-            .is_none_or(|p| obs.t >= p.checked + self.cfg.shooting_period_s - 1e-9);
+        let due = obs.t >= self.shot_checked + self.cfg.shooting_period_s - 1e-9;
+        if due {
+            self.shot_checked = obs.t;
+        }
+        let following = self.plan.as_ref().is_some_and(|p| p.enters);
+        if due
+            && !following
+            && self.vf.value(self.vf.horizon(), &x, self.beta) > self.cfg.shooting_below
+        {
+            // Outside the value's claim: the one-step rule; try again next period.
+            self.plan = None;
+            return None;
+        }
         if due {
             self.replan(obs);
             if !self.plan.as_ref().is_some_and(|p| p.enters) {
@@ -656,7 +675,8 @@ impl Controller for Osp {
     }
 
     fn on_impact(&mut self, _post: &State, _step: usize) {
-        // The prediction that chose the held torque assumed the old stance leg.
+        // The prediction that chose the held torque assumed the old stance leg (a shooting
+        // plan simulated the strike, so it stays valid).
         self.held = None;
     }
 

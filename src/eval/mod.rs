@@ -23,7 +23,7 @@ pub use stats::{Rate, wilson};
 pub use success::{EntryPhase, Outcome, SuccessSpec, evaluate_state, in_target};
 #[cfg(not(target_arch = "wasm32"))]
 pub use suite::{
-    BrtSummary, ControllerEntry, ControllerResult, NmpcSummary, ReportExtras, SUCCESS_TEXT,
+    BrtSummary, ControllerEntry, ControllerResult, Limit, NmpcSummary, ReportExtras, SUCCESS_TEXT,
     SuiteOptions, SuiteResult, builtin_controller, hit_map, run_experiments, run_suite,
     scenario_svg, value_controller, write_report,
 };

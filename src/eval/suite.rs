@@ -40,8 +40,9 @@ impl ControllerEntry {
     }
 }
 
-/// Controllers that need a value function: `osp` (OSP on the evaluated gait) and
-/// `osp-switch` (OSP with Algorithm 1, desired gait = the evaluated one, uncalibrated).
+/// Controllers that need a value function: `osp` (OSP on the evaluated gait, with the
+/// shooting law) and `osp-switch` (that OSP under Algorithm 1, desired gait = the
+/// evaluated one); `osp-paper` and `osp-switch-paper` use the paper's one-step rule alone.
 pub fn value_controller(
     name: &str,
     lib: &Library,
@@ -50,17 +51,17 @@ pub fn value_controller(
 ) -> Option<ControllerEntry> {
     let targets = Arc::new(TargetFamily::new(lib.clone()));
     let (lo, hi) = lib.range();
+    let cfg = if name.ends_with("-paper") {
+        OspConfig::paper()
+    } else {
+        OspConfig::default()
+    };
     let osp = move |vf: &SharedValue, t: &Arc<TargetFamily>, beta: f64| {
-        Osp::new(
-            vf.clone(),
-            t.clone(),
-            beta.clamp(lo, hi),
-            OspConfig::default(),
-        )
+        Osp::new(vf.clone(), t.clone(), beta.clamp(lo, hi), cfg)
     };
     match name {
-        "osp" => Some(ControllerEntry::new(
-            "osp",
+        "osp" | "osp-paper" => Some(ControllerEntry::new(
+            name,
             Arc::new(move |beta: f64| -> Box<dyn Controller> {
                 match osp(&vf, &targets, beta) {
                     Ok(c) => Box::new(c),
@@ -68,8 +69,8 @@ pub fn value_controller(
                 }
             }),
         )),
-        "osp-switch" | "osp-switch-nearest" => {
-            let policy = if name == "osp-switch" {
+        "osp-switch" | "osp-switch-nearest" | "osp-switch-paper" => {
+            let policy = if name != "osp-switch-nearest" {
                 SwitchPolicy::SmallestMargin
             } else {
                 SwitchPolicy::NearestFeasible
@@ -549,6 +550,20 @@ pub struct ReportExtras {
     /// `(entry_strikes, controller, success)`.
     pub sensitivity: Vec<(usize, String, Rate)>,
     pub experiments_wall_s: f64,
+    /// The limit: test states with a success witness (`gaitreach audit --success`), a
+    /// lower bound on what any controller reaches, with where it came from.
+    pub limit: Option<Limit>,
+}
+
+/// A success-witness audit as a report row.
+#[derive(Clone, Debug, Serialize)]
+pub struct Limit {
+    pub success: Rate,
+    /// Rollouts per state at most.
+    pub budget: usize,
+    /// The audit file and its command.
+    pub source: String,
+    pub command: String,
 }
 
 /// The paper's numbers.
@@ -593,6 +608,7 @@ pub fn write_report(
         "suite": res,
         "sensitivity_entry_window": extras.sensitivity,
         "experiments_wall_s": extras.experiments_wall_s,
+        "limit": extras.limit,
         "scenarios": {"definitions": scenarios, "runs": scen_json},
     });
     std::fs::write(
@@ -682,7 +698,9 @@ fn report_md(
         "| BRT coverage V(T, x; 0.13) ≤ 0 | {PAPER_BRT} % | {brt} |"
     );
     let paper_of = |name: &str| match name {
-        "osp" => format!("{PAPER_OSP} %"),
+        "osp" => format!("{PAPER_OSP} % (the paper's one-step rule)"),
+        "osp-paper" => format!("{PAPER_OSP} %"),
+        "osp-switch-paper" => "n/a".to_string(),
         "osp-switch" => "n/a".to_string(),
         "osp-switch-nearest" => "n/a (our policy variant)".to_string(),
         "osp-grid" => "n/a (OSP on our grid reference's value)".to_string(),
@@ -696,6 +714,14 @@ fn report_md(
             c.name,
             paper_of(&c.name),
             c.success.pretty()
+        );
+    }
+    if let Some(l) = &extras.limit {
+        let _ = writeln!(
+            s,
+            "| **limit**: a success witness exists (`gaitreach audit --success`, ≤ {} rollouts/state; a lower bound on any controller) | — | {} |",
+            l.budget,
+            l.success.pretty()
         );
     }
     for name in ["osp", "osp-switch"] {
