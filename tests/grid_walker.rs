@@ -93,3 +93,48 @@ fn remap_enlarges_the_brt_near_the_switching_surface() {
     assert!(gained > 0);
     assert!(on_near > off_near);
 }
+
+/// Letting the torque switch inside a DP step only adds actions, so the value can only go
+/// down and the BRT only grow: every node inside with one segment is inside with two.
+#[test]
+fn control_switching_inside_a_step_only_grows_the_brt() {
+    let fam = TargetFamily::new(Library::embedded().unwrap());
+    let params = fam.library().params();
+    let sys = |segments| {
+        WalkerSystem::new(
+            &fam,
+            0.13,
+            WalkerSystem::bang_zero_bang(&params),
+            2e-3,
+            Remap::Characteristic,
+        )
+        .unwrap()
+        .with_segments(segments)
+        .unwrap()
+    };
+    let axes = Axes::new(
+        [-0.25, -0.5, -1.6, -2.0],
+        [0.25, 0.5, 0.4, 3.0],
+        [11, 11, 11, 11],
+    )
+    .unwrap();
+    let opts = SolveOptions {
+        dt: 0.05,
+        horizon: 0.2,
+        cap: 1.0,
+        save_times: vec![],
+    };
+    let one = solve(&sys(1), &axes, &opts, &|_| {}).unwrap();
+    let two = solve(&sys(2), &axes, &opts, &|_| {}).unwrap();
+    assert_eq!(sys(2).actions(), 9);
+    let (mut inside_one, mut inside_two) = (0, 0);
+    for (a, b) in one.final_values().iter().zip(two.final_values()) {
+        assert!(*b <= *a + 1e-6, "two segments raised a value: {a} -> {b}");
+        inside_one += usize::from(*a <= 0.0);
+        inside_two += usize::from(*b <= 0.0);
+    }
+    assert!(inside_one > 0, "the test box must hold part of the BRT");
+    assert!(inside_two >= inside_one);
+    // Too many segments is a clear error, not an allocation failure.
+    assert!(sys(1).with_segments(9).is_err());
+}

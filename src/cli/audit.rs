@@ -9,7 +9,8 @@ use std::time::Instant;
 use gaitreach::control::calibration::{TEST_DOMAIN_HI, TEST_DOMAIN_LO};
 use gaitreach::control::{Osp, OspConfig};
 use gaitreach::eval::witness::{
-    AuditSummary, AuditedState, Goal, Problem, SearchConfig, reach_run, search_all,
+    AuditSummary, AuditedState, Goal, Parameterisation, Problem, SearchConfig, Witness, reach_run,
+    search_all,
 };
 use gaitreach::eval::{Grid, GridSpec, SuccessSpec};
 use gaitreach::reach::{TargetFamily, ValueFunction, ValueQuery};
@@ -93,6 +94,10 @@ pub struct Args {
     /// OSP of the controller check: control period (s).
     #[arg(long, default_value_t = OspConfig::default().period_s)]
     osp_period: f64,
+    /// Reuse the states and witnesses of an earlier audit file (same β and goal) instead of
+    /// searching again: scores another value function against the same trajectories.
+    #[arg(long, conflicts_with_all = ["states", "samples"])]
+    reuse: Option<PathBuf>,
     /// Print the whole audit as one JSON object.
     #[arg(long)]
     json: bool,
@@ -177,7 +182,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         value.values(&q)
     };
     let grid = Grid::new(GridSpec::paper(), &params);
+    let reused = a
+        .reuse
+        .as_deref()
+        .map(|p| read_reuse(p, a.beta, a.success))
+        .transpose()?;
     let states: Vec<[f64; 4]> = match (a.states, a.samples) {
+        _ if reused.is_some() => reused.as_ref().map(|r| r.0.clone()).unwrap_or_default(),
         (Some(StatesArg::Paper), _) => {
             if a.uniform || a.inside_only {
                 return Err(super::usage(
@@ -251,7 +262,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
     );
     let search_started = Instant::now();
-    let witnesses = search_all(&problem, &cfg, &states, a.seed, || bar.inc(1));
+    let witnesses = match reused {
+        Some((_, w)) => w,
+        None => search_all(&problem, &cfg, &states, a.seed, || bar.inc(1)),
+    };
     let search_s = search_started.elapsed().as_secs_f64();
     bar.finish_and_clear();
 
@@ -266,8 +280,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let times: Vec<Option<f64>> = states
                 .par_iter()
                 .map(|x| {
-                    let Ok(mut osp) =
-                        Osp::new(value.clone(), targets.clone(), a.beta, osp_cfg)
+                    let Ok(mut osp) = Osp::new(value.clone(), targets.clone(), a.beta, osp_cfg)
                     else {
                         return None;
                     };
@@ -375,4 +388,55 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// States and witnesses of an earlier audit file.
+fn read_reuse(
+    path: &std::path::Path,
+    beta: f64,
+    success: bool,
+) -> anyhow::Result<(Vec<[f64; 4]>, Vec<Witness>)> {
+    let bad = |what: String| super::usage(format!("{}: {what}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let j: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
+    let goal = if success { "success" } else { "reach" };
+    if j["goal"] != goal {
+        return Err(bad(format!(
+            "its goal is {}, this audit's {goal}",
+            j["goal"]
+        )));
+    }
+    if j["beta"].as_f64().is_none_or(|b| (b - beta).abs() > 1e-12) {
+        return Err(bad(format!("it audits β = {}, not {beta}", j["beta"])));
+    }
+    let Some(rows) = j["states"].as_array() else {
+        return Err(bad("no states array".into()));
+    };
+    let mut states = Vec::with_capacity(rows.len());
+    let mut witnesses = Vec::with_capacity(rows.len());
+    for (i, r) in rows.iter().enumerate() {
+        let row: ReusedRow =
+            serde_json::from_value(r.clone()).map_err(|e| bad(format!("state {i}: {e}")))?;
+        states.push(row.x);
+        witnesses.push(Witness {
+            found: row.witness,
+            time: row.witness_time,
+            cost: row.witness_cost.unwrap_or(f64::INFINITY),
+            parameterisation: row.parameterisation,
+            sequence: Vec::new(),
+            rollouts: row.rollouts,
+        });
+    }
+    Ok((states, witnesses))
+}
+
+#[derive(serde::Deserialize)]
+struct ReusedRow {
+    x: [f64; 4],
+    witness: bool,
+    witness_time: Option<f64>,
+    witness_cost: Option<f64>,
+    rollouts: usize,
+    parameterisation: Parameterisation,
 }

@@ -8,8 +8,8 @@ use gaitreach::reach::ValueFunction;
 use gaitreach::reach::grid::{GridFile, GridFileError, GridValue};
 
 use gaitreach::eval::{
-    ControllerEntry, Limit, Rate, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller, presets,
-    run_experiments, run_suite, value_controller, write_report,
+    ControllerEntry, Limit, Rate, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller,
+    presets, run_experiments, run_suite, value_controller, write_report,
 };
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,7 +36,11 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Comma-separated controllers (known: io, nmpc).
-    #[arg(long, value_delimiter = ',', default_value = "io,nmpc,osp-paper,osp,osp-switch")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "io,nmpc,osp-paper,osp,osp-switch"
+    )]
     controllers: Vec<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]

@@ -117,10 +117,16 @@ impl OspConfig {
     /// Checks the settings; the message names the bad one.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.period_s.is_finite() && self.period_s > 0.0 && self.period_s <= 0.05) {
-            return Err(format!("OSP period must lie in (0, 0.05] s, got {}", self.period_s));
+            return Err(format!(
+                "OSP period must lie in (0, 0.05] s, got {}",
+                self.period_s
+            ));
         }
         if self.n_controls < 2 || self.n_controls > 1001 {
-            return Err(format!("OSP needs 2 to 1001 torques, got {}", self.n_controls));
+            return Err(format!(
+                "OSP needs 2 to 1001 torques, got {}",
+                self.n_controls
+            ));
         }
         if self.lookahead > 4 {
             return Err(format!(
@@ -288,7 +294,10 @@ pub fn lookahead_choose(
     for (k, &u) in controls.iter().enumerate() {
         let mut xp = *x;
         let mut tis = t_in_step;
-        if flow(params, sim, &mut xp, &mut tis, u, period_s).fall.is_none() {
+        if flow(params, sim, &mut xp, &mut tis, u, period_s)
+            .fall
+            .is_none()
+        {
             level.push((xp, tis, k));
             alive[k] = true;
         }
@@ -301,7 +310,10 @@ pub fn lookahead_choose(
         for (xs, tis, k) in &level {
             for &u in &branch {
                 let (mut xp, mut t) = (*xs, *tis);
-                if flow(params, sim, &mut xp, &mut t, u, segment_s).fall.is_none() {
+                if flow(params, sim, &mut xp, &mut t, u, segment_s)
+                    .fall
+                    .is_none()
+                {
                     next.push((xp, t, *k));
                 }
             }
@@ -548,7 +560,13 @@ impl Osp {
             consider(self, &mut best, p.par, seq, p.t0);
         }
         if best.as_ref().is_none_or(|b| b.0 >= 0.0) {
-            consider(self, &mut best, Parameterisation::Pi0Residual, vec![0.0; dims], obs.t);
+            consider(
+                self,
+                &mut best,
+                Parameterisation::Pi0Residual,
+                vec![0.0; dims],
+                obs.t,
+            );
         }
         let tries = if had_plan {
             self.cfg.shooting
@@ -563,7 +581,11 @@ impl Osp {
             let (par, seq, t0) = match (&best, i % 3) {
                 // Around the best so far (same parameterisation and start).
                 (Some((_, par, base, t0)), 0 | 1) => {
-                    let sd = if i % 3 == 0 { 0.25 * u_max } else { 0.5 * u_max };
+                    let sd = if i % 3 == 0 {
+                        0.25 * u_max
+                    } else {
+                        0.5 * u_max
+                    };
                     let seq = base
                         .iter()
                         .map(|v| v + sd * gaussian(&mut self.rng))
@@ -573,7 +595,9 @@ impl Osp {
                 // Fresh: a residual on π0 or open-loop torques.
                 _ => {
                     if (i / 3) % 2 == 0 {
-                        let seq = (0..dims).map(|_| 0.5 * u_max * gaussian(&mut self.rng)).collect();
+                        let seq = (0..dims)
+                            .map(|_| 0.5 * u_max * gaussian(&mut self.rng))
+                            .collect();
                         (Parameterisation::Pi0Residual, seq, obs.t)
                     } else {
                         let seq = (0..dims).map(|_| u_max * gaussian(&mut self.rng)).collect();

@@ -39,7 +39,9 @@ impl PlanController<'_> {
     pub fn torque(&self, t: f64, x: &State) -> f64 {
         let k = ((t - self.t0) / self.segment_s).max(0.0) as usize;
         let u = match self.par {
-            Parameterisation::OpenLoop => self.seq.get(k).or(self.seq.last()).copied().unwrap_or(0.0),
+            Parameterisation::OpenLoop => {
+                self.seq.get(k).or(self.seq.last()).copied().unwrap_or(0.0)
+            }
             Parameterisation::Pi0Residual => {
                 self.pi0.torque(x) + self.seq.get(k).copied().unwrap_or(0.0)
             }

@@ -536,17 +536,21 @@ mod tests {
 
     #[test]
     fn a_found_witness_replays_to_the_target() {
-        // A state a little off the gait's post-impact point: found, and replaying the
+        // A test-domain state π0 alone does not bring into L: found, and replaying the
         // recorded sequence through the simulator enters L at the reported time.
         let fam = TargetFamily::new(Library::embedded().expect("library"));
         let g = fam.library().gait(0.13).expect("gait");
-        let mut x: [f64; 4] = g.fixed_point.into();
-        x[2] += 0.3;
-        x[3] -= 0.6;
+        let x = [
+            0.07184136934873475,
+            -0.7016494680164729,
+            -0.6925691740813029,
+            0.7737138490309614,
+        ];
         let p = problem(&fam, Goal::Reach { horizon: 0.5 });
         let cfg = SearchConfig::default();
         let w = search(&p, &cfg, &x, 3);
         assert!(w.found, "no witness: cost {}", w.cost);
+        assert!(w.rollouts > 1, "π0 alone must miss this state");
         let pi0 = IoLin::new(p.params, g.vc, p.gains);
         let (c, t) = rollout_cost(&p, &pi0, w.parameterisation, &w.sequence, cfg.segment_s, &x);
         assert!(c <= 0.0 && t == w.time);

@@ -3,8 +3,8 @@
 //! continuous flow alone (remap off, for comparison).
 
 use super::solver::{Characteristic, System};
-use crate::reach::TargetIndex;
 use crate::reach::TargetFamily;
+use crate::reach::TargetIndex;
 use crate::walker::{Params, SimConfig, State, flow, rk4};
 
 /// How the switching surface is treated.

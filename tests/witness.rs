@@ -1,0 +1,217 @@
+//! Witnesses and the shooting law: the Lipschitz-skipping running minimum is exact, the
+//! shooting law follows the plans it finds into the target, stays out of the way where the
+//! value says "outside", and `gaitreach audit` reports counts that match its rows.
+
+use std::process::Command;
+use std::sync::Arc;
+
+use gaitreach::control::{IoLin, Osp, OspConfig, RolloutOptions, rollout};
+use gaitreach::eval::witness::{Goal, Problem, reach_run};
+use gaitreach::gait::Library;
+use gaitreach::reach::{TargetFamily, ValueFunction, ValueQuery};
+use gaitreach::walker::{Sim, State};
+
+/// `V ≡ c`: the value's claim is the same everywhere.
+struct Constant(f64);
+
+impl ValueFunction for Constant {
+    fn horizon(&self) -> f64 {
+        0.5
+    }
+    fn beta_range(&self) -> (f64, f64) {
+        (0.072, 0.145)
+    }
+    fn values(&self, q: &[ValueQuery]) -> Vec<f64> {
+        vec![self.0; q.len()]
+    }
+}
+
+fn family() -> TargetFamily {
+    TargetFamily::new(Library::embedded().unwrap())
+}
+
+/// A test-domain state with a witness (the audit found one in 57 rollouts) that π0 alone
+/// does not bring into L within T.
+fn witnessed_state(_fam: &TargetFamily) -> [f64; 4] {
+    [
+        0.07184136934873475,
+        -0.7016494680164729,
+        -0.6925691740813029,
+        0.7737138490309614,
+    ]
+}
+
+#[test]
+fn running_minimum_of_l_is_exact() {
+    let fam = family();
+    let p = Problem::new(&fam, 0.13, Goal::Reach { horizon: 0.5 }).unwrap();
+    let target = fam.at(0.13).unwrap();
+    let g = fam.library().gait(0.13).unwrap();
+    for dx in [
+        [0.05, -0.1, 0.6, -1.5],
+        [-0.02, 0.05, -0.4, 1.0],
+        [0.0, 0.0, 0.9, 2.0],
+    ] {
+        let fp: [f64; 4] = g.fixed_point.into();
+        let x0: [f64; 4] = std::array::from_fn(|r| fp[r] + dx[r]);
+        let mut pi0 = IoLin::new(p.params, g.vc, p.gains);
+        let (best, entered) = reach_run(&p, &mut pi0, &x0, 0.5);
+        // Brute force: l at every hold instant and on both sides of every strike.
+        let mut sim = Sim::new(p.params, p.cfg, State::from(x0));
+        let mut pi0 = IoLin::new(p.params, g.vc, p.gains);
+        let run = rollout(
+            &mut sim,
+            &mut pi0,
+            &[],
+            RolloutOptions {
+                duration_s: 0.5,
+                max_steps: None,
+                record: true,
+            },
+            |_, _| {},
+        );
+        let mut exact = f64::INFINITY;
+        let mut first_in = None;
+        let mut points: Vec<(f64, [f64; 4])> = run
+            .times
+            .iter()
+            .copied()
+            .zip(run.states.iter().copied())
+            .collect();
+        if run.fall.is_none() {
+            points.push((run.final_time, run.final_state));
+        }
+        for ev in &run.impacts {
+            points.push((ev.t, ev.pre));
+            points.push((ev.t, ev.post));
+        }
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (t, x) in points {
+            let l = target.value(&x);
+            if first_in.is_none() {
+                exact = exact.min(l);
+                if l <= 0.0 {
+                    first_in = Some(t);
+                }
+            }
+        }
+        assert_eq!(entered.is_some(), first_in.is_some(), "{dx:?}");
+        if entered.is_none() {
+            assert!((best - exact).abs() < 1e-9, "{dx:?}: {best} vs {exact}");
+        }
+    }
+}
+
+#[test]
+fn shooting_law_follows_its_plan_into_the_target() {
+    let fam = Arc::new(family());
+    let p = Problem::new(&fam, 0.13, Goal::Reach { horizon: 0.5 }).unwrap();
+    let x0 = witnessed_state(&fam);
+    let g = fam.library().gait(0.13).unwrap();
+    let mut pi0 = IoLin::new(p.params, g.vc, p.gains);
+    assert!(
+        reach_run(&p, &mut pi0, &x0, 0.5).1.is_none(),
+        "π0 alone must miss"
+    );
+    // The value claims the state is inside, so the shooting law searches.
+    let vf = Arc::new(Constant(-1.0));
+    // Once a plan enters, the closed loop must follow it into L (the prediction is the
+    // simulator itself).
+    let mut osp = Osp::new(vf, fam.clone(), 0.13, OspConfig::default()).unwrap();
+    let (_, t) = reach_run(&p, &mut osp, &x0, 0.5);
+    assert!(t.is_some_and(|t| t <= 0.5), "shooting OSP missed L");
+}
+
+#[test]
+fn shooting_law_stays_out_where_the_value_says_outside() {
+    // V > 0 everywhere: the default OSP must act exactly as the paper's one-step rule.
+    let fam = Arc::new(family());
+    let x0 = witnessed_state(&fam);
+    let lib = fam.library();
+    let torques = |cfg: OspConfig| {
+        let mut osp = Osp::new(Arc::new(Constant(1.0)), fam.clone(), 0.13, cfg).unwrap();
+        let mut sim = Sim::new(lib.params(), lib.sim_config(), State::from(x0));
+        rollout(
+            &mut sim,
+            &mut osp,
+            &[],
+            RolloutOptions {
+                duration_s: 0.4,
+                max_steps: None,
+                record: true,
+            },
+            |_, _| {},
+        )
+        .torques
+    };
+    assert_eq!(torques(OspConfig::default()), torques(OspConfig::paper()));
+    assert!(OspConfig::default().shooting > 0 && OspConfig::paper().shooting == 0);
+}
+
+fn gaitreach(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gaitreach"))
+        .args(args)
+        .output()
+        .expect("run gaitreach")
+}
+
+#[test]
+fn audit_counts_match_its_rows_and_reuse_reproduces_them() {
+    let dir = std::env::temp_dir().join(format!("gaitreach-audit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("audit.json");
+    let out = gaitreach(&[
+        "audit",
+        "--samples",
+        "6",
+        "--seed",
+        "3",
+        "--budget",
+        "60",
+        "--json",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = j["states"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let count =
+        |f: &dyn Fn(&serde_json::Value) -> bool| rows.iter().filter(|r| f(r)).count() as u64;
+    let s = &j["summary"];
+    assert_eq!(s["n"], 6);
+    assert_eq!(
+        s["witnessed"].as_u64().unwrap(),
+        count(&|r| r["witness"] == true)
+    );
+    assert_eq!(
+        s["under_estimates"].as_u64().unwrap(),
+        count(&|r| r["witness"] == true && r["value_inside"] == false)
+    );
+    assert_eq!(
+        s["unconfirmed_inside"].as_u64().unwrap(),
+        count(&|r| r["witness"] == false && r["value_inside"] == true)
+    );
+    for r in rows {
+        assert!(r["rollouts"].as_u64().unwrap() <= 60);
+        // A witness found at t = 0 means the state starts in L.
+        assert_eq!(r["value_inside"], r["value_t"].as_f64().unwrap() <= 0.0);
+    }
+    let again = gaitreach(&["audit", "--reuse", file.to_str().unwrap(), "--json"]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let k: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(k["summary"], j["summary"]);
+    // Bad input: a clear message and exit status 2.
+    let bad = gaitreach(&["audit", "--beta", "0.5", "--samples", "2"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("beta"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
