@@ -459,30 +459,24 @@ fn gaussian(rng: &mut impl Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// The Nelder–Mead problem: each cost call is one rollout; an error stops the run once the
-/// goal is met or the budget is spent.
+/// The Nelder–Mead problem: each cost call is one rollout until the goal is met or the
+/// budget is spent; after that every call is a no-op returning `f64::MAX` (argmin unwraps
+/// cost errors inside its shrink step, so an error cannot stop it).
 struct Refine<'f> {
     f: std::cell::RefCell<&'f mut dyn FnMut(&[f64]) -> (f64, bool)>,
     left: std::cell::Cell<usize>,
 }
-
-#[derive(Debug, thiserror::Error)]
-#[error("refinement stopped")]
-struct Stop;
 
 impl CostFunction for Refine<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
         if self.left.get() == 0 {
-            return Err(Stop.into());
+            return Ok(f64::MAX);
         }
-        self.left.set(self.left.get() - 1);
         let (c, done) = (self.f.borrow_mut())(x);
-        if done {
-            return Err(Stop.into());
-        }
-        Ok(c)
+        self.left.set(if done { 0 } else { self.left.get() - 1 });
+        Ok(if c.is_finite() { c } else { f64::MAX })
     }
 }
 
