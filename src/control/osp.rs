@@ -568,6 +568,16 @@ impl Osp {
                 obs.t,
             );
         }
+        if !had_plan {
+            // Without a plan to start from, the constant torques too (as the witness search).
+            let u_max = self.params.torque_limit_nm;
+            for u in [0.0, -u_max, u_max] {
+                if best.as_ref().is_some_and(|b| b.0 < 0.0) {
+                    break;
+                }
+                consider(self, &mut best, Parameterisation::OpenLoop, vec![u; dims], obs.t);
+            }
+        }
         let tries = if had_plan {
             self.cfg.shooting
         } else {
