@@ -5,6 +5,7 @@ mod brt;
 mod brt_downsample;
 mod calibrate;
 mod compare;
+mod coverage;
 mod eval;
 mod export;
 mod gaits;
@@ -49,6 +50,8 @@ pub enum Command {
     /// Trajectory witnesses against a value function: certain under-estimates, unconfirmed
     /// insides, and (--success) a lower bound on what any controller can reach.
     Audit(audit::Args),
+    /// Per gait, the share of the raw learned BRT's test-grid states the calibrated set keeps.
+    Coverage(coverage::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -81,6 +84,7 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Export(a) => export::run(a),
         Command::Brt(a) => brt::run(a),
         Command::Audit(a) => audit::run(a),
+        Command::Coverage(a) => coverage::run(a),
     }
 }
 

@@ -575,7 +575,13 @@ impl Osp {
                 if best.as_ref().is_some_and(|b| b.0 < 0.0) {
                     break;
                 }
-                consider(self, &mut best, Parameterisation::OpenLoop, vec![u; dims], obs.t);
+                consider(
+                    self,
+                    &mut best,
+                    Parameterisation::OpenLoop,
+                    vec![u; dims],
+                    obs.t,
+                );
             }
         }
         let tries = if had_plan {

@@ -304,7 +304,7 @@ pub fn search(p: &Problem<'_>, cfg: &SearchConfig, x0: &[f64; 4], seed: u64) -> 
     let cem_budget = ((cfg.budget as f64) * (1.0 - cfg.refine_share)) as usize;
     let mut restart = 0usize;
     while !best.found && spent + cfg.population <= cem_budget {
-        let par = if restart % 2 == 0 {
+        let par = if restart.is_multiple_of(2) {
             Parameterisation::Pi0Residual
         } else {
             Parameterisation::OpenLoop
@@ -462,8 +462,11 @@ fn gaussian(rng: &mut impl Rng) -> f64 {
 /// The Nelder–Mead problem: each cost call is one rollout until the goal is met or the
 /// budget is spent; after that every call is a no-op returning `f64::MAX` (argmin unwraps
 /// cost errors inside its shrink step, so an error cannot stop it).
+/// One rollout of a plan: `(cost, goal met)`.
+type RolloutFn<'f> = &'f mut dyn FnMut(&[f64]) -> (f64, bool);
+
 struct Refine<'f> {
-    f: std::cell::RefCell<&'f mut dyn FnMut(&[f64]) -> (f64, bool)>,
+    f: std::cell::RefCell<RolloutFn<'f>>,
     left: std::cell::Cell<usize>,
 }
 
