@@ -34,6 +34,10 @@ fn main() {
         st.decisions
     );
 
+    // The shooting law in closed loop: per-call cost from states the value calls inside
+    // (where it searches), against the paper's one-step rule on the same states.
+    shooting_cost(&lib, &vf, &targets);
+
     // Control-period study.
     let n: usize = std::env::args()
         .skip_while(|a| a != "--study")
@@ -80,4 +84,49 @@ fn main() {
         "study wall time {:.1} s on {} threads",
         res.wall_s, res.threads
     );
+}
+
+/// Closed-loop cost of OSP per hold (1 ms) over T = 0.5 s from test-grid states inside
+/// BRT(0.13), the shooting law against the one-step rule, in the same run.
+fn shooting_cost(lib: &Library, vf: &SharedValue, targets: &Arc<TargetFamily>) {
+    use gaitreach::control::Observation;
+    use gaitreach::eval::{Grid, GridSpec};
+    use gaitreach::walker::{Sim, State};
+    let params = lib.params();
+    let grid = Grid::new(GridSpec::paper(), &params);
+    let horizon = vf.horizon();
+    let inside: Vec<[f64; 4]> = grid
+        .states
+        .iter()
+        .filter(|x| vf.value(horizon, x, 0.13) <= 0.0)
+        .copied()
+        .collect();
+    for (name, cfg) in [
+        ("one-step rule", OspConfig::paper()),
+        ("shooting law", OspConfig::default()),
+    ] {
+        let mut calls: Vec<f64> = Vec::new();
+        for x in &inside {
+            let mut osp = Osp::new(vf.clone(), targets.clone(), 0.13, cfg).expect("gait");
+            let mut sim = Sim::new(params, lib.sim_config(), State::from(*x));
+            while sim.fall.is_none() && sim.t < horizon {
+                let t0 = Instant::now();
+                let u = osp.control(&Observation::of(&sim));
+                calls.push(t0.elapsed().as_secs_f64() * 1e3);
+                for ev in sim.advance(u, sim.cfg.hold_s) {
+                    osp.on_impact(&State::from(ev.post), sim.steps);
+                }
+            }
+        }
+        let total: f64 = calls.iter().sum();
+        calls.sort_by(f64::total_cmp);
+        let q = |p: f64| calls[((calls.len() as f64 * p) as usize).min(calls.len() - 1)];
+        println!(
+            "OSP {name}, closed loop from {} inside states: {:.4} ms per 1 ms hold (mean), p99 {:.3} ms, max {:.2} ms per call",
+            inside.len(),
+            total / calls.len() as f64,
+            q(0.99),
+            calls[calls.len() - 1]
+        );
+    }
 }
