@@ -1,0 +1,193 @@
+//! Behaviour fixture for refactors: per-state outcomes of the paper's evaluation on a fixed
+//! subsample of the test grid, compared with `tests/data/outcomes_200.json`.
+//!
+//! The states are every `n / 200`-th state of `Grid::new(GridSpec::paper(), ..).states`
+//! (index `k * n / 200`, `k = 0..200`); the two switching controllers run on every second
+//! of those (see [`CONTROLLERS`]). Each controller is built exactly as
+//! `gaitreach eval` builds it on the embedded assets (gait library, learned value,
+//! calibration) and judged with [`evaluate_state`] under [`SuccessSpec::paper`]. Compared
+//! per state: the success phase, the strike count, time and gait at entry, the fall reason.
+//!
+//! Regenerate the file after an intended behaviour change (a new value asset, a new
+//! calibration, a changed success definition), and say why in the commit:
+//!
+//! ```text
+//! GAITREACH_REGEN=1 cargo test --release --test equivalence
+//! ```
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use gaitreach::control::{Calibration, SharedValue};
+use gaitreach::eval::{
+    ControllerEntry, EntryPhase, Grid, GridSpec, Outcome, SuccessSpec, builtin_controller,
+    evaluate_state, value_controller,
+};
+use gaitreach::gait::Library;
+use gaitreach::reach::TargetFamily;
+use gaitreach::reach::learned::LearnedValue;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// States of the subsample.
+const STATES: usize = 200;
+/// Evaluated controllers (those of `gaitreach eval` on the embedded assets) and the stride
+/// each runs with over the 200 states: the two switching controllers (≈ 0.25 s a state in
+/// release) run on every second state, to keep the whole test near 40 s on two cores.
+const CONTROLLERS: [(&str, usize); 5] = [
+    ("io", 1),
+    ("nmpc", 1),
+    ("osp", 1),
+    ("osp-switch", 2),
+    ("osp-switch-nearest", 2),
+];
+
+/// One state's outcome, as stored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Record {
+    /// Index into the filtered paper grid.
+    index: usize,
+    phase: String,
+    /// Strike count at entry (0: entered before the first strike).
+    entry_strikes: Option<usize>,
+    entry_t: Option<f64>,
+    entry_beta: Option<f64>,
+    fall: Option<String>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct Fixture {
+    regenerate: String,
+    states: usize,
+    controllers: Vec<(String, Vec<Record>)>,
+}
+
+fn data_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/outcomes_200.json")
+}
+
+fn phase_name(p: EntryPhase) -> String {
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{p:?}"))
+}
+
+fn record(index: usize, o: &Outcome) -> Record {
+    Record {
+        index,
+        phase: phase_name(o.phase),
+        entry_strikes: o.entry.map(|e| e.1),
+        entry_t: o.entry.map(|e| e.0),
+        entry_beta: o.entry.map(|e| e.2),
+        fall: o.fall.map(|f| f.name().to_string()),
+    }
+}
+
+fn entry(name: &str, lib: &Library, vf: &SharedValue, calib: &Calibration) -> ControllerEntry {
+    builtin_controller(name, lib)
+        .or_else(|| value_controller(name, lib, vf.clone(), calib.clone()))
+        .unwrap_or_else(|| panic!("unknown controller {name}"))
+}
+
+fn run_all() -> Fixture {
+    let lib = Library::embedded().unwrap();
+    let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
+    let calib = Calibration::embedded().unwrap();
+    let (params, cfg, gains) = (lib.params(), lib.sim_config(), lib.gains());
+    let fam = TargetFamily::new(lib.clone());
+    let spec = SuccessSpec::paper();
+    let grid = Grid::new(GridSpec::paper(), &params);
+    let n = grid.states.len();
+    let indices: Vec<usize> = (0..STATES).map(|k| k * n / STATES).collect();
+    let controllers = CONTROLLERS
+        .iter()
+        .map(|&(name, stride)| {
+            let e = entry(name, &lib, &vf, &calib);
+            let t0 = std::time::Instant::now();
+            let records = indices
+                .iter()
+                .step_by(stride)
+                .collect::<Vec<_>>()
+                .par_iter()
+                .map(|&&i| {
+                    let mut ctrl = (e.make)(spec.beta);
+                    let o = evaluate_state(
+                        params,
+                        cfg,
+                        &fam,
+                        gains,
+                        &spec,
+                        ctrl.as_mut(),
+                        &grid.states[i],
+                    );
+                    record(i, &o)
+                })
+                .collect();
+            eprintln!("{name}: {:.1} s", t0.elapsed().as_secs_f64());
+            (name.to_string(), records)
+        })
+        .collect();
+    Fixture {
+        regenerate: "GAITREACH_REGEN=1 cargo test --release --test equivalence".into(),
+        states: STATES,
+        controllers,
+    }
+}
+
+fn close(a: Option<f64>, b: Option<f64>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => (a - b).abs() <= 1e-9 * (1.0 + a.abs()),
+        (None, None) => true,
+        _ => false,
+    }
+}
+
+#[test]
+fn evaluation_outcomes_match_the_stored_fixture() {
+    let now = run_all();
+    let path = data_path();
+    if std::env::var_os("GAITREACH_REGEN").is_some_and(|v| v == "1") {
+        let text = serde_json::to_string_pretty(&now).unwrap();
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, text + "\n").unwrap();
+        eprintln!("wrote {}", path.display());
+        return;
+    }
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; create it with GAITREACH_REGEN=1 cargo test --release --test equivalence",
+            path.display()
+        )
+    });
+    let stored: Fixture = serde_json::from_str(&text).unwrap();
+    let names = |f: &Fixture| {
+        f.controllers
+            .iter()
+            .map(|c| c.0.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names(&now), names(&stored), "controller list changed");
+    let mut diffs = Vec::new();
+    for ((name, got), (_, want)) in now.controllers.iter().zip(&stored.controllers) {
+        assert_eq!(got.len(), want.len(), "{name}: state count changed");
+        for (g, w) in got.iter().zip(want) {
+            let same = g.index == w.index
+                && g.phase == w.phase
+                && g.entry_strikes == w.entry_strikes
+                && g.fall == w.fall
+                && close(g.entry_t, w.entry_t)
+                && close(g.entry_beta, w.entry_beta);
+            if !same {
+                diffs.push(format!("{name}: stored {w:?}, now {g:?}"));
+            }
+        }
+    }
+    assert!(
+        diffs.is_empty(),
+        "{} outcomes differ from {} (regenerate only for an intended change):\n{}",
+        diffs.len(),
+        path.display(),
+        diffs.join("\n")
+    );
+}
