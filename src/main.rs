@@ -1,5 +1,5 @@
 //! The `gaitreach` binary: the visualizer (no subcommand) or a CLI subcommand (native);
-//! the web entry point on wasm32.
+//! the web entry point on wasm32. Without the `app` feature only the subcommands exist.
 
 #[cfg(not(target_arch = "wasm32"))]
 mod cli;
@@ -25,8 +25,17 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// Without the `app` feature there is no visualizer to open.
+#[cfg(all(not(target_arch = "wasm32"), not(feature = "app")))]
+fn run_app() -> std::process::ExitCode {
+    eprintln!(
+        "error: this gaitreach was built without the app (feature `app`); run a subcommand (see --help), or rebuild with default features for the visualizer"
+    );
+    std::process::ExitCode::from(2)
+}
+
 /// Opens the desktop app on the embedded assets.
-#[cfg(not(target_arch = "wasm32"))]
+#[cfg(all(not(target_arch = "wasm32"), feature = "app"))]
 fn run_app() -> std::process::ExitCode {
     use gaitreach::app::{GaitreachApp, default_config};
     let options = eframe::NativeOptions {
@@ -49,16 +58,21 @@ fn run_app() -> std::process::ExitCode {
     }
 }
 
-#[cfg(target_arch = "wasm32")]
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
 fn main() {
     gaitreach::app::web::start(gaitreach::app::default_config());
 }
+
+/// The web page is the app; without it the wasm32 binary does nothing (the library is
+/// what a wasm32 build without `app` is for).
+#[cfg(all(target_arch = "wasm32", not(feature = "app")))]
+fn main() {}
 
 /// Browser measurement of the OSP control-step latency on the embedded model (the same
 /// probe as `cargo bench --bench osp`), called by the end-to-end test as
 /// `window.wasmBindings.osp_latency(n)`; returns JSON `{decisions, optimised, median_ms,
 /// p95_ms}` or `{error}`.
-#[cfg(target_arch = "wasm32")]
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
 #[wasm_bindgen::prelude::wasm_bindgen]
 pub fn osp_latency(n: u32) -> String {
     use gaitreach::control::{Osp, OspConfig, SharedValue, osp::latency_probe};
