@@ -86,3 +86,28 @@ fn bad_input_is_a_message_and_exit_2() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn brt_refuses_a_state_outside_the_value_domain() {
+    for x0 in ["1e300,0,0,0", "0,0,0,9", "-0.6,0,0,0"] {
+        let out = gaitreach(&["brt", "--beta", "0.13", "--x0", x0]);
+        assert_eq!(out.status.code(), Some(2), "{x0}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("outside the value function's domain"),
+            "{x0}: {err}"
+        );
+        assert!(
+            !String::from_utf8_lossy(&out.stdout).contains("NaN"),
+            "{x0}"
+        );
+    }
+    let out = gaitreach(&["brt", "--beta", "0.13", "--x0", "0.1,-0.2,0,0", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["value_horizon"].as_f64().is_some_and(f64::is_finite));
+}

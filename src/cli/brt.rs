@@ -46,9 +46,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(0.0..=horizon).contains(&t) {
         return Err(super::usage(format!("--t {t} is outside [0, {horizon}]")));
     }
-    let v_t = value.value(t, &a.x0, a.beta);
-    let v_horizon = value.value(horizon, &a.x0, a.beta);
-    let l = value.value(0.0, &a.x0, a.beta);
+    // A state outside the training box (or not finite) is refused, never answered.
+    let query = |t: f64| {
+        value
+            .checked_value(t, &a.x0, a.beta)
+            .map_err(|e| super::usage(format!("--x0: {e}")))
+    };
+    let v_t = query(t)?;
+    let v_horizon = query(horizon)?;
+    let l = query(0.0)?;
     let ttr = value.time_to_reach(&a.x0, a.beta, 1e-4);
     let inside = v_horizon <= 0.0;
     if a.json {

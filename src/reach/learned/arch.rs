@@ -96,6 +96,11 @@ impl ValueArch {
         z
     }
 
+    /// Whether `x` is finite and inside the state box the networks were trained on.
+    pub fn in_domain(&self, x: &[f64; 4]) -> bool {
+        (0..4).all(|j| x[j].is_finite() && (self.domain_lo[j]..=self.domain_hi[j]).contains(&x[j]))
+    }
+
     /// `∂z/∂(t, x)` factors: `(2/Δt, 2/(hi_j - lo_j))`.
     pub fn input_scales(&self) -> (f64, [f64; 4]) {
         let sx = std::array::from_fn(|j| 2.0 / (self.domain_hi[j] - self.domain_lo[j]));

@@ -38,6 +38,25 @@ pub struct ValueGrad {
     pub dv_dx: [f64; 4],
 }
 
+/// Why [`LearnedValue::checked_value`] gave no value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum QueryError {
+    #[error(
+        "the state {x:?} is outside the value function's domain [{lo:?}, {hi:?}] (the box it was trained on); query a finite state inside it"
+    )]
+    OutsideDomain {
+        x: [f64; 4],
+        lo: [f64; 4],
+        hi: [f64; 4],
+    },
+    #[error("β = {beta} is outside the value function's gait range [{lo}, {hi}]")]
+    BetaOutOfRange { beta: f64, lo: f64, hi: f64 },
+    #[error("t = {t} is outside [0, {horizon}]")]
+    TimeOutOfRange { t: f64, horizon: f64 },
+    #[error("the network gave a non-finite value at this query")]
+    NonFinite,
+}
+
 /// The shipped asset (see `assets/value.json` for how it was made).
 pub const EMBEDDED_VALUE_JSON: &str = include_str!("../../../assets/value.json");
 pub const EMBEDDED_VALUE_BIN: &[u8] = include_bytes!("../../../assets/value.bin");
@@ -104,8 +123,38 @@ impl LearnedValue {
         &self.target
     }
 
-    /// `V(t, x; β)`; `None` when β is outside the library range.
+    /// `V(t, x; β)` for a query a user typed: an error, never a number, when the state is
+    /// outside the training box, β outside the gait range or `t` outside `[0, T]`.
+    pub fn checked_value(&self, t: f64, x: &[f64; 4], beta: f64) -> Result<f64, QueryError> {
+        let arch = &self.meta.arch;
+        if !arch.in_domain(x) {
+            return Err(QueryError::OutsideDomain {
+                x: *x,
+                lo: arch.domain_lo,
+                hi: arch.domain_hi,
+            });
+        }
+        let (lo, hi) = arch.beta_range;
+        if !(lo..=hi).contains(&beta) {
+            return Err(QueryError::BetaOutOfRange { beta, lo, hi });
+        }
+        if !(0.0..=arch.horizon).contains(&t) {
+            return Err(QueryError::TimeOutOfRange {
+                t,
+                horizon: arch.horizon,
+            });
+        }
+        self.try_value(t, x, beta).ok_or(QueryError::NonFinite)
+    }
+
+    /// `V(t, x; β)`; `None` when β is outside the library range or the value is not
+    /// finite (a non-finite state): never NaN.
     pub fn try_value(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<f64> {
+        let v = self.raw_value(t, x, beta)?;
+        v.is_finite().then_some(v)
+    }
+
+    fn raw_value(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<f64> {
         let l = self.target.value(x, beta).ok()?;
         let arch = &self.meta.arch;
         let k = arch.interval_of(t);
@@ -121,8 +170,13 @@ impl LearnedValue {
     }
 
     /// `V`, `∂V/∂t` and `∇ₓV` at one point (exact derivatives of the chain, f32 inside);
-    /// `None` when β is outside the library range.
+    /// `None` when β is outside the library range or the value is not finite.
     pub fn grad(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<ValueGrad> {
+        let g = self.raw_grad(t, x, beta)?;
+        g.value.is_finite().then_some(g)
+    }
+
+    fn raw_grad(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<ValueGrad> {
         let (l, gl) = self.target.value_grad(x, beta).ok()?;
         let arch = &self.meta.arch;
         let (st, sx) = arch.input_scales();
