@@ -12,7 +12,7 @@ use super::plugins::{
     ValueModel,
 };
 use super::scenario::{PUSH_AFTER_STEPS, PUSH_AT_T_IN_STEP_S, STRONG_PUSH_DDQ, Scenario};
-use crate::control::Observation;
+use crate::control;
 use crate::gait::{Gait, Library};
 use crate::reach::ValueQuery;
 use crate::walker::{Fall, Params, Sim, State};
@@ -612,31 +612,19 @@ impl SimHarness {
 
     /// One hold of closed-loop simulation.
     fn hold_step(&mut self) {
-        let obs = Observation {
-            t: self.sim.t,
-            t_in_step: self.sim.t_in_step,
-            step: self.sim.steps,
-            x: self.sim.x,
-        };
         let before = self.active_beta();
-        let u = self.controller.control(&obs);
-        let lim = self.sim.params.torque_limit_nm;
-        let u = if u.is_finite() {
-            u.clamp(-lim, lim)
-        } else {
-            0.0
-        };
+        let u = control::command(&self.sim, self.controller.as_mut());
         self.last_u = u;
         let hold = self.sim.cfg.hold_s;
         let x_prev = self.sim.x;
-        let events = self.sim.advance(u, hold);
+        let strikes = control::advance(&mut self.sim, u, hold);
         if !self.sim.x.iter().all(|v| v.is_finite()) {
             // Keep the last finite state on show; the fall (non_finite) says what happened.
             self.sim.x = x_prev;
         }
-        for ev in events {
-            let post = State::from(ev.post);
-            self.controller.on_impact(&post, self.sim.steps);
+        for strike in strikes {
+            strike.notify(self.controller.as_mut());
+            let ev = strike.event;
             let swing = self.sim.params.swing_foot_position(ev.pre[0], ev.pre[1]);
             self.world.stance_foot_x += swing[0];
             self.world.footprints.push_back(self.world.stance_foot_x);

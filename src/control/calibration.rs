@@ -243,7 +243,7 @@ mod native {
 
     use super::{Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, wilson95};
     use crate::control::osp::{Osp, OspConfig, SharedValue};
-    use crate::control::{Controller, Observation};
+    use crate::control::step_hold;
     use crate::reach::TargetFamily;
     use crate::walker::{Sim, State};
 
@@ -277,16 +277,11 @@ mod native {
         };
         let lib = targets.library();
         let mut sim = Sim::new(lib.params(), lib.sim_config(), x0);
-        let hold = sim.cfg.hold_s;
         while sim.fall.is_none() && sim.t <= horizon + 1e-12 {
             if target.value(&sim.x.into()) <= 0.0 {
                 return true;
             }
-            let obs = Observation::of(&sim);
-            let u = ctrl.control(&obs);
-            for ev in sim.advance(u, hold) {
-                ctrl.on_impact(&State::from(ev.post), sim.steps);
-            }
+            step_hold(&mut sim, &mut ctrl);
         }
         false
     }

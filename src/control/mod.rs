@@ -1,7 +1,9 @@
 //! Controllers and the closed loop: one [`Controller`] trait that the simulator, the app
-//! and the evaluation all drive, and [`rollout`], the closed-loop run with pushes.
+//! and the evaluation all drive, the one closed-loop step ([`step_hold`]) and [`rollout`],
+//! the closed-loop run with pushes.
 
 pub mod calibration;
+mod closed_loop;
 mod io_lin;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
@@ -9,6 +11,7 @@ pub mod osp;
 pub mod switching;
 
 pub use calibration::Calibration;
+pub use closed_loop::{Strike, advance, command, step_hold};
 pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
@@ -137,8 +140,7 @@ pub fn rollout<C: Controller + ?Sized>(
     let hold = sim.cfg.hold_s;
     let t_end = sim.t + opts.duration_s;
     while sim.fall.is_none() && sim.t < t_end - 1e-12 {
-        let obs = Observation::of(sim);
-        let u = ctrl.control(&obs);
+        let u = command(sim, ctrl);
         if opts.record {
             out.times.push(sim.t);
             out.states.push(sim.x.into());
@@ -157,9 +159,9 @@ pub fn rollout<C: Controller + ?Sized>(
                 remaining
             };
             let t0 = sim.t;
-            for ev in sim.advance(u, dt) {
-                out.impacts.push(ev);
-                ctrl.on_impact(&State::from(ev.post), sim.steps);
+            for s in advance(sim, u, dt) {
+                out.impacts.push(s.event);
+                s.notify(ctrl);
             }
             remaining -= sim.t - t0;
             if sim.t - t0 < dt - 1e-15 {

@@ -185,35 +185,27 @@ pub fn run_scenario(
         if sim.fall.is_some() {
             break;
         }
-        let obs = crate::control::Observation {
-            t: sim.t,
-            t_in_step: sim.t_in_step,
-            step: sim.steps,
-            x: sim.x,
-        };
-        let u = ctrl.control(&obs);
+        let u = crate::control::command(&sim, ctrl.as_mut());
         out.times.push(sim.t);
         out.states.push(sim.x.into());
         out.torques.push(u);
         out.beta_cmd.push(cmd);
         out.beta_active.push(ctrl.active_beta().unwrap_or(cmd));
         out.step_of.push(sim.steps);
-        let before = sim.steps;
-        for (i, ev) in sim.advance(u, cfg.hold_s).iter().enumerate() {
-            out.strike_times.push(ev.t);
-            let k = before + i + 1;
-            let next = sc.beta_at(k);
+        for strike in crate::control::advance(&mut sim, u, cfg.hold_s) {
+            out.strike_times.push(strike.event.t);
+            let next = sc.beta_at(strike.step);
             if next != cmd {
                 cmd = next;
                 // Gait switching takes the command as β* and keeps its state; fixed-gait
                 // controllers are rebuilt for the commanded gait.
                 if ctrl.set_desired(cmd) {
-                    ctrl.on_impact(&State::from(ev.post), k);
+                    strike.notify(ctrl.as_mut());
                 } else {
                     ctrl = factory(cmd);
                 }
             } else {
-                ctrl.on_impact(&State::from(ev.post), k);
+                strike.notify(ctrl.as_mut());
             }
         }
     }

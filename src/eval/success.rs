@@ -11,7 +11,7 @@
 
 use serde::Serialize;
 
-use crate::control::{Controller, IoGains, IoLin, Observation};
+use crate::control::{Controller, IoGains, IoLin, advance, command, step_hold};
 use crate::gait::Library;
 use crate::reach::TargetFamily;
 use crate::walker::{Fall, Params, Sim, SimConfig, State};
@@ -131,16 +131,15 @@ pub fn evaluate_state(
         if sim.steps >= spec.entry_strikes {
             break;
         }
-        let obs = Observation::of(&sim);
-        let u = ctrl.control(&obs);
-        let before = sim.steps;
-        let events = sim.advance(u, hold);
-        for (i, ev) in events.iter().enumerate() {
-            let post = State::from(ev.post);
-            ctrl.on_impact(&post, before + i + 1);
+        let u = command(&sim, ctrl);
+        for strike in advance(&mut sim, u, hold) {
+            strike.notify(ctrl);
             let beta = ctrl.active_beta().unwrap_or(spec.beta);
-            if entry.is_none() && before + i < spec.entry_strikes && in_target(fam, &post, beta) {
-                entry = Some((ev.t, before + i + 1, beta));
+            if entry.is_none()
+                && strike.step <= spec.entry_strikes
+                && in_target(fam, &strike.post(), beta)
+            {
+                entry = Some((strike.event.t, strike.step, beta));
             }
         }
     }
@@ -181,13 +180,13 @@ pub fn evaluate_state(
             };
         }
     };
-    let pi0 = IoLin::new(params, vc, gains);
+    let mut pi0 = IoLin::new(params, vc, gains);
     let goal = sim.steps.max(k_e) + spec.confirm_strikes;
     let mut last_post = None;
     while sim.fall.is_none() && sim.steps < goal {
-        let u = pi0.torque(&sim.x);
-        for ev in sim.advance(u, hold) {
-            last_post = Some(ev.post);
+        let (_, strikes) = step_hold(&mut sim, &mut pi0);
+        if let Some(s) = strikes.last() {
+            last_post = Some(s.event.post);
         }
     }
     Outcome {
