@@ -6,5 +6,6 @@ pub mod app;
 pub mod control;
 pub mod eval;
 pub mod gait;
+pub mod paper;
 pub mod reach;
 pub mod walker;

@@ -84,8 +84,8 @@ pub fn osp_latency(n: u32) -> String {
         let lib = Library::embedded().map_err(|e| e.to_string())?;
         let vf: SharedValue = Arc::new(LearnedValue::embedded().map_err(|e| e.to_string())?);
         let targets = Arc::new(TargetFamily::new(lib));
-        let mut osp =
-            Osp::new(vf, targets, 0.13, OspConfig::default()).map_err(|e| e.to_string())?;
+        let mut osp = Osp::new(vf, targets, gaitreach::paper::BETA, OspConfig::default())
+            .map_err(|e| e.to_string())?;
         let perf = web_sys::window()
             .and_then(|w| w.performance())
             .ok_or("no window.performance")?;

@@ -30,7 +30,7 @@ pub use scenario::Scenario;
 pub use synthetic::SyntheticValue;
 
 /// The gait the app starts on (the paper's evaluation gait).
-pub const START_BETA: f64 = 0.13;
+pub const START_BETA: f64 = crate::paper::BETA;
 
 /// What the app starts with: the wiring the lead fills in.
 #[derive(Clone)]

@@ -44,7 +44,8 @@ pub fn weight_loader() -> WeightLoader {
         }
         let lv = LearnedValue::from_bytes(crate::reach::learned::EMBEDDED_VALUE_JSON, bytes)
             .map_err(|e| format!("{name}: {e}"))?;
-        let calib = Calibration::embedded().unwrap_or_else(|_| Calibration::uncalibrated(0.5));
+        let calib = Calibration::embedded()
+            .unwrap_or_else(|_| Calibration::uncalibrated(crate::paper::HORIZON_S));
         Ok(with_calibration(name, lv, calib))
     })
 }

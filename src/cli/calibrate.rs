@@ -45,7 +45,7 @@ pub struct Args {
     #[arg(long)]
     samples: Option<usize>,
     /// OSP control period (s).
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = OspConfig::default().period_s)]
     period: f64,
     #[arg(long, default_value_t = 1)]
     seed: u64,

@@ -43,7 +43,7 @@ pub struct Args {
     /// Also report io's success with entry allowed by these later strikes (sensitivity).
     #[arg(long, value_delimiter = ',', default_value = "3,4")]
     sensitivity: Vec<usize>,
-    /// BRT level δ reported beside V <= 0 (default: the calibration's δ(0.13)).
+    /// BRT level δ reported beside V <= 0 (default: the calibration's δ at the evaluated gait).
     #[arg(long)]
     delta: Option<f64>,
     /// A grid reference with saved times (`gaitreach grid --beta 0.13 --save-times ...`):
@@ -112,9 +112,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let calib = super::value::load_calibration(
         a.assets.calibration.as_ref(),
-        vf.as_ref().map_or(0.5, |v| v.horizon()),
+        vf.as_ref()
+            .map_or(gaitreach::paper::HORIZON_S, |v| v.horizon()),
     )?;
-    let delta = a.delta.unwrap_or_else(|| calib.delta(0.13));
+    let delta = a
+        .delta
+        .unwrap_or_else(|| calib.delta(SuccessSpec::paper().beta));
     let mut entries: Vec<ControllerEntry> = Vec::new();
     for name in &a.controllers {
         let name = name.trim();

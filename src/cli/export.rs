@@ -14,7 +14,7 @@ pub struct Args {
     #[arg(long, default_value = "assets")]
     to: PathBuf,
     /// Gait β of the test-grid BRT figure.
-    #[arg(long, default_value_t = 0.13)]
+    #[arg(long, default_value_t = gaitreach::paper::BETA)]
     test_beta: f64,
     /// A note recorded in value.json.
     #[arg(long, default_value = "")]

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use gaitreach::reach::grid::{
-    Axes, GridFile, GridHeader, GridValue, Progress, Remap, SCHEME, SolveOptions, WALKER_AXES,
-    WalkerSystem, slice_raster, solve, value_panel,
+    Axes, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Progress, Remap, SCHEME, SolveOptions,
+    WALKER_AXES, WalkerSystem, slice_raster, solve, value_panel,
 };
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -27,11 +27,12 @@ pub struct Args {
     #[arg(long)]
     beta: f64,
     /// Horizon T (s), a whole number of DP steps.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = SolveOptions::default().horizon)]
     horizon: f64,
-    /// Nodes per axis n_q1,n_q2,n_dq1,n_dq2.
-    #[arg(long, value_parser = parse_shape, default_value = "41,81,81,81")]
-    grid: [usize; 4],
+    /// Nodes per axis n_q1,n_q2,n_dq1,n_dq2 (default: the solver's `DEFAULT_SHAPE`,
+    /// 41,81,81,81).
+    #[arg(long, value_parser = parse_shape)]
+    grid: Option<[usize; 4]>,
     /// Lower corner of the box (default: the reference domain).
     #[arg(long, value_parser = parse::numbers::<4>, allow_hyphen_values = true)]
     lo: Option<[f64; 4]>,
@@ -39,16 +40,16 @@ pub struct Args {
     #[arg(long, value_parser = parse::numbers::<4>, allow_hyphen_values = true)]
     hi: Option<[f64; 4]>,
     /// DP step Δ (s): controls are held over it.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = SolveOptions::default().dt)]
     dt: f64,
     /// RK4 step of the characteristics (s); the simulator's hold by default.
-    #[arg(long, default_value_t = 0.001)]
+    #[arg(long, default_value_t = gaitreach::paper::HOLD_S)]
     hold: f64,
     /// Switching-surface handling.
     #[arg(long, value_enum, default_value = "on")]
     remap: RemapArg,
     /// Cap on the values (only the zero level set matters).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = SolveOptions::default().cap)]
     cap: f64,
     /// Extra times (s) at which to save the value, comma-separated; T is always saved.
     #[arg(long, value_delimiter = ',')]
@@ -142,7 +143,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let gait = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
     let slices = slice_specs(&a.slice, [gait.fixed_point[2], gait.fixed_point[3]])?;
-    let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), a.grid)
+    let shape = a.grid.unwrap_or(DEFAULT_SHAPE);
+    let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), shape)
         .map_err(|e| super::usage(e.to_string()))?;
     let opts = SolveOptions {
         dt: a.dt,
@@ -174,7 +176,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     )?;
     eprintln!(
         "grid {:?} ({} nodes), β {}, T {} s, Δ {} s, RK4 step {} s, remap {}, {} threads",
-        a.grid,
+        shape,
         axes.len(),
         a.beta,
         a.horizon,
@@ -224,7 +226,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let peak = peak_rss_mib();
     let header = GridHeader {
         axes: WALKER_AXES.iter().map(|s| s.to_string()).collect(),
-        shape: a.grid.to_vec(),
+        shape: shape.to_vec(),
         lo: axes.lo.to_vec(),
         hi: axes.hi.to_vec(),
         beta: a.beta,

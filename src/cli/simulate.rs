@@ -37,7 +37,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     torque: f64,
     /// Gait β (rad); the library gait, or θ = β with `--coeffs`.
-    #[arg(long, default_value_t = 0.13)]
+    #[arg(long, default_value_t = gaitreach::paper::BETA)]
     beta: f64,
     /// Virtual-constraint cubic b1,b2,b3,b4 given by hand.
     #[arg(long, value_parser = parse::numbers::<4>, allow_hyphen_values = true)]
@@ -49,7 +49,7 @@ pub struct Args {
     #[arg(long, default_value_t = 3.0)]
     duration: f64,
     /// Zero-order-hold period (s).
-    #[arg(long, default_value_t = 0.001)]
+    #[arg(long, default_value_t = gaitreach::paper::HOLD_S)]
     hold: f64,
     /// Velocity jump t:dq1,dq2 (repeatable).
     #[arg(long, value_parser = parse::push, allow_hyphen_values = true)]
@@ -61,7 +61,7 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     beta_schedule: Option<Vec<f64>>,
     /// OSP control period (s).
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = OspConfig::default().period_s)]
     period: f64,
     /// osp-switch: the gait taken when β* is infeasible (the paper's smallest margin, or the
     /// feasible gait nearest β*).

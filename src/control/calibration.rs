@@ -27,9 +27,7 @@ use thiserror::Error;
 pub const CALIBRATION_SCHEMA: u32 = 1;
 
 /// The paper's test domain `(q1, q2, dq1, dq2)` from which calibration samples are drawn.
-pub const TEST_DOMAIN_LO: [f64; 4] = [-0.3, -1.0, -1.0, -2.5];
-/// Upper corner of the test domain.
-pub const TEST_DOMAIN_HI: [f64; 4] = [0.3, 1.0, 1.0, 2.5];
+pub use crate::paper::{TEST_DOMAIN_HI, TEST_DOMAIN_LO};
 
 /// One round of the procedure.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -38,7 +38,7 @@ pub struct OspConfig {
 impl Default for OspConfig {
     fn default() -> Self {
         Self {
-            period_s: 0.005,
+            period_s: crate::paper::OSP_PERIOD_S,
             n_controls: 17,
             ttr_tol_s: 1e-4,
         }

@@ -8,6 +8,7 @@
 
 use serde::Serialize;
 
+use crate::paper::{TEST_DOMAIN_HI, TEST_DOMAIN_LO};
 use crate::walker::Params;
 
 /// The grid's axes.
@@ -20,13 +21,14 @@ pub struct GridSpec {
 }
 
 impl GridSpec {
-    /// 12 × 22 × 5 × 5 = 6,600.
+    /// 12 × 22 × 5 × 5 = 6,600 over the test domain ([`crate::paper::TEST_DOMAIN_LO`]).
     pub fn paper() -> Self {
+        let axis = |j: usize, n: usize| (TEST_DOMAIN_LO[j], TEST_DOMAIN_HI[j], n);
         Self {
-            q1: (-0.3, 0.3, 12),
-            q2: (-1.0, 1.0, 22),
-            dq1: (-1.0, 1.0, 5),
-            dq2: (-2.5, 2.5, 5),
+            q1: axis(0, 12),
+            q2: axis(1, 22),
+            dq1: axis(2, 5),
+            dq2: axis(3, 5),
         }
     }
 

@@ -41,7 +41,7 @@ impl Scenario {
             .get(k)
             .or(self.beta_cmd.last())
             .copied()
-            .unwrap_or(0.13)
+            .unwrap_or(crate::paper::BETA)
     }
 }
 
@@ -110,7 +110,7 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
         ),
         push(
             0.096,
-            Some(0.13),
+            Some(crate::paper::BETA),
             PUSH_0096,
             "push_0096_switch",
             "the same push; the command switches to β = 0.13 at the next strike (a scripted switch: π0 of 0.096 falls, π0 of any β >= 0.127 recovers)",

@@ -30,7 +30,7 @@ pub struct SuccessSpec {
 impl SuccessSpec {
     pub fn paper() -> Self {
         Self {
-            beta: 0.13,
+            beta: crate::paper::BETA,
             entry_strikes: 2,
             confirm_strikes: 3,
         }

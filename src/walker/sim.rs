@@ -35,7 +35,7 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            hold_s: 1e-3,
+            hold_s: crate::paper::HOLD_S,
             substeps: 1,
             hip_min_height_m: 0.5,
             max_step_s: 1.2,

@@ -67,7 +67,7 @@ impl Default for SolveOptions {
     fn default() -> Self {
         Self {
             dt: 0.05,
-            horizon: 0.5,
+            horizon: crate::paper::HORIZON_S,
             cap: 1.0,
             save_times: Vec::new(),
         }

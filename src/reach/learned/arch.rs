@@ -54,7 +54,7 @@ impl ValueArch {
             w0: 30.0,
             form,
             scale,
-            horizon: 0.5,
+            horizon: crate::paper::HORIZON_S,
             intervals: 4,
             domain_lo: DOMAIN_LO,
             domain_hi: DOMAIN_HI,

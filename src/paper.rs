@@ -1,0 +1,17 @@
+//! The paper's settings in one place: the evaluated gait, the value function's horizon,
+//! the OSP control period, the simulator's hold and the test domain box. Defaults of the
+//! library's config structs and of the CLI are taken from here (or from those structs).
+
+/// The gait of the paper's evaluation (Section V) and the CLI's default β (rad).
+pub const BETA: f64 = 0.13;
+/// Horizon `T` of the value function and of the grid solver (s).
+pub const HORIZON_S: f64 = 0.5;
+/// OSP control period: the torque is chosen every period and held in between (s).
+pub const OSP_PERIOD_S: f64 = 0.005;
+/// The simulator's zero-order hold of the torque (s).
+pub const HOLD_S: f64 = 1e-3;
+/// Lower corner of the test domain `(q1, q2, dq1, dq2)`: the extent of the evaluation's
+/// test grid and the box calibration samples are drawn from.
+pub const TEST_DOMAIN_LO: [f64; 4] = [-0.3, -1.0, -1.0, -2.5];
+/// Upper corner of the test domain.
+pub const TEST_DOMAIN_HI: [f64; 4] = [0.3, 1.0, 1.0, 2.5];
