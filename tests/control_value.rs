@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use gaitreach::control::calibration::{required_samples, scenario_levels, wilson95};
+use gaitreach::control::calibration::{Z_95, required_samples, scenario_levels, wilson};
 use gaitreach::control::osp::{control_set, osp_choose, time_to_reach};
 use gaitreach::control::{
     Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, feasible_gaits,
@@ -239,12 +239,12 @@ fn gait_switching_follows_a_per_step_schedule_and_logs_switches() {
 fn scenario_bound_and_wilson_interval() {
     assert_eq!(required_samples(0.05, 1e-6, 0), 593);
     assert!(required_samples(0.05, 1e-6, 3) > 593);
-    let [lo, hi] = wilson95(95, 100);
+    let [lo, hi] = wilson(95, 100, Z_95);
     assert!(
         (lo - 0.888).abs() < 0.002 && (hi - 0.978).abs() < 0.002,
         "{lo} {hi}"
     );
-    assert_eq!(wilson95(0, 0), [0.0, 1.0]);
+    assert_eq!(wilson(0, 0, Z_95), [0.0, 1.0]);
 }
 
 /// A sampler of values `v ~ U(-1, δ]`, each sample being its own value.

@@ -282,10 +282,6 @@ impl SimHarness {
         self.kind
     }
 
-    pub fn controller_name(&self) -> &'static str {
-        self.controller.name()
-    }
-
     /// The gait the controller stabilises now.
     pub fn active_beta(&self) -> f64 {
         self.controller.active_beta().unwrap_or(self.beta_star)

@@ -111,13 +111,6 @@ impl GaitreachApp {
         }
     }
 
-    pub fn live_mut(&mut self) -> Option<&mut Live> {
-        match &mut self.stage {
-            Stage::Ready(l) => Some(l),
-            _ => None,
-        }
-    }
-
     /// The startup error, if loading failed.
     pub fn error(&self) -> Option<&str> {
         match &self.stage {

@@ -143,17 +143,21 @@ pub fn required_samples(eps: f64, conf: f64, outliers: usize) -> usize {
     ((2.0 / eps) * ((1.0 / conf).ln() + 1.0 + outliers as f64)).ceil() as usize
 }
 
-/// Wilson score interval (95 %) of `k` successes in `n`.
-pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
+/// The normal quantile of a two-sided 95 % interval.
+pub const Z_95: f64 = 1.959_963_984_540_054;
+
+/// Wilson score interval of `k` successes in `n` trials at normal quantile `z` (the one
+/// implementation: the calibration's verification and the evaluation's rates use it).
+pub fn wilson(k: usize, n: usize, z: f64) -> [f64; 2] {
     if n == 0 {
         return [0.0, 1.0];
     }
-    let z = 1.959_963_984_540_054_f64;
-    let nf = n as f64;
-    let p = k as f64 / nf;
-    let denom = 1.0 + z * z / nf;
-    let centre = (p + z * z / (2.0 * nf)) / denom;
-    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / denom;
+    let n_f = n as f64;
+    let p = k as f64 / n_f;
+    let z2 = z * z;
+    let den = 1.0 + z2 / n_f;
+    let centre = (p + z2 / (2.0 * n_f)) / den;
+    let half = z * (p * (1.0 - p) / n_f + z2 / (4.0 * n_f * n_f)).sqrt() / den;
     [(centre - half).max(0.0), (centre + half).min(1.0)]
 }
 
@@ -239,7 +243,9 @@ mod native {
     use rand::{Rng, SeedableRng};
     use rayon::prelude::*;
 
-    use super::{Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, wilson95};
+    use super::{
+        Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, Z_95, wilson,
+    };
     use crate::control::osp::{Osp, OspConfig, SharedValue};
     use crate::control::step_hold;
     use crate::reach::TargetFamily;
@@ -374,7 +380,7 @@ mod native {
                 samples: fresh.len(),
                 successes: ok,
                 rate: ok as f64 / fresh.len().max(1) as f64,
-                ci95: wilson95(ok, fresh.len()),
+                ci95: wilson(ok, fresh.len(), Z_95),
             })
         } else {
             None

@@ -2,6 +2,9 @@
 
 use serde::Serialize;
 
+use crate::control::calibration::Z_95;
+pub use crate::control::calibration::wilson;
+
 /// A rate `count / n` with its Wilson 95 % interval.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Rate {
@@ -21,7 +24,7 @@ impl Rate {
             } else {
                 count as f64 / n as f64
             },
-            ci95: wilson(count, n, 1.959_963_984_540_054),
+            ci95: wilson(count, n, Z_95),
         }
     }
 
@@ -39,18 +42,4 @@ impl Rate {
             self.n
         )
     }
-}
-
-/// Wilson score interval of `k` successes in `n` trials at normal quantile `z`.
-pub fn wilson(k: usize, n: usize, z: f64) -> [f64; 2] {
-    if n == 0 {
-        return [0.0, 1.0];
-    }
-    let n_f = n as f64;
-    let p = k as f64 / n_f;
-    let z2 = z * z;
-    let den = 1.0 + z2 / n_f;
-    let centre = (p + z2 / (2.0 * n_f)) / den;
-    let half = z * (p * (1.0 - p) / n_f + z2 / (4.0 * n_f * n_f)).sqrt() / den;
-    [(centre - half).max(0.0), (centre + half).min(1.0)]
 }

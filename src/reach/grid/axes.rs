@@ -86,12 +86,6 @@ impl<const D: usize> Axes<D> {
         m
     }
 
-    /// The flat index of a multi-index.
-    #[inline]
-    pub fn flat_index(&self, m: &[usize; D]) -> usize {
-        (0..D).map(|d| m[d] * self.strides[d]).sum()
-    }
-
     /// Coordinates of flat node `i`.
     #[inline]
     pub fn node(&self, i: usize) -> [f64; D] {

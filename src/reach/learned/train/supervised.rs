@@ -113,14 +113,6 @@ impl GridSupervision {
         self.grids.is_empty()
     }
 
-    /// β and the number of near nodes of each grid.
-    pub fn summary(&self) -> Vec<(f64, usize)> {
-        self.grids
-            .iter()
-            .map(|g| (g.value.beta(), g.near.len()))
-            .collect()
-    }
-
     /// `n` rows with `t ∈ [t0, t0 + tau]`, inside the value's domain.
     pub fn draw(
         &self,
