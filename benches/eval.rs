@@ -4,6 +4,8 @@
 //!
 //! `cargo bench --bench eval`
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::eval::{SuiteOptions, builtin_controller, run_suite};
 use gaitreach::gait::Library;
 

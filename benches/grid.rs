@@ -6,6 +6,8 @@
 //!
 //! `cargo bench --bench grid`
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::hint::black_box;
 use std::time::Instant;
 

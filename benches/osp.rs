@@ -5,6 +5,8 @@
 //!
 //! `cargo bench --bench osp [-- --study N]`
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::sync::Arc;
 use std::time::Instant;
 

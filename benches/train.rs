@@ -6,6 +6,8 @@
 //! `cargo bench --bench train` · `cargo bench --bench train --features ndarray`
 //! Optional argument: a comma-separated list of widths.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;

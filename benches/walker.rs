@@ -3,6 +3,8 @@
 //!
 //! `cargo bench --bench walker`
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::hint::black_box;
 use std::time::Instant;
 

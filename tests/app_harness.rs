@@ -1,6 +1,8 @@
 //! The app's headless harness: the push formula, the fixed-step accumulator, the presets,
 //! the push preview against a synthetic value function, and a soak of random actions.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::sync::Arc;
 
 use gaitreach::app::scenario::STRONG_PUSH_DDQ;

@@ -2,6 +2,8 @@
 //! robot applies the velocity jump `Δdq = D⁻¹ Jᵀ P`, the gait slider sets β*, and the BRT
 //! slice panel finishes refining with a synthetic value function.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::sync::Arc;
 
 use egui::accesskit::Role;

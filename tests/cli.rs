@@ -1,5 +1,7 @@
 //! The CLI contract: JSON keys, exit status 2 with a message on bad input.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::process::Command;
 
 fn gaitreach(args: &[&str]) -> std::process::Output {

@@ -1,5 +1,7 @@
 //! π0: the IO-linearising law produces ddy = μ, and the CLF decreases as required.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::control::{Clf, IoGains, IoLin, OuterLaw};
 use gaitreach::gait::VirtualConstraint;
 use gaitreach::walker::{Params, State};

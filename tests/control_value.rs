@@ -1,6 +1,8 @@
 //! OSP, time to reach, Algorithm 1, feasible sets and calibration statistics, on
 //! synthetic value functions with known answers.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::sync::Arc;
 
 use gaitreach::control::calibration::{Z_95, required_samples, scenario_levels, wilson};

@@ -15,6 +15,8 @@
 //! GAITREACH_REGEN=1 cargo test --release --test equivalence
 //! ```
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -2,6 +2,8 @@
 //! success definition on known cases, the NMPC baseline, the suite with a synthetic value
 //! function, the scenarios, and the `eval` command end to end on a small subsample.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::sync::Arc;
 
 use gaitreach::control::{

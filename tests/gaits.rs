@@ -2,6 +2,8 @@
 //! published gait converges; interpolation between neighbours is a gait too; the loader
 //! rejects damaged files.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::control::{IoLin, RolloutOptions, rollout};
 use gaitreach::gait::orbit::{closed_loop_step, spectral_radius};
 use gaitreach::gait::{Library, LibraryError, VirtualConstraint};

@@ -1,6 +1,8 @@
 //! Scoring against a grid: a value function built from the grid itself scores IoU 1 with
 //! no false inside or outside; a shifted one scores lower, and the rates add up.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::reach::grid::{CompareOptions, GridFile, GridHeader, GridValue, compare};
 use gaitreach::reach::{ValueFunction, ValueQuery};
 

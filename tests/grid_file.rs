@@ -1,5 +1,7 @@
 //! The grid file: round trip, downsampling, and rejection of damaged bytes without panics.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::reach::grid::{GridFile, GridFileError, GridHeader, MAGIC};
 
 fn header(shape: Vec<usize>, times: Vec<f64>) -> GridHeader {

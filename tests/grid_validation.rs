@@ -1,5 +1,7 @@
 //! The grid solver on problems with known answers: the error shrinks under refinement.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::reach::grid::{Axes, DoubleIntegrator, SolveOptions, Speed1d, solve};
 
 const T: f64 = 1.0;

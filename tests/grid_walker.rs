@@ -2,6 +2,8 @@
 //! remap (impacts applied along the characteristics) enlarges the BRT near the switching
 //! surface compared with the continuous dynamics alone.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::gait::Library;
 use gaitreach::reach::TargetFamily;
 use gaitreach::reach::grid::{Axes, Remap, SolveOptions, System, TargetIndex, WalkerSystem, solve};

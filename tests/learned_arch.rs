@@ -2,6 +2,8 @@
 //! V across sub-interval boundaries (each network is anchored on the previous one), and the
 //! test grid of the paper.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::gait::Library;
 use gaitreach::reach::learned::quality::paper_test_grid;
 use gaitreach::reach::learned::{LearnedValue, OutputForm, ValueArch};

@@ -2,6 +2,8 @@
 //! and burn's own first-order autodiff, the f32 kernel against burn's forward, and the
 //! parameter gradient of the full loss (PDE terms included) against finite differences.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use burn::module::{Module, Param};
 use burn::prelude::*;
 use gaitreach::gait::Library;

@@ -1,5 +1,7 @@
 //! Queries outside the learned value function's domain are flagged, never answered with NaN.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::reach::learned::{LearnedValue, QueryError};
 
 #[test]

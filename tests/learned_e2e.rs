@@ -2,6 +2,8 @@
 //! off and resumed from its checkpoint ends where the uninterrupted run ends; the loaded
 //! value function's derivatives match finite differences; bad assets are errors.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 

@@ -2,6 +2,8 @@
 //! value (linear in t between saved times, from min(l, cap) at t = 0); training on the
 //! term alone fits it; bad supervision files are clear errors.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 

@@ -1,6 +1,8 @@
 //! The cached batch evaluator of `l(x; β)` agrees with `TargetFamily` (same samples, same
 //! arithmetic) and its gradient matches finite differences.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::gait::Library;
 use gaitreach::reach::learned::target_batch::TargetCache;
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TARGET_RADIUS, TARGET_WEIGHTS, TargetFamily};

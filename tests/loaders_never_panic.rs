@@ -3,6 +3,8 @@
 //! each shipped file — bytes flipped, deleted, duplicated, truncated — must each give a
 //! value or an error, never a panic, and a valid value must answer finitely or refuse.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use gaitreach::control::Calibration;

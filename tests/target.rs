@@ -1,5 +1,7 @@
 //! The exact target function: equals brute force, its gradient equals finite differences.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::gait::Library;
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
 use rand::{Rng, SeedableRng};

@@ -1,6 +1,8 @@
 //! Physical laws the walker model must obey: these catch sign errors in D, C, G, B and in
 //! the impact map.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use gaitreach::walker::{Params, SimConfig, State, guard, rk4};
 use nalgebra::Vector2;
 
