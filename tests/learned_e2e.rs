@@ -194,3 +194,28 @@ fn embedded_asset_loads_and_is_anchored_on_the_target() {
         "an orbit state is inside its own BRT"
     );
 }
+
+#[test]
+fn a_checkpoint_without_optimiser_state_is_refused_unless_asked() {
+    use gaitreach::reach::learned::train::{MissingOptimiser, TrainError};
+    let lib = Library::embedded().expect("library");
+    let cfg = TrainConfig::from_toml(TINY).expect("tiny config");
+    let run = tmp("no-optim");
+    let mut part = Trainer::new(cfg, TINY, &run, lib.clone()).expect("trainer");
+    let cut = AtomicBool::new(false);
+    part.run(&cut, &mut |p| {
+        if p.total_iterations == 3 {
+            cut.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    })
+    .expect("training");
+    drop(part);
+    std::fs::remove_file(run.join("checkpoint/optim.bin")).expect("optim.bin was written");
+    let e = Trainer::resume(&run, lib.clone()).err().expect("refused");
+    assert!(matches!(e, TrainError::MissingOptimiser { .. }), "{e}");
+    assert!(e.to_string().contains("--fresh-optimizer"), "{e}");
+    let t = Trainer::resume_with(&run, lib, MissingOptimiser::Restart).expect("asked for");
+    assert!(t.fresh_optimiser);
+    assert_eq!(t.state.total_iterations, 3);
+    let _ = std::fs::remove_dir_all(&run);
+}

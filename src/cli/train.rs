@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use gaitreach::gait::Library;
-use gaitreach::reach::learned::train::{TrainConfig, TrainOutcome, Trainer};
+use gaitreach::reach::learned::train::{MissingOptimiser, TrainConfig, TrainOutcome, Trainer};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(clap::Args, Debug)]
@@ -20,6 +20,10 @@ pub struct Args {
     /// Continue the run in this directory from its last checkpoint.
     #[arg(long, conflicts_with = "config")]
     resume: Option<PathBuf>,
+    /// With --resume: go on with a fresh Adam when the checkpoint has no optimiser state
+    /// (optim.bin); without it such a checkpoint is refused.
+    #[arg(long, requires = "resume")]
+    fresh_optimizer: bool,
     /// No progress bar (log lines on stderr every `log_every` iterations instead).
     #[arg(long)]
     quiet: bool,
@@ -29,7 +33,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let lib = Library::embedded()?;
     let mut trainer = match (&a.resume, &a.config) {
         (Some(dir), _) => {
-            Trainer::resume(dir, lib).with_context(|| format!("resuming {}", dir.display()))?
+            let missing = if a.fresh_optimizer {
+                MissingOptimiser::Restart
+            } else {
+                MissingOptimiser::Refuse
+            };
+            let t = Trainer::resume_with(dir, lib, missing)
+                .with_context(|| format!("resuming {}", dir.display()))?;
+            if t.fresh_optimiser {
+                eprintln!(
+                    "warning: {} had no optimiser state; Adam restarts with zero moments (--fresh-optimizer)",
+                    dir.display()
+                );
+            }
+            t
         }
         (None, Some(path)) => {
             let text = std::fs::read_to_string(path)

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use super::{Result, TrainError};
 
 use super::{backend_name, evaluate_residuals, load_finished};
 use crate::gait::Library;
@@ -67,20 +67,21 @@ pub fn export_run(
             note: note.to_string(),
         },
     );
-    let value = LearnedValue::from_bytes(&serde_json::to_string(&meta)?, &bytes)
-        .context("the exported asset does not load")?;
+    let meta_json = serde_json::to_string(&meta).map_err(TrainError::json("value metadata"))?;
+    let value =
+        LearnedValue::from_bytes(&meta_json, &bytes).map_err(TrainError::ExportDoesNotLoad)?;
     let q = quality(&value, &lib, test_beta);
-    meta.provenance.quality = serde_json::to_value(&q)?;
-    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    meta.provenance.quality =
+        serde_json::to_value(&q).map_err(TrainError::json("quality figures"))?;
+    std::fs::create_dir_all(to).map_err(TrainError::io("creating", to))?;
     let bin = to.join("value.bin");
     let json = to.join("value.json");
-    for (path, data) in [
-        (&bin, bytes),
-        (&json, serde_json::to_string_pretty(&meta)?.into_bytes()),
-    ] {
+    let meta_pretty =
+        serde_json::to_string_pretty(&meta).map_err(TrainError::json("value metadata"))?;
+    for (path, data) in [(&bin, bytes), (&json, meta_pretty.into_bytes())] {
         let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, data).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&tmp, data).map_err(TrainError::io("writing", &tmp))?;
+        std::fs::rename(&tmp, path).map_err(TrainError::io("renaming to", path))?;
     }
     Ok(Exported {
         bin,

@@ -3,11 +3,13 @@
 //! (weights, optimiser state, seeded RNG state, schedule position) and a JSONL loss log.
 
 mod config;
+mod error;
 mod export;
 pub mod losses;
 pub mod supervised;
 
 pub use config::TrainConfig;
+pub use error::TrainError;
 pub use export::{Exported, export_run};
 pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
 pub use supervised::{GridSupervision, SupRows};
@@ -18,13 +20,15 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
+
+/// Results of this module.
+pub type Result<T, E = TrainError> = std::result::Result<T, E>;
 
 use super::asset::{chain_from_record, chain_to_bytes};
 use super::network::{ChainModule, SineNet};
@@ -108,8 +112,20 @@ pub enum TrainOutcome {
     Stopped,
 }
 
+/// What [`Trainer::resume_with`] does with a checkpoint that has no optimiser state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MissingOptimiser {
+    /// An error ([`TrainError::MissingOptimiser`]): resuming would change the run.
+    #[default]
+    Refuse,
+    /// Go on with a fresh Adam (zero moments); logged, and [`Trainer::fresh_optimiser`] set.
+    Restart,
+}
+
 pub struct Trainer {
     pub state: TrainState,
+    /// The resumed run's Adam started afresh (its checkpoint had no optimiser state).
+    pub fresh_optimiser: bool,
     frozen: Vec<SineNet>,
     current: SineNet,
     optim: ModuleOptimizer,
@@ -145,19 +161,19 @@ fn new_net(cfg: &TrainConfig, k: usize, device: &Device) -> SineNet {
 
 fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
-    let mut f =
-        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    let mut f = std::fs::File::create(&tmp).map_err(TrainError::io("creating", &tmp))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .map_err(TrainError::io("writing", &tmp))?;
+    std::fs::rename(&tmp, path).map_err(TrainError::io("renaming to", path))?;
     Ok(())
 }
 
 impl Trainer {
     /// A fresh run writing into `out`.
     pub fn new(cfg: TrainConfig, config_text: &str, out: &Path, lib: Library) -> Result<Self> {
-        cfg.validate().map_err(anyhow::Error::msg)?;
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        cfg.validate().map_err(TrainError::Config)?;
+        std::fs::create_dir_all(out).map_err(TrainError::io("creating", out))?;
         atomic_write(&out.join("config.toml"), config_text.as_bytes())?;
         let device = base_device().autodiff();
         let arch = cfg.arch(lib.range());
@@ -178,6 +194,7 @@ impl Trainer {
         let _ = std::fs::remove_file(out.join("losses.jsonl"));
         Ok(Self {
             state,
+            fresh_optimiser: false,
             frozen: Vec::new(),
             current,
             optim: AdamConfig::new().init(),
@@ -189,19 +206,28 @@ impl Trainer {
         })
     }
 
-    /// Continues the run whose checkpoint is in `dir` (same schedule, same RNG stream).
+    /// Continues the run whose checkpoint is in `dir` (same schedule, same RNG stream);
+    /// refuses a checkpoint without optimiser state (see [`Trainer::resume_with`]).
     pub fn resume(dir: &Path, lib: Library) -> Result<Self> {
+        Self::resume_with(dir, lib, MissingOptimiser::Refuse)
+    }
+
+    /// [`Trainer::resume`], with what to do when the checkpoint has no `optim.bin`.
+    pub fn resume_with(dir: &Path, lib: Library, missing: MissingOptimiser) -> Result<Self> {
         let ck = checkpoint_dir(dir)?;
-        let text = std::fs::read_to_string(ck.join("state.json"))
-            .with_context(|| format!("reading {}", ck.join("state.json").display()))?;
-        let state: TrainState = serde_json::from_str(&text).context("checkpoint state.json")?;
+        let state_path = ck.join("state.json");
+        let text =
+            std::fs::read_to_string(&state_path).map_err(TrainError::io("reading", &state_path))?;
+        let state: TrainState =
+            serde_json::from_str(&text).map_err(TrainError::json("checkpoint state.json"))?;
         let (lo, hi) = lib.range();
         if (state.arch.beta_range.0 - lo).abs() > 1e-9
             || (state.arch.beta_range.1 - hi).abs() > 1e-9
         {
-            bail!("checkpoint was trained on another gait library (beta range differs)");
+            return Err(TrainError::LibraryMismatch);
         }
-        let weights = std::fs::read(ck.join("chain.bin")).context("checkpoint chain.bin")?;
+        let chain_path = ck.join("chain.bin");
+        let weights = std::fs::read(&chain_path).map_err(TrainError::io("reading", &chain_path))?;
         let n_nets = (state.interval + 1).min(state.arch.intervals);
         let mut arch_n = state.arch.clone();
         arch_n.intervals = n_nets;
@@ -209,11 +235,11 @@ impl Trainer {
         let device = base_device().autodiff();
         let mut nets = chain.nets;
         let (frozen, current) = if state.finished() {
-            let cur = nets.pop().context("empty chain")?;
+            let cur = nets.pop().ok_or(TrainError::EmptyChain)?;
             nets.push(cur.clone());
             (nets, cur)
         } else {
-            let cur = nets.pop().context("empty chain")?;
+            let cur = nets.pop().ok_or(TrainError::EmptyChain)?;
             (nets, cur)
         };
         let frozen: Vec<SineNet> = frozen
@@ -223,10 +249,27 @@ impl Trainer {
         // `train` enables autodiff with gradient tracking (a plain `to_device` would not).
         let current = current.set_require_grad(true).train();
         let mut optim = AdamConfig::new().init();
-        if let Ok(bytes) = std::fs::read(ck.join("optim.bin")) {
-            optim = optim
-                .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
-                .context("checkpoint optim.bin")?;
+        let optim_path = ck.join("optim.bin");
+        let mut fresh_optimiser = false;
+        match std::fs::read(&optim_path) {
+            Ok(bytes) => {
+                optim = optim
+                    .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+                    .map_err(|e| TrainError::Optimiser(format!("checkpoint optim.bin: {e:?}")))?;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => match missing {
+                MissingOptimiser::Refuse => {
+                    return Err(TrainError::MissingOptimiser { checkpoint: ck });
+                }
+                MissingOptimiser::Restart => {
+                    log::warn!(
+                        "{} is missing: Adam restarts with zero moments (asked for)",
+                        optim_path.display()
+                    );
+                    fresh_optimiser = true;
+                }
+            },
+            Err(e) => return Err(TrainError::io("reading", &optim_path)(e)),
         }
         // Drop log lines written after the checkpoint.
         let log = dir.join("losses.jsonl");
@@ -248,6 +291,7 @@ impl Trainer {
         let sup = load_supervision(&state.config, &state.arch)?;
         Ok(Self {
             state,
+            fresh_optimiser,
             frozen,
             current,
             optim,
@@ -272,25 +316,27 @@ impl Trainer {
     pub fn checkpoint(&self) -> Result<()> {
         let tmp = self.out.join("checkpoint.tmp");
         let _ = std::fs::remove_dir_all(&tmp);
-        std::fs::create_dir_all(&tmp)?;
-        let bytes = chain_to_bytes(self.chain())?;
-        std::fs::write(tmp.join("chain.bin"), bytes)?;
+        std::fs::create_dir_all(&tmp).map_err(TrainError::io("creating", &tmp))?;
+        let write = |name: &str, bytes: &[u8]| {
+            let path = tmp.join(name);
+            std::fs::write(&path, bytes).map_err(TrainError::io("writing", &path))
+        };
+        write("chain.bin", &chain_to_bytes(self.chain())?)?;
         let ob = self
             .optim
             .into_bytes()
-            .map_err(|e| anyhow::anyhow!("optimiser record: {e:?}"))?;
-        std::fs::write(tmp.join("optim.bin"), ob.to_vec())?;
-        std::fs::write(
-            tmp.join("state.json"),
-            serde_json::to_string_pretty(&self.state)?,
-        )?;
+            .map_err(|e| TrainError::Optimiser(format!("{e:?}")))?;
+        write("optim.bin", &ob)?;
+        let state = serde_json::to_string_pretty(&self.state)
+            .map_err(TrainError::json("checkpoint state.json"))?;
+        write("state.json", state.as_bytes())?;
         let dst = self.out.join("checkpoint");
         let old = self.out.join("checkpoint.old");
         let _ = std::fs::remove_dir_all(&old);
         if dst.exists() {
-            std::fs::rename(&dst, &old)?;
+            std::fs::rename(&dst, &old).map_err(TrainError::io("renaming", &dst))?;
         }
-        std::fs::rename(&tmp, &dst)?;
+        std::fs::rename(&tmp, &dst).map_err(TrainError::io("renaming", &tmp))?;
         let _ = std::fs::remove_dir_all(&old);
         Ok(())
     }
@@ -433,12 +479,13 @@ impl Trainer {
             "samples_per_s": samples_per_s,
             "wall_s": self.state.wall_s,
         });
-        let mut f = std::fs::OpenOptions::new()
+        let path = self.out.join("losses.jsonl");
+        std::fs::OpenOptions::new()
             .create(true)
             .append(true)
-            .open(self.out.join("losses.jsonl"))?;
-        writeln!(f, "{line}")?;
-        Ok(())
+            .open(&path)
+            .and_then(|mut f| writeln!(f, "{line}"))
+            .map_err(TrainError::io("appending to", &path))
     }
 
     /// Runs until the schedule is done, `stop` is set, or the wall limit is hit;
@@ -481,11 +528,11 @@ impl Trainer {
                 window = (now, 0);
             }
             if losses.iter().any(|v| !v.is_finite()) {
-                bail!(
-                    "non-finite loss at iteration {} (sub-interval {}): {losses:?}",
-                    self.state.iteration,
-                    self.state.interval
-                );
+                return Err(TrainError::NonFiniteLoss {
+                    iteration: self.state.iteration,
+                    interval: self.state.interval,
+                    losses,
+                });
             }
             self.state.last_losses = losses;
             let done = self.interval_done();
@@ -597,29 +644,29 @@ pub fn checkpoint_dir(run: &Path) -> Result<PathBuf> {
             return Ok(p);
         }
     }
-    bail!(
-        "no checkpoint in {} (expected {}/checkpoint/state.json)",
-        run.display(),
-        run.display()
-    )
+    Err(TrainError::NoCheckpoint {
+        run: run.to_path_buf(),
+    })
 }
 
 /// State and chain of a finished run, for export.
 pub fn load_finished(run: &Path) -> Result<(TrainState, ChainModule)> {
     let ck = checkpoint_dir(run)?;
-    let text = std::fs::read_to_string(ck.join("state.json"))?;
-    let state: TrainState = serde_json::from_str(&text).context("checkpoint state.json")?;
+    let state_path = ck.join("state.json");
+    let text =
+        std::fs::read_to_string(&state_path).map_err(TrainError::io("reading", &state_path))?;
+    let state: TrainState =
+        serde_json::from_str(&text).map_err(TrainError::json("checkpoint state.json"))?;
     if !state.finished() {
-        bail!(
-            "run in {} is not finished (sub-interval {} of {}, iteration {}); resume it with `gaitreach train --resume {}`",
-            run.display(),
-            state.interval + 1,
-            state.arch.intervals,
-            state.iteration,
-            run.display()
-        );
+        return Err(TrainError::NotFinished {
+            run: run.to_path_buf(),
+            interval: state.interval + 1,
+            intervals: state.arch.intervals,
+            iteration: state.iteration,
+        });
     }
-    let weights = std::fs::read(ck.join("chain.bin"))?;
+    let chain_path = ck.join("chain.bin");
+    let weights = std::fs::read(&chain_path).map_err(TrainError::io("reading", &chain_path))?;
     let chain = chain_from_record(&state.arch, &weights)?;
     Ok((state, chain))
 }

@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use super::{Result, TrainError};
 use rand::Rng;
 use rand_pcg::Pcg64;
 
@@ -48,46 +48,48 @@ impl GridSupervision {
         near_fraction: f64,
     ) -> Result<Self> {
         if !(0.0..=1.0).contains(&near_fraction) {
-            bail!("sup_near_fraction must be in [0, 1]");
+            return Err(TrainError::Supervision(format!(
+                "sup_near_fraction must be in [0, 1], got {near_fraction}"
+            )));
         }
         let mut grids = Vec::new();
         for p in paths {
             let p = p.as_ref();
-            let file = GridFile::read(p).with_context(|| {
-                format!(
-                    "supervision grid {} (make it with `gaitreach grid --save-times ...`)",
-                    p.display()
-                )
-            })?;
-            let value = GridValue::new(file).with_context(|| format!("grid {}", p.display()))?;
+            let read_err = |source| TrainError::SupervisionRead {
+                path: p.to_path_buf(),
+                source,
+            };
+            let file = GridFile::read(p).map_err(read_err)?;
+            let value = GridValue::new(file).map_err(read_err)?;
             let h = &value.file.header;
             if (h.horizon - arch.horizon).abs() > 1e-9 {
-                bail!(
+                return Err(TrainError::Supervision(format!(
                     "grid {} has horizon {} s, the value {} s",
                     p.display(),
                     h.horizon,
                     arch.horizon
-                );
+                )));
             }
             let (lo, hi) = arch.beta_range;
             if h.beta < lo - 1e-9 || h.beta > hi + 1e-9 {
-                bail!(
+                return Err(TrainError::Supervision(format!(
                     "grid {} is for β = {}, outside the value's range [{lo}, {hi}]",
                     p.display(),
                     h.beta
-                );
+                )));
             }
             if h.sparse.is_some() || h.downsampled.is_some() {
-                bail!(
+                return Err(TrainError::Supervision(format!(
                     "grid {} is sparse or downsampled; supervise with the full solver output",
                     p.display()
-                );
+                )));
             }
-            let last = value
-                .file
-                .values
-                .last()
-                .context("grid without value blocks")?;
+            let Some(last) = value.file.values.last() else {
+                return Err(TrainError::Supervision(format!(
+                    "grid {} has no value blocks; make it again with `gaitreach grid`",
+                    p.display()
+                )));
+            };
             let near: Vec<u32> = last
                 .iter()
                 .enumerate()
@@ -97,7 +99,7 @@ impl GridSupervision {
             grids.push(SupGrid { value, near });
         }
         if grids.is_empty() {
-            bail!("no supervision grids given");
+            return Err(TrainError::Supervision("no supervision grids given".into()));
         }
         Ok(Self {
             grids,
