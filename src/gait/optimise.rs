@@ -23,6 +23,27 @@ use super::orbit::{PeriodicOrbit, solve_periodic_orbit, spectral_radius};
 use crate::control::{IoGains, IoLin};
 use crate::walker::{Params, SimConfig};
 
+/// Why a gait or the library could not be optimised.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum OptimiseError {
+    #[error(
+        "need at least 2 gaits over a non-empty β range (got {count} over [{beta_min}, {beta_max}])"
+    )]
+    BadRange {
+        count: usize,
+        beta_min: f64,
+        beta_max: f64,
+    },
+    #[error("β = {beta:.5}: the starting coefficients have no periodic orbit")]
+    NoStartOrbit { beta: f64 },
+    #[error("β = {beta:.5}: the optimiser failed: {message}")]
+    Solver { beta: f64, message: String },
+    #[error("β = {beta:.5}: the optimiser returned no point")]
+    NoPoint { beta: f64 },
+    #[error("β = {beta:.5}: the optimum has no periodic orbit")]
+    NoOptimumOrbit { beta: f64 },
+}
+
 /// Settings of the library optimisation.
 #[derive(Clone, Debug)]
 pub struct OptimiseConfig {
@@ -143,7 +164,7 @@ pub fn optimise_gait(
     start: [f64; 4],
     warm: ([f64; 2], f64),
     cfg: &OptimiseConfig,
-) -> Result<Evaluated, String> {
+) -> Result<Evaluated, OptimiseError> {
     let problem = Problem {
         params: *params,
         sim: *sim,
@@ -154,35 +175,36 @@ pub fn optimise_gait(
         warm: Mutex::new(warm),
     };
     // Make sure the start itself is a periodic orbit (it seeds the warm start).
-    problem.evaluate(start).ok_or_else(|| {
-        format!("β = {beta:.5}: the starting coefficients have no periodic orbit")
-    })?;
+    problem
+        .evaluate(start)
+        .ok_or(OptimiseError::NoStartOrbit { beta })?;
     let mut simplex = vec![start.to_vec()];
     for k in 0..4 {
         let mut v = start.to_vec();
         v[k] += 0.5 * SCALES[k];
         simplex.push(v);
     }
+    let solver_err = |message: String| OptimiseError::Solver { beta, message };
     let solver = NelderMead::new(simplex)
         .with_sd_tolerance(1e-7)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| solver_err(e.to_string()))?;
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(cfg.max_iters))
         .run()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| solver_err(e.to_string()))?;
     let best = res
         .state()
         .best_param
         .clone()
-        .ok_or_else(|| format!("β = {beta:.5}: the optimiser returned no point"))?;
+        .ok_or(OptimiseError::NoPoint { beta })?;
     let problem = res
         .problem
         .problem
         .as_ref()
-        .ok_or("optimiser lost its problem")?;
+        .ok_or_else(|| solver_err("the optimiser lost its problem".into()))?;
     problem
         .evaluate([best[0], best[1], best[2], best[3]])
-        .ok_or_else(|| format!("β = {beta:.5}: the optimum has no periodic orbit"))
+        .ok_or(OptimiseError::NoOptimumOrbit { beta })
 }
 
 fn round7(v: f64) -> f64 {
@@ -219,9 +241,13 @@ pub fn build_library(
     cfg: &OptimiseConfig,
     provenance: Provenance,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<GaitFile, String> {
+) -> Result<GaitFile, OptimiseError> {
     if cfg.count < 2 || cfg.beta_min >= cfg.beta_max || !cfg.beta_min.is_finite() {
-        return Err("need at least 2 gaits over a non-empty β range".into());
+        return Err(OptimiseError::BadRange {
+            count: cfg.count,
+            beta_min: cfg.beta_min,
+            beta_max: cfg.beta_max,
+        });
     }
     let params = Params::default();
     let sim = SimConfig::default();
@@ -251,7 +277,7 @@ pub fn build_library(
         cfg,
     )?;
     progress(1);
-    let chain = |indices: Vec<usize>| -> Result<Vec<(usize, [f64; 4], Evaluated)>, String> {
+    let chain = |indices: Vec<usize>| -> Result<Vec<(usize, [f64; 4], Evaluated)>, OptimiseError> {
         let mut out = Vec::new();
         let mut prev_b = coeffs_of(&seed_gait);
         let mut prev_warm = warm_of(&seed_gait);

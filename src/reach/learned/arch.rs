@@ -6,6 +6,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::reach::{DOMAIN_HI, DOMAIN_LO};
 
+/// Why a [`ValueArch`] is unusable.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ArchError {
+    #[error("width, layers and intervals must be positive")]
+    NonPositiveSize,
+    #[error("horizon must be positive, got {0}")]
+    Horizon(f64),
+    #[error("w0 and scale must be finite, scale positive")]
+    Scale,
+    #[error("empty state domain")]
+    EmptyDomain,
+    #[error("empty beta range")]
+    EmptyBetaRange,
+}
+
 /// How the network output becomes a value on sub-interval `k` (anchor `A_k(x)`, the
 /// previous sub-interval's value at `t_k`, or `l(x; β)` for `k = 0`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -116,23 +131,23 @@ impl ValueArch {
     }
 
     /// Checks the numbers are usable (positive sizes, finite, a non-empty box).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ArchError> {
         if self.width == 0 || self.layers == 0 || self.intervals == 0 {
-            return Err("width, layers and intervals must be positive".into());
+            return Err(ArchError::NonPositiveSize);
         }
         if !self.horizon.is_finite() || self.horizon <= 0.0 {
-            return Err(format!("horizon must be positive, got {}", self.horizon));
+            return Err(ArchError::Horizon(self.horizon));
         }
         if !self.w0.is_finite() || !self.scale.is_finite() || self.scale <= 0.0 {
-            return Err("w0 and scale must be finite, scale positive".into());
+            return Err(ArchError::Scale);
         }
         if (0..4).any(|j| {
             self.domain_hi[j].partial_cmp(&self.domain_lo[j]) != Some(std::cmp::Ordering::Greater)
         }) {
-            return Err("empty state domain".into());
+            return Err(ArchError::EmptyDomain);
         }
         if self.beta_range.1.partial_cmp(&self.beta_range.0) != Some(std::cmp::Ordering::Greater) {
-            return Err("empty beta range".into());
+            return Err(ArchError::EmptyBetaRange);
         }
         Ok(())
     }

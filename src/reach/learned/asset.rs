@@ -10,7 +10,7 @@ use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::arch::ValueArch;
+use super::arch::{ArchError, ValueArch};
 use super::kernel::NetF32;
 use super::network::{ChainModule, dense_from_linear};
 use crate::gait::LibraryError;
@@ -25,7 +25,7 @@ pub enum AssetError {
     #[error("value metadata has schema {found}, this build reads schema {VALUE_SCHEMA}")]
     Schema { found: u32 },
     #[error("value metadata describes an unusable architecture: {0}")]
-    Arch(String),
+    Arch(#[from] ArchError),
     #[error("value weights are not a readable burn record: {0}")]
     Record(String),
     #[error("value weights do not match the metadata: {0}")]
@@ -93,7 +93,7 @@ impl AssetMeta {
             return Err(AssetError::Schema { found: head.schema });
         }
         let meta: AssetMeta = serde_json::from_str(text)?;
-        meta.arch.validate().map_err(AssetError::Arch)?;
+        meta.arch.validate()?;
         Ok(meta)
     }
 }

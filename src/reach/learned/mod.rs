@@ -12,7 +12,7 @@ pub mod target_batch;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod train;
 
-pub use arch::{OutputForm, ValueArch};
+pub use arch::{ArchError, OutputForm, ValueArch};
 pub use asset::{AssetError, AssetMeta, Provenance, VALUE_SCHEMA};
 pub use kernel::NetF32;
 

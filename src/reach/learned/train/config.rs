@@ -2,7 +2,18 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::reach::learned::{OutputForm, ValueArch};
+use crate::reach::learned::{ArchError, OutputForm, ValueArch};
+
+/// Why a training config is unusable.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("not a valid training config (TOML): {0}")]
+    Toml(#[from] toml::de::Error),
+    #[error("{0}")]
+    Invalid(&'static str),
+    #[error("unusable architecture: {0}")]
+    Arch(#[from] ArchError),
+}
 
 fn d_w0() -> f64 {
     30.0
@@ -130,30 +141,36 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    pub fn from_toml(text: &str) -> Result<Self, String> {
-        let c: TrainConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let c: TrainConfig = toml::from_str(text)?;
         c.validate()?;
         Ok(c)
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if self.batch == 0 || self.iterations == 0 {
-            return Err("batch and iterations must be positive".into());
+            return Err(ConfigError::Invalid(
+                "batch and iterations must be positive",
+            ));
         }
         if !(0.0..1.0).contains(&self.pretrain) {
-            return Err("pretrain must be a fraction in [0, 1)".into());
+            return Err(ConfigError::Invalid(
+                "pretrain must be a fraction in [0, 1)",
+            ));
         }
         if !self.lr.is_finite() || self.lr <= 0.0 || !(0.0..=1.0).contains(&self.curriculum) {
-            return Err("lr must be positive and curriculum in [0, 1]".into());
+            return Err(ConfigError::Invalid(
+                "lr must be positive and curriculum in [0, 1]",
+            ));
         }
         if !self.supervised.is_empty()
             && (self.sup_batch == 0 || !self.lambda_sup.is_finite() || self.lambda_sup < 0.0)
         {
-            return Err(
-                "with `supervised` grids, sup_batch must be positive and lambda_sup ≥ 0".into(),
-            );
+            return Err(ConfigError::Invalid(
+                "with `supervised` grids, sup_batch must be positive and lambda_sup ≥ 0",
+            ));
         }
-        self.arch((0.0, 1.0)).validate()
+        Ok(self.arch((0.0, 1.0)).validate()?)
     }
 
     pub fn arch(&self, beta_range: (f64, f64)) -> ValueArch {

@@ -10,7 +10,7 @@ use crate::reach::learned::AssetError;
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
     #[error("invalid training config: {0}")]
-    Config(String),
+    Config(#[from] super::ConfigError),
     #[error("{what} {}: {source}", path.display())]
     Io {
         what: &'static str,

@@ -8,7 +8,7 @@ mod export;
 pub mod losses;
 pub mod supervised;
 
-pub use config::TrainConfig;
+pub use config::{ConfigError, TrainConfig};
 pub use error::TrainError;
 pub use export::{Exported, export_run};
 pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
@@ -172,7 +172,7 @@ fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
 impl Trainer {
     /// A fresh run writing into `out`.
     pub fn new(cfg: TrainConfig, config_text: &str, out: &Path, lib: Library) -> Result<Self> {
-        cfg.validate().map_err(TrainError::Config)?;
+        cfg.validate()?;
         std::fs::create_dir_all(out).map_err(TrainError::io("creating", out))?;
         atomic_write(&out.join("config.toml"), config_text.as_bytes())?;
         let device = base_device().autodiff();
