@@ -4,15 +4,15 @@
 
 pub mod calibration;
 mod closed_loop;
-mod io_lin;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
 pub mod osp;
 pub mod switching;
 
+/// π0 is defined with the gaits (`gait::IoLin`); re-exported here beside the controllers.
+pub use crate::gait::{Clf, IoGains, IoLin, OuterLaw};
 pub use calibration::Calibration;
 pub use closed_loop::{Strike, advance, command, step_hold};
-pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
 pub use osp::{Osp, OspConfig, OspDecision, SharedValue};
@@ -79,6 +79,16 @@ pub trait Controller {
         false
     }
     fn name(&self) -> &'static str;
+}
+
+impl Controller for IoLin {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.torque(&obs.x)
+    }
+
+    fn name(&self) -> &'static str {
+        "io"
+    }
 }
 
 /// A constant torque (or none).

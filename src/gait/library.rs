@@ -4,8 +4,8 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::IoGains;
 use super::VirtualConstraint;
-use crate::control::IoGains;
 use crate::walker::{Params, SimConfig, State};
 
 /// Schema version written and accepted.

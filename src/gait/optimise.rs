@@ -20,7 +20,7 @@ use argmin::solver::neldermead::NelderMead;
 use super::VirtualConstraint;
 use super::library::{GAITS_SCHEMA, GaitFile, GaitRecord, Provenance};
 use super::orbit::{PeriodicOrbit, solve_periodic_orbit, spectral_radius};
-use crate::control::{IoGains, IoLin};
+use super::{IoGains, IoLin};
 use crate::walker::{Params, SimConfig};
 
 /// Why a gait or the library could not be optimised.

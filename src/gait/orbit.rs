@@ -8,7 +8,7 @@
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use thiserror::Error;
 
-use crate::control::{IoGains, IoLin};
+use super::{IoGains, IoLin};
 use crate::gait::VirtualConstraint;
 use crate::walker::{Fall, Params, SimConfig, State, flow};
 

@@ -1,11 +1,12 @@
 //! π0: input-output linearisation of the virtual constraint with the closed-form min-norm
 //! rapidly-exponentially-stabilising CLF (or a plain PD law), saturated at the torque bound.
+//! It lives with the gaits because a gait is defined by its orbit under π0; `control` only
+//! implements `Controller` for it.
 
 use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
 
-use super::{Controller, Observation};
-use crate::gait::VirtualConstraint;
+use super::VirtualConstraint;
 use crate::walker::{Params, State};
 
 /// Which outer law produces the virtual input `μ = ddy`.
@@ -123,15 +124,5 @@ impl IoLin {
         } else {
             0.0
         }
-    }
-}
-
-impl Controller for IoLin {
-    fn control(&mut self, obs: &Observation) -> f64 {
-        self.torque(&obs.x)
-    }
-
-    fn name(&self) -> &'static str {
-        "io"
     }
 }
