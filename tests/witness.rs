@@ -2,6 +2,8 @@
 //! shooting law follows the plans it finds into the target, stays out of the way where the
 //! value says "outside", and `gaitreach audit` reports counts that match its rows.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::process::Command;
 use std::sync::Arc;
 

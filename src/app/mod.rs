@@ -30,7 +30,7 @@ pub use scenario::Scenario;
 pub use synthetic::SyntheticValue;
 
 /// The gait the app starts on (the paper's evaluation gait).
-pub const START_BETA: f64 = 0.13;
+pub const START_BETA: f64 = crate::paper::BETA;
 
 /// What the app starts with: the wiring the lead fills in.
 #[derive(Clone)]
@@ -106,13 +106,6 @@ impl GaitreachApp {
     /// The live state once loaded.
     pub fn live(&self) -> Option<&Live> {
         match &self.stage {
-            Stage::Ready(l) => Some(l),
-            _ => None,
-        }
-    }
-
-    pub fn live_mut(&mut self) -> Option<&mut Live> {
-        match &mut self.stage {
             Stage::Ready(l) => Some(l),
             _ => None,
         }

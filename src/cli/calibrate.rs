@@ -45,7 +45,7 @@ pub struct Args {
     #[arg(long)]
     samples: Option<usize>,
     /// OSP control period (s).
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = OspConfig::default().period_s)]
     period: f64,
     /// OSP's shooting law: plans tried per replanning (0: the paper's one-step rule alone).
     #[arg(long, default_value_t = OspConfig::default().shooting)]

@@ -1,16 +1,19 @@
 //! Controllers and the closed loop: one [`Controller`] trait that the simulator, the app
-//! and the evaluation all drive, and [`rollout`], the closed-loop run with pushes.
+//! and the evaluation all drive, the one closed-loop step ([`step_hold`]) and [`rollout`],
+//! the closed-loop run with pushes.
 
 pub mod calibration;
-mod io_lin;
+mod closed_loop;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
 pub mod osp;
 pub mod shooting;
 pub mod switching;
 
+/// π0 is defined with the gaits (`gait::IoLin`); re-exported here beside the controllers.
+pub use crate::gait::{Clf, IoGains, IoLin, OuterLaw};
 pub use calibration::Calibration;
-pub use io_lin::{Clf, IoGains, IoLin, OuterLaw};
+pub use closed_loop::{Strike, advance, command, step_hold};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
 pub use osp::{Osp, OspConfig, OspDecision, SharedValue};
@@ -79,6 +82,16 @@ pub trait Controller {
     fn name(&self) -> &'static str;
 }
 
+impl Controller for IoLin {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.torque(&obs.x)
+    }
+
+    fn name(&self) -> &'static str {
+        "io"
+    }
+}
+
 /// A constant torque (or none).
 #[derive(Clone, Copy, Debug)]
 pub struct ConstantTorque(pub f64);
@@ -138,8 +151,7 @@ pub fn rollout<C: Controller + ?Sized>(
     let hold = sim.cfg.hold_s;
     let t_end = sim.t + opts.duration_s;
     while sim.fall.is_none() && sim.t < t_end - 1e-12 {
-        let obs = Observation::of(sim);
-        let u = ctrl.control(&obs);
+        let u = command(sim, ctrl);
         if opts.record {
             out.times.push(sim.t);
             out.states.push(sim.x.into());
@@ -158,9 +170,9 @@ pub fn rollout<C: Controller + ?Sized>(
                 remaining
             };
             let t0 = sim.t;
-            for ev in sim.advance(u, dt) {
-                out.impacts.push(ev);
-                ctrl.on_impact(&State::from(ev.post), sim.steps);
+            for s in advance(sim, u, dt) {
+                out.impacts.push(s.event);
+                s.notify(ctrl);
             }
             remaining -= sim.t - t0;
             if sim.t - t0 < dt - 1e-15 {

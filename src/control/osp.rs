@@ -91,7 +91,7 @@ fn default_shooting_segment_s() -> f64 {
 impl Default for OspConfig {
     fn default() -> Self {
         Self {
-            period_s: 0.005,
+            period_s: crate::paper::OSP_PERIOD_S,
             n_controls: 17,
             ttr_tol_s: 1e-4,
             lookahead: 0,

@@ -512,6 +512,7 @@ fn refine(start: &[f64], budget: usize, mut f: impl FnMut(&[f64]) -> (f64, bool)
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
     use crate::gait::Library;
