@@ -245,8 +245,14 @@ pub fn osp_choose(
         return None;
     }
     let values = vf.values(&queries);
+    pick(alive.iter().copied().zip(values), u_tie)
+}
+
+/// The `(torque, objective)` of smallest objective (non-finite counts as `+∞`), ties within
+/// 1e-9 to the torque nearest `u_tie`; `None` for no candidates.
+fn pick(candidates: impl IntoIterator<Item = (f64, f64)>, u_tie: f64) -> Option<(f64, f64)> {
     let mut best: Option<(f64, f64)> = None;
-    for (&u, &v) in alive.iter().zip(&values) {
+    for (u, v) in candidates {
         let v = if v.is_finite() { v } else { f64::INFINITY };
         best = match best {
             None => Some((u, v)),
@@ -335,26 +341,13 @@ pub fn lookahead_choose(
             score[*k] = *v;
         }
     }
-    let mut best: Option<(f64, f64)> = None;
-    for (k, &u) in controls.iter().enumerate() {
-        if !alive[k] {
-            continue;
-        }
-        let v = score[k];
-        best = match best {
-            None => Some((u, v)),
-            Some((bu, bv)) => {
-                if v < bv - 1e-9
-                    || ((v - bv).abs() <= 1e-9 && (u - u_tie).abs() < (bu - u_tie).abs())
-                {
-                    Some((u, v))
-                } else {
-                    Some((bu, bv))
-                }
-            }
-        };
-    }
-    best
+    let candidates = controls
+        .iter()
+        .zip(&score)
+        .zip(&alive)
+        .filter(|(_, alive)| **alive)
+        .map(|((&u, &v), _)| (u, v));
+    pick(candidates, u_tie)
 }
 
 /// OSP on one gait (which [`super::GaitSwitching`] may change between decisions).
