@@ -2,7 +2,7 @@
 //! subsample of the test grid, compared with `tests/data/outcomes_200.json`.
 //!
 //! The states are every `n / 200`-th state of `Grid::new(GridSpec::paper(), ..).states`
-//! (index `k * n / 200`, `k = 0..200`); the two switching controllers run on every second
+//! (index `k * n / 200`, `k = 0..200`); the switching controllers run on every second
 //! of those (see [`CONTROLLERS`]). Each controller is built exactly as
 //! `gaitreach eval` builds it on the embedded assets (gait library, learned value,
 //! calibration) and judged with [`evaluate_state`] under [`SuccessSpec::paper`]. Compared
@@ -34,13 +34,16 @@ use serde::{Deserialize, Serialize};
 /// States of the subsample.
 const STATES: usize = 200;
 /// Evaluated controllers (those of `gaitreach eval` on the embedded assets) and the stride
-/// each runs with over the 200 states: the two switching controllers (≈ 0.25 s a state in
+/// each runs with over the 200 states: the switching controllers (≈ 0.25 s a state in
 /// release) run on every second state, to keep the whole test near 40 s on two cores.
-const CONTROLLERS: [(&str, usize); 4] = [
+const CONTROLLERS: [(&str, usize); 7] = [
     ("io", 1),
     ("nmpc", 1),
     ("osp-paper", 1),
+    ("osp", 1),
     ("osp-switch-paper", 2),
+    ("osp-switch", 2),
+    ("osp-switch-nearest", 2),
 ];
 
 /// One state's outcome, as stored.
