@@ -151,13 +151,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         shooting_first: a.osp_shooting_first,
         ..OspConfig::default()
     };
-    osp_cfg.validate().map_err(super::usage)?;
+    osp_cfg
+        .validate()
+        .map_err(|e| super::usage(e.to_string()))?;
     let cfg = SearchConfig {
         segment_s: a.segment,
         budget: a.budget,
         ..SearchConfig::default()
     };
-    cfg.validate().map_err(super::usage)?;
+    cfg.validate().map_err(|e| super::usage(e.to_string()))?;
     let goal = if a.success {
         Goal::Success(SuccessSpec {
             beta: a.beta,

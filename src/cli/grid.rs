@@ -179,7 +179,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         remap,
     )?
     .with_segments(a.segments)
-    .map_err(super::usage)?;
+    .map_err(|e| super::usage(e.to_string()))?;
     eprintln!(
         "grid {:?} ({} nodes), β {}, T {} s, Δ {} s, RK4 step {} s, remap {}, {} threads",
         shape,

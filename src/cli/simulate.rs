@@ -145,7 +145,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 shooting: a.shooting,
                 ..Default::default()
             };
-            osp_cfg.validate().map_err(super::usage)?;
+            osp_cfg
+                .validate()
+                .map_err(|e| super::usage(e.to_string()))?;
             let osp = Osp::new(vf.clone(), targets, a.beta, osp_cfg)
                 .map_err(|e| super::usage(e.to_string()))?;
             if a.controller == ControllerKind::Osp {

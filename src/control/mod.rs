@@ -16,7 +16,7 @@ pub use calibration::Calibration;
 pub use closed_loop::{Strike, advance, command, step_hold};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
-pub use osp::{Osp, OspConfig, OspDecision, SharedValue};
+pub use osp::{Osp, OspConfig, OspConfigError, OspDecision, SharedValue};
 pub use switching::{
     Desired, GaitSwitching, Selection, SwitchEvent, SwitchPolicy, feasible_gaits, select_gait,
     select_gait_with,

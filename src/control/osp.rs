@@ -114,54 +114,56 @@ impl OspConfig {
         }
     }
 
-    /// Checks the settings; the message names the bad one.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.period_s.is_finite() && self.period_s > 0.0 && self.period_s <= 0.05) {
-            return Err(format!(
-                "OSP period must lie in (0, 0.05] s, got {}",
-                self.period_s
-            ));
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), OspConfigError> {
+        let within = |v: f64, lo: f64, hi: f64| v.is_finite() && v > lo && v <= hi;
+        if !within(self.period_s, 0.0, 0.05) {
+            return Err(OspConfigError::Period(self.period_s));
         }
-        if self.n_controls < 2 || self.n_controls > 1001 {
-            return Err(format!(
-                "OSP needs 2 to 1001 torques, got {}",
-                self.n_controls
-            ));
+        if !(2..=1001).contains(&self.n_controls) {
+            return Err(OspConfigError::Torques(self.n_controls));
         }
         if self.lookahead > 4 {
-            return Err(format!(
-                "lookahead of {} segments means 3^{} sequences per torque; use 0 to 4",
-                self.lookahead, self.lookahead
-            ));
+            return Err(OspConfigError::Lookahead(self.lookahead));
+        }
+        if self.lookahead > 0 && !within(self.lookahead_segment_s, 0.0, 0.2) {
+            return Err(OspConfigError::LookaheadSegment(self.lookahead_segment_s));
         }
         if self.shooting > 10_000 || self.shooting_first > 10_000 {
-            return Err("shooting tries at most 10000 plans per replanning".into());
-        }
-        if self.shooting > 0
-            && !(self.shooting_period_s.is_finite()
-                && self.shooting_period_s > 0.0
-                && self.shooting_period_s <= 0.5
-                && self.shooting_segment_s.is_finite()
-                && self.shooting_segment_s >= 1e-3
-                && self.shooting_segment_s <= 0.5)
-        {
-            return Err(format!(
-                "shooting period must lie in (0, 0.5] s and its segments in [0.001, 0.5] s, got {} and {}",
-                self.shooting_period_s, self.shooting_segment_s
+            return Err(OspConfigError::ShootingPlans(
+                self.shooting.max(self.shooting_first),
             ));
         }
-        if self.lookahead > 0
-            && !(self.lookahead_segment_s.is_finite()
-                && self.lookahead_segment_s > 0.0
-                && self.lookahead_segment_s <= 0.2)
+        if self.shooting > 0
+            && !(within(self.shooting_period_s, 0.0, 0.5)
+                && within(self.shooting_segment_s, 1e-3 - 1e-12, 0.5))
         {
-            return Err(format!(
-                "lookahead segments must last (0, 0.2] s, got {}",
-                self.lookahead_segment_s
+            return Err(OspConfigError::Shooting(
+                self.shooting_period_s,
+                self.shooting_segment_s,
             ));
         }
         Ok(())
     }
+}
+
+/// A setting of [`OspConfig`] out of range.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum OspConfigError {
+    #[error("the OSP period must lie in (0, 0.05] s, got {0}")]
+    Period(f64),
+    #[error("OSP needs 2 to 1001 torques, got {0}")]
+    Torques(usize),
+    #[error("a lookahead of {0} segments means 3^{0} sequences per torque; use 0 to 4")]
+    Lookahead(usize),
+    #[error("lookahead segments must last (0, 0.2] s, got {0}")]
+    LookaheadSegment(f64),
+    #[error("the shooting law tries at most 10000 plans per replanning, got {0}")]
+    ShootingPlans(usize),
+    #[error(
+        "the shooting period must lie in (0, 0.5] s and its segments in [0.001, 0.5] s, got {0} and {1}"
+    )]
+    Shooting(f64, f64),
 }
 
 /// What the controller decided at its last control instant.

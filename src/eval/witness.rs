@@ -78,31 +78,40 @@ impl Default for SearchConfig {
 }
 
 impl SearchConfig {
-    /// Checks the settings; the message says which one is wrong.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.segment_s.is_finite() && self.segment_s >= 1e-3 && self.segment_s <= 1.0) {
-            return Err(format!(
-                "segment must be in [0.001, 1] s, got {}",
-                self.segment_s
-            ));
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SearchConfigError> {
+        if !(self.segment_s.is_finite() && (1e-3..=1.0).contains(&self.segment_s)) {
+            return Err(SearchConfigError::Segment(self.segment_s));
         }
         if !(self.span_s.is_finite() && self.span_s > 0.0 && self.span_s <= 10.0) {
-            return Err(format!("span must be in (0, 10] s, got {}", self.span_s));
+            return Err(SearchConfigError::Span(self.span_s));
         }
         if self.budget == 0 {
-            return Err("the rollout budget must be at least 1".into());
+            return Err(SearchConfigError::Budget);
         }
         if self.population < 2 || self.elites == 0 || self.elites >= self.population {
-            return Err(format!(
-                "CEM needs population >= 2 and 1 <= elites < population (got {} and {})",
-                self.population, self.elites
-            ));
+            return Err(SearchConfigError::Cem(self.population, self.elites));
         }
         if !(0.0..1.0).contains(&self.refine_share) {
-            return Err("refine share must be in [0, 1)".into());
+            return Err(SearchConfigError::RefineShare(self.refine_share));
         }
         Ok(())
     }
+}
+
+/// A setting of [`SearchConfig`] out of range.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SearchConfigError {
+    #[error("the torque segment must last [0.001, 1] s, got {0}")]
+    Segment(f64),
+    #[error("the plan must span (0, 10] s, got {0}")]
+    Span(f64),
+    #[error("the rollout budget must be at least 1")]
+    Budget,
+    #[error("CEM needs population >= 2 and 1 <= elites < population, got {0} and {1}")]
+    Cem(usize, usize),
+    #[error("the refinement share must lie in [0, 1), got {0}")]
+    RefineShare(f64),
 }
 
 /// The system a search runs on.

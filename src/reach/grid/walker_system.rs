@@ -70,7 +70,7 @@ impl WalkerSystem {
 
     /// Lets the control switch `segments - 1` times inside each DP step: the actions become
     /// all `m^segments` control sequences (memory and setup grow by the same factor).
-    pub fn with_segments(mut self, segments: usize) -> Result<Self, String> {
+    pub fn with_segments(mut self, segments: usize) -> Result<Self, super::GridError> {
         let m = self.controls.len().max(1);
         let actions = (0..segments).try_fold(1usize, |a, _| a.checked_mul(m));
         match actions {
@@ -78,10 +78,10 @@ impl WalkerSystem {
                 self.segments = segments;
                 Ok(self)
             }
-            _ => Err(format!(
+            _ => Err(super::GridError::Invalid(format!(
                 "{segments} control segments per step give {m}^{segments} actions; use 1 to {} segments",
                 (729f64.ln() / (m as f64).ln()).floor()
-            )),
+            ))),
         }
     }
 
