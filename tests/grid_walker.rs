@@ -107,7 +107,9 @@ fn control_switching_inside_a_step_only_grows_the_brt() {
             &fam,
             0.13,
             WalkerSystem::bang_zero_bang(&params),
-            2e-3,
+            // 2.5 ms divides both 50 ms and 25 ms: the held sequences integrate exactly
+            // as the one-segment controls do.
+            2.5e-3,
             Remap::Characteristic,
         )
         .unwrap()
