@@ -91,44 +91,21 @@ fn main() {
 /// Closed-loop cost of OSP per hold (1 ms) over T = 0.5 s from test-grid states inside
 /// BRT(0.13), the shooting law against the one-step rule, in the same run.
 fn shooting_cost(lib: &Library, vf: &SharedValue, targets: &Arc<TargetFamily>) {
-    use gaitreach::control::Observation;
+    use gaitreach::control::osp::closed_loop_probe;
     use gaitreach::eval::{Grid, GridSpec};
-    use gaitreach::walker::{Sim, State};
-    let params = lib.params();
-    let grid = Grid::new(GridSpec::paper(), &params);
-    let horizon = vf.horizon();
-    let inside: Vec<[f64; 4]> = grid
-        .states
-        .iter()
-        .filter(|x| vf.value(horizon, x, 0.13) <= 0.0)
-        .copied()
-        .collect();
+    let inside = Grid::new(GridSpec::paper(), &lib.params()).inside(vf.as_ref(), 0.13, usize::MAX);
+    let clock = Instant::now();
     for (name, cfg) in [
         ("one-step rule", OspConfig::paper()),
         ("shooting law", OspConfig::default()),
     ] {
-        let mut calls: Vec<f64> = Vec::new();
-        for x in &inside {
-            let mut osp = Osp::new(vf.clone(), targets.clone(), 0.13, cfg).expect("gait");
-            let mut sim = Sim::new(params, lib.sim_config(), State::from(*x));
-            while sim.fall.is_none() && sim.t < horizon {
-                let t0 = Instant::now();
-                let u = osp.control(&Observation::of(&sim));
-                calls.push(t0.elapsed().as_secs_f64() * 1e3);
-                for ev in sim.advance(u, sim.cfg.hold_s) {
-                    osp.on_impact(&State::from(ev.post), sim.steps);
-                }
-            }
-        }
-        let total: f64 = calls.iter().sum();
-        calls.sort_by(f64::total_cmp);
-        let q = |p: f64| calls[((calls.len() as f64 * p) as usize).min(calls.len() - 1)];
+        let make = || Osp::new(vf.clone(), targets.clone(), 0.13, cfg).ok();
+        let st = closed_loop_probe(make, &inside, vf.horizon(), || {
+            clock.elapsed().as_secs_f64() * 1e3
+        });
         println!(
-            "OSP {name}, closed loop from {} inside states: {:.4} ms per 1 ms hold (mean), p99 {:.3} ms, max {:.2} ms per call",
-            inside.len(),
-            total / calls.len() as f64,
-            q(0.99),
-            calls[calls.len() - 1]
+            "OSP {name}, closed loop from {} inside states: {:.4} ms per 1 ms hold (mean of {} calls), p99 {:.3} ms, max {:.2} ms per call",
+            st.states, st.mean_ms, st.calls, st.p99_ms, st.max_ms
         );
     }
 }

@@ -94,3 +94,44 @@ pub fn osp_latency(n: u32) -> String {
     };
     run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
 }
+
+/// Browser measurement of OSP's closed-loop cost (the shooting law, the default) from the
+/// first `n` test-grid states inside BRT(0.13), the same probe as `cargo bench --bench osp`;
+/// called by the end-to-end test as `window.wasmBindings.shooting_latency(n)`; returns JSON
+/// `{states, calls, mean_ms, p99_ms, max_ms}` or `{error}`.
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn shooting_latency(n: u32) -> String {
+    use gaitreach::control::osp::closed_loop_probe;
+    use gaitreach::control::{Osp, OspConfig, SharedValue};
+    use gaitreach::eval::{Grid, GridSpec};
+    use gaitreach::gait::Library;
+    use gaitreach::reach::TargetFamily;
+    use gaitreach::reach::learned::LearnedValue;
+    use std::sync::Arc;
+    let run = || -> Result<String, String> {
+        let lib = Library::embedded().map_err(|e| e.to_string())?;
+        let vf: SharedValue = Arc::new(LearnedValue::embedded().map_err(|e| e.to_string())?);
+        let states = Grid::new(GridSpec::paper(), &lib.params()).inside(
+            vf.as_ref(),
+            gaitreach::paper::BETA,
+            n as usize,
+        );
+        let targets = Arc::new(TargetFamily::new(lib));
+        let perf = web_sys::window()
+            .and_then(|w| w.performance())
+            .ok_or("no window.performance")?;
+        let make = || {
+            Osp::new(
+                vf.clone(),
+                targets.clone(),
+                gaitreach::paper::BETA,
+                OspConfig::default(),
+            )
+            .ok()
+        };
+        let st = closed_loop_probe(make, &states, vf.horizon(), || perf.now());
+        serde_json::to_string(&st).map_err(|e| e.to_string())
+    };
+    run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
+}

@@ -164,6 +164,12 @@ try {
       figures.osp_step_ms_mean_wasm = lat.mean_ms != null ? +lat.mean_ms.toFixed(4) : null;
       figures.osp_step_ms_median_wasm = lat.median_ms ?? null;
       figures.osp_step_ms_p95_wasm = lat.p95_ms ?? null;
+      const shot = await page.evaluate(() => JSON.parse(window.wasmBindings.shooting_latency(40)));
+      check(!shot.error && shot.states === 40 && shot.calls > 0 && shot.mean_ms >= 0,
+        `shooting law closed loop ran in wasm (${shot.error ?? `mean ${shot.mean_ms?.toFixed(4)} ms per hold, max ${shot.max_ms?.toFixed(1)} ms`})`);
+      figures.shooting_ms_per_hold_mean_wasm = shot.mean_ms != null ? +shot.mean_ms.toFixed(4) : null;
+      figures.shooting_ms_p99_wasm = shot.p99_ms ?? null;
+      figures.shooting_ms_max_wasm = shot.max_ms ?? null;
       await page.keyboard.press('Space');
       await page.waitForTimeout(500);
       const resumed = await status(page);

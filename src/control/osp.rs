@@ -785,3 +785,58 @@ pub fn latency_probe(osp: &mut Osp, n: usize, mut now_ms: impl FnMut() -> f64) -
         mean_ms,
     }
 }
+
+/// Closed-loop cost of OSP (ms per call), over every hold of runs of `horizon_s` from each
+/// state, with `now_ms` as the clock (the native bench and the page's `shooting_latency`
+/// export use it, so the two figures are comparable).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ClosedLoopStats {
+    pub states: usize,
+    pub calls: usize,
+    /// Mean per call, i.e. per hold of the simulator.
+    pub mean_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+}
+
+/// Runs `make()` (a fresh controller per state) in closed loop from every state for
+/// `horizon_s` (or until a fall) and times each control call.
+pub fn closed_loop_probe(
+    make: impl Fn() -> Option<Osp>,
+    states: &[[f64; 4]],
+    horizon_s: f64,
+    mut now_ms: impl FnMut() -> f64,
+) -> ClosedLoopStats {
+    let mut calls: Vec<f64> = Vec::new();
+    for x in states {
+        let Some(mut osp) = make() else {
+            continue;
+        };
+        let mut sim = crate::walker::Sim::new(osp.params, osp.sim, State::from(*x));
+        while sim.fall.is_none() && sim.t < horizon_s {
+            let obs = Observation::of(&sim);
+            let t0 = now_ms();
+            let u = osp.control(&obs);
+            calls.push(now_ms() - t0);
+            let before = sim.steps;
+            for (i, ev) in sim.advance(u, sim.cfg.hold_s).iter().enumerate() {
+                osp.on_impact(&State::from(ev.post), before + i + 1);
+            }
+        }
+    }
+    let mean_ms = calls.iter().sum::<f64>() / calls.len().max(1) as f64;
+    calls.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        calls
+            .get(((calls.len() as f64 * q) as usize).min(calls.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    ClosedLoopStats {
+        states: states.len(),
+        calls: calls.len(),
+        mean_ms,
+        p99_ms: at(0.99),
+        max_ms: calls.last().copied().unwrap_or(f64::NAN),
+    }
+}

@@ -92,6 +92,22 @@ impl Grid {
         (linspace(self.spec.q1, i1), linspace(self.spec.q2, i2))
     }
 
+    /// The first `n` states that `vf` calls inside BRT(β) at its horizon (`V(T) ≤ 0`).
+    pub fn inside(
+        &self,
+        vf: &dyn crate::reach::ValueFunction,
+        beta: f64,
+        n: usize,
+    ) -> Vec<[f64; 4]> {
+        let horizon = vf.horizon();
+        self.states
+            .iter()
+            .filter(|x| vf.value(horizon, x, beta) <= 0.0)
+            .take(n)
+            .copied()
+            .collect()
+    }
+
     /// Whether the (q1, q2) point of a cell survived the filter.
     pub fn cell_valid(&self, params: &Params, i1: usize, i2: usize) -> bool {
         let (q1, q2) = self.cell_q(i1, i2);
