@@ -769,21 +769,29 @@ pub fn latency_probe(osp: &mut Osp, n: usize, mut now_ms: impl FnMut() -> f64) -
         times.push(now_ms() - t0);
         optimised += usize::from(!d.handed_to_pi0);
     }
-    let mean_ms = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    let decisions = times.len();
+    let (mean_ms, q) = summarise(&mut times);
+    LatencyStats {
+        decisions,
+        optimised,
+        median_ms: q(0.5),
+        p95_ms: q(0.95),
+        mean_ms,
+    }
+}
+
+/// Sorts `times` and returns their mean and a quantile function over them (NaN if empty).
+fn summarise(times: &mut [f64]) -> (f64, impl Fn(f64) -> f64 + '_) {
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
     times.sort_by(f64::total_cmp);
-    let pick = |q: f64| {
+    let times: &[f64] = times;
+    let q = move |p: f64| {
         times
-            .get(((times.len() as f64 * q) as usize).min(times.len().saturating_sub(1)))
+            .get(((times.len() as f64 * p) as usize).min(times.len().saturating_sub(1)))
             .copied()
             .unwrap_or(f64::NAN)
     };
-    LatencyStats {
-        decisions: times.len(),
-        optimised,
-        median_ms: pick(0.5),
-        p95_ms: pick(0.95),
-        mean_ms,
-    }
+    (mean, q)
 }
 
 /// Closed-loop cost of OSP (ms per call), over every hold of runs of `horizon_s` from each
@@ -824,19 +832,13 @@ pub fn closed_loop_probe(
             }
         }
     }
-    let mean_ms = calls.iter().sum::<f64>() / calls.len().max(1) as f64;
-    calls.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        calls
-            .get(((calls.len() as f64 * q) as usize).min(calls.len().saturating_sub(1)))
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
+    let n = calls.len();
+    let (mean_ms, q) = summarise(&mut calls);
     ClosedLoopStats {
         states: states.len(),
-        calls: calls.len(),
+        calls: n,
         mean_ms,
-        p99_ms: at(0.99),
-        max_ms: calls.last().copied().unwrap_or(f64::NAN),
+        p99_ms: q(0.99),
+        max_ms: q(1.0),
     }
 }
