@@ -200,6 +200,10 @@ fn audit_counts_match_its_rows_and_reuse_reproduces_them() {
     );
     for r in rows {
         assert!(r["rollouts"].as_u64().unwrap() <= 60);
+        // A witness carries its plan, one value per 25 ms segment over T = 0.5 s.
+        if r["witness"] == true && r["witness_time"].as_f64().unwrap() > 0.0 {
+            assert_eq!(r["plan"].as_array().unwrap().len(), 20);
+        }
         // A witness found at t = 0 means the state starts in L.
         assert_eq!(r["value_inside"], r["value_t"].as_f64().unwrap() <= 0.0);
     }

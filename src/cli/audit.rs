@@ -305,6 +305,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             witness_cost: w.cost,
             rollouts: w.rollouts,
             parameterisation: w.parameterisation,
+            plan: if w.found {
+                w.sequence.clone()
+            } else {
+                Vec::new()
+            },
             value_t: *v,
             value_inside: *v <= 0.0,
             value_inside_delta: *v <= delta,
@@ -426,7 +431,7 @@ fn read_reuse(
             time: row.witness_time,
             cost: row.witness_cost.unwrap_or(f64::INFINITY),
             parameterisation: row.parameterisation,
-            sequence: Vec::new(),
+            sequence: row.plan,
             rollouts: row.rollouts,
         });
     }
@@ -441,4 +446,6 @@ struct ReusedRow {
     witness_cost: Option<f64>,
     rollouts: usize,
     parameterisation: Parameterisation,
+    #[serde(default)]
+    plan: Vec<f64>,
 }

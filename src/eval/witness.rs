@@ -404,6 +404,11 @@ pub struct AuditedState {
     pub witness_cost: f64,
     pub rollouts: usize,
     pub parameterisation: Parameterisation,
+    /// The witness's plan (segment values, one per `search.segment_s`, in
+    /// `parameterisation`): replaying it through the simulator reproduces the trajectory.
+    /// Empty when no witness was found or the row was reused from an older file.
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub plan: Vec<f64>,
     /// `V(T, x; β)` of the audited value function.
     pub value_t: f64,
     /// `V(T) ≤ 0`.
