@@ -282,3 +282,29 @@ fn soak_of_random_actions_keeps_the_shown_state_finite() {
         "the soak exercised falls ({falls}) and resets ({resets})"
     );
 }
+
+#[test]
+fn a_bad_weights_file_is_named_once_and_fall_reasons_read_as_words() {
+    let lib = Library::embedded().unwrap();
+    let loader = gaitreach::app::wiring::weight_loader();
+    let err =
+        match gaitreach::app::assets::load_weights(Some(&loader), "random.bin", &[7u8; 4096], &lib)
+        {
+            Ok(_) => panic!("random bytes loaded as weights"),
+            Err(e) => e,
+        };
+    assert_eq!(err.matches("random.bin").count(), 1, "{err}");
+    for f in [
+        gaitreach::walker::Fall::NonFinite,
+        gaitreach::walker::Fall::HipTooLow,
+        gaitreach::walker::Fall::SwingFootBelowGround,
+        gaitreach::walker::Fall::StepTooLong,
+        gaitreach::walker::Fall::StateOutOfBounds,
+    ] {
+        assert!(
+            !f.describe().contains('_') && f.describe().contains(' '),
+            "{}",
+            f.describe()
+        );
+    }
+}

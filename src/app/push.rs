@@ -155,12 +155,16 @@ impl PushTool {
             p[0], p[1], preview.ddq[0], preview.ddq[1]
         );
         match preview.value_at_desired {
+            // What the preview can claim: certified (inside the calibrated set) or not; an
+            // uncertified push may still be recovered, the BRT being an inner estimate.
             Some((v, d)) => text.push_str(&format!(
                 "\nV(T, x+; β*) = {v:+.3} ({})",
                 if v <= d {
-                    "inside the BRT"
+                    "certified: inside the calibrated BRT"
+                } else if v <= 0.0 {
+                    "inside the BRT, not certified"
                 } else {
-                    "outside the BRT"
+                    "not certified: outside the BRT"
                 }
             )),
             None => text.push_str("\nno value function: no preview"),

@@ -212,7 +212,7 @@ fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness) {
         painter.text(
             rect.center_top() + Vec2::new(0.0, 70.0),
             egui::Align2::CENTER_TOP,
-            format!("FELL ({f}) — press R or Reset"),
+            format!("FELL: {} — press R or Reset", f.describe()),
             egui::FontId::proportional(22.0),
             Color32::from_rgb(240, 90, 80),
         );

@@ -42,8 +42,9 @@ pub fn weight_loader() -> WeightLoader {
                     .to_string(),
             );
         }
+        // `load_weights` names the file in its messages; the loader gives the reason only.
         let lv = LearnedValue::from_bytes(crate::reach::learned::EMBEDDED_VALUE_JSON, bytes)
-            .map_err(|e| format!("{name}: {e}"))?;
+            .map_err(|e| e.to_string())?;
         let calib = Calibration::embedded()
             .unwrap_or_else(|_| Calibration::uncalibrated(crate::paper::HORIZON_S));
         Ok(with_calibration(name, lv, calib))

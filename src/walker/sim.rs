@@ -70,6 +70,19 @@ impl Fall {
     }
 }
 
+impl Fall {
+    /// What happened, for people (the app's overlay); [`Fall::name`] is the stable key.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Fall::NonFinite => "the simulation diverged",
+            Fall::HipTooLow => "the hip dropped too low",
+            Fall::SwingFootBelowGround => "the swing foot went into the ground",
+            Fall::StepTooLong => "a step took too long (the walker stalled)",
+            Fall::StateOutOfBounds => "the state left the simulated range",
+        }
+    }
+}
+
 impl std::fmt::Display for Fall {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
