@@ -16,10 +16,10 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 
-use super::shooting::{Parameterisation, PlanController, Start, reach_run};
+use super::shooting::{Parameterisation, PlanController, Start, gaussian, reach_run, seed_plans};
 use super::{Controller, IoGains, IoLin, Observation};
 use crate::gait::Library;
 use crate::reach::{TargetFamily, TargetIndex, ValueFunction, ValueQuery};
@@ -228,26 +228,46 @@ pub fn osp_choose(
     controls: &[f64],
     u_tie: f64,
 ) -> Option<(f64, f64)> {
-    let mut queries = Vec::with_capacity(controls.len());
-    let mut alive = Vec::with_capacity(controls.len());
-    for &u in controls {
-        let mut xp = *x;
-        let mut tis = t_in_step;
-        let out = flow(params, sim, &mut xp, &mut tis, u, period_s);
-        if out.fall.is_none() {
-            queries.push(ValueQuery {
-                t: ttr,
-                x: xp.into(),
-                beta,
-            });
-            alive.push(u);
-        }
-    }
-    if alive.is_empty() {
+    let predicted = predict(params, sim, x, t_in_step, controls, period_s);
+    if predicted.is_empty() {
         return None;
     }
+    let queries: Vec<ValueQuery> = predicted
+        .iter()
+        .map(|(xp, _, _)| ValueQuery {
+            t: ttr,
+            x: (*xp).into(),
+            beta,
+        })
+        .collect();
     let values = vf.values(&queries);
-    pick(alive.iter().copied().zip(values), u_tie)
+    pick(
+        predicted.iter().map(|(_, _, k)| controls[*k]).zip(values),
+        u_tie,
+    )
+}
+
+/// Each control held `dt` from `(x, t_in_step)` with the simulator's flow: the survivors'
+/// `(state, time into the step, control index)`, in control order.
+fn predict(
+    params: &Params,
+    sim: &SimConfig,
+    x: &State,
+    t_in_step: f64,
+    controls: &[f64],
+    dt: f64,
+) -> Vec<(State, f64, usize)> {
+    controls
+        .iter()
+        .enumerate()
+        .filter_map(|(k, &u)| {
+            let (mut xp, mut tis) = (*x, t_in_step);
+            flow(params, sim, &mut xp, &mut tis, u, dt)
+                .fall
+                .is_none()
+                .then_some((xp, tis, k))
+        })
+        .collect()
 }
 
 /// The `(torque, objective)` of smallest objective (non-finite counts as `+∞`), ties within
@@ -297,36 +317,23 @@ pub fn lookahead_choose(
     let tau = period_s + segments as f64 * segment_s;
     let t_leaf = (ttr - tau).max(0.0);
     // Breadth-first over the tree; `owner` is the candidate a node descends from.
-    let mut level: Vec<(State, f64, usize)> = Vec::with_capacity(controls.len());
-    let mut alive = vec![false; controls.len()];
-    for (k, &u) in controls.iter().enumerate() {
-        let mut xp = *x;
-        let mut tis = t_in_step;
-        if flow(params, sim, &mut xp, &mut tis, u, period_s)
-            .fall
-            .is_none()
-        {
-            level.push((xp, tis, k));
-            alive[k] = true;
-        }
-    }
+    let mut level = predict(params, sim, x, t_in_step, controls, period_s);
     if level.is_empty() {
         return None;
     }
+    let mut alive = vec![false; controls.len()];
+    for (_, _, k) in &level {
+        alive[*k] = true;
+    }
     for _ in 0..segments {
-        let mut next = Vec::with_capacity(level.len() * branch.len());
-        for (xs, tis, k) in &level {
-            for &u in &branch {
-                let (mut xp, mut t) = (*xs, *tis);
-                if flow(params, sim, &mut xp, &mut t, u, segment_s)
-                    .fall
-                    .is_none()
-                {
-                    next.push((xp, t, *k));
-                }
-            }
-        }
-        level = next;
+        level = level
+            .iter()
+            .flat_map(|(xs, tis, k)| {
+                predict(params, sim, xs, *tis, &branch, segment_s)
+                    .into_iter()
+                    .map(move |(xp, t, _)| (xp, t, *k))
+            })
+            .collect();
     }
     let queries: Vec<ValueQuery> = level
         .iter()
@@ -554,37 +561,21 @@ impl Osp {
             }
             consider(self, &mut best, p.par, seq, p.t0);
         }
-        if best.as_ref().is_none_or(|b| b.0 >= 0.0) {
-            consider(
-                self,
-                &mut best,
-                Parameterisation::Pi0Residual,
-                vec![0.0; dims],
-                obs.t,
-            );
-        }
-        if !had_plan {
-            // Without a plan to start from, the constant torques too (as the witness search).
-            let u_max = self.params.torque_limit_nm;
-            for u in [0.0, -u_max, u_max] {
-                if best.as_ref().is_some_and(|b| b.0 < 0.0) {
-                    break;
-                }
-                consider(
-                    self,
-                    &mut best,
-                    Parameterisation::OpenLoop,
-                    vec![u; dims],
-                    obs.t,
-                );
+        // Then π0, and without a plan to start from the constant torques too (the seeds of
+        // the witness search).
+        let u_max = self.params.torque_limit_nm;
+        let seeds = if had_plan { 1 } else { 4 };
+        for (par, seq) in seed_plans(dims, u_max).into_iter().take(seeds) {
+            if best.as_ref().is_some_and(|b| b.0 < 0.0) {
+                break;
             }
+            consider(self, &mut best, par, seq, obs.t);
         }
         let tries = if had_plan {
             self.cfg.shooting
         } else {
             self.cfg.shooting_first.max(self.cfg.shooting)
         };
-        let u_max = self.params.torque_limit_nm;
         for i in 0..tries {
             if best.as_ref().is_some_and(|b| b.0 < 0.0) {
                 break;
@@ -638,13 +629,17 @@ impl Osp {
             self.shot_checked = obs.t;
         }
         let following = self.plan.as_ref().is_some_and(|p| p.enters);
-        if due
-            && !following
-            && self.vf.value(self.vf.horizon(), &x, self.beta) > self.cfg.shooting_below
-        {
-            // Outside the value's claim: the one-step rule; try again next period.
-            self.plan = None;
-            return None;
+        let horizon = self.vf.horizon();
+        // V(T, x) once per replanning: the gate, then the decision record.
+        let mut value_at_horizon = None;
+        if due && !following {
+            let v = self.vf.value(horizon, &x, self.beta);
+            if v > self.cfg.shooting_below {
+                // Outside the value's claim: the one-step rule; try again next period.
+                self.plan = None;
+                return None;
+            }
+            value_at_horizon = Some(v);
         }
         if due {
             self.replan(obs);
@@ -664,11 +659,11 @@ impl Osp {
         .torque(obs.t, &obs.x);
         let cost = p.cost;
         if due || obs.t >= self.last.t + self.cfg.period_s - 1e-9 {
-            let horizon = self.vf.horizon();
             self.last = OspDecision {
                 t: obs.t,
                 beta: self.beta,
-                value_at_horizon: self.vf.value(horizon, &x, self.beta),
+                value_at_horizon: value_at_horizon
+                    .unwrap_or_else(|| self.vf.value(horizon, &x, self.beta)),
                 ttr: (1.0 + cost) * horizon,
                 target_value: self.index.value(&x),
                 handed_to_pi0: false,
@@ -679,13 +674,6 @@ impl Osp {
         self.held = None;
         Some(u)
     }
-}
-
-/// A standard normal draw (Box–Muller).
-fn gaussian(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(1e-300);
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 impl Controller for Osp {

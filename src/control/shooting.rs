@@ -6,6 +6,7 @@
 //! controller from a state and watches for the target `L(β)`, with the exact `l` (its
 //! [`TargetIndex`]) evaluated only where the 1-Lipschitz bound says it could matter.
 
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::{Controller, IoLin, Observation};
@@ -162,4 +163,22 @@ pub fn reach_run(
         }
     }
     (l.best, None)
+}
+
+/// The plans every search tries first, in this order: π0 itself (a zero residual), then the
+/// constant torques 0, `-u_max` and `u_max` held open-loop; `dims` segments each.
+pub fn seed_plans(dims: usize, u_max: f64) -> [(Parameterisation, Vec<f64>); 4] {
+    [
+        (Parameterisation::Pi0Residual, vec![0.0; dims]),
+        (Parameterisation::OpenLoop, vec![0.0; dims]),
+        (Parameterisation::OpenLoop, vec![-u_max; dims]),
+        (Parameterisation::OpenLoop, vec![u_max; dims]),
+    ]
+}
+
+/// A standard normal draw (Box–Muller), for the searches' plan perturbations.
+pub fn gaussian(rng: &mut impl Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }

@@ -21,14 +21,14 @@
 
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State as _};
 use argmin::solver::neldermead::NelderMead;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::success::{EntryPhase, SuccessSpec, evaluate_state};
 pub use crate::control::shooting::Parameterisation;
-use crate::control::shooting::{PlanController, RunningMin, Start};
+use crate::control::shooting::{PlanController, RunningMin, Start, gaussian, seed_plans};
 use crate::control::{Controller, IoGains, IoLin, Observation};
 use crate::gait::LibraryError;
 use crate::reach::{TargetFamily, TargetIndex};
@@ -125,6 +125,8 @@ pub struct Problem<'a> {
     pub goal: Goal,
     /// `l(·; β)`, indexed (exact, and fast far from the orbit).
     index: TargetIndex,
+    /// π0 of gait β (the residual plans' base).
+    pi0: IoLin,
 }
 
 impl<'a> Problem<'a> {
@@ -132,6 +134,7 @@ impl<'a> Problem<'a> {
     pub fn new(family: &'a TargetFamily, beta: f64, goal: Goal) -> Result<Self, LibraryError> {
         let lib = family.library();
         let index = TargetIndex::new(&family.at(beta)?, family.weights, family.radius);
+        let pi0 = IoLin::new(lib.params(), lib.gait(beta)?.vc, lib.gains());
         Ok(Self {
             params: lib.params(),
             cfg: lib.sim_config(),
@@ -140,6 +143,7 @@ impl<'a> Problem<'a> {
             beta,
             goal,
             index,
+            pi0,
         })
     }
 
@@ -172,7 +176,6 @@ pub struct Witness {
 /// One rollout: `(cost, time)`; cost ≤ 0 (reach) or < 0 (success) means the goal is met.
 fn rollout_cost(
     p: &Problem<'_>,
-    pi0: &IoLin,
     par: Parameterisation,
     seq: &[f64],
     segment_s: f64,
@@ -184,7 +187,7 @@ fn rollout_cost(
         segment_s,
         t0: 0.0,
         u_max: p.params.torque_limit_nm,
-        pi0,
+        pi0: &p.pi0,
     };
     match p.goal {
         Goal::Reach { horizon } => reach_run(p, &mut ctrl, x0, horizon),
@@ -259,17 +262,6 @@ pub fn search(p: &Problem<'_>, cfg: &SearchConfig, x0: &[f64; 4], seed: u64) -> 
         Goal::Success(_) => cfg.span_s,
     };
     let dims = ((span / cfg.segment_s).ceil() as usize).max(1);
-    let Ok(gait) = p.family.library().gait(p.beta) else {
-        return Witness {
-            found: false,
-            time: None,
-            cost: f64::INFINITY,
-            parameterisation: Parameterisation::OpenLoop,
-            sequence: vec![0.0; dims],
-            rollouts: 0,
-        };
-    };
-    let pi0 = IoLin::new(p.params, gait.vc, p.gains);
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let found = |c: f64| match p.goal {
         Goal::Reach { .. } => c <= 0.0,
@@ -286,7 +278,7 @@ pub fn search(p: &Problem<'_>, cfg: &SearchConfig, x0: &[f64; 4], seed: u64) -> 
     };
     let eval = |par: Parameterisation, seq: &[f64], spent: &mut usize, best: &mut Witness| {
         *spent += 1;
-        let (c, t) = rollout_cost(p, &pi0, par, seq, cfg.segment_s, x0);
+        let (c, t) = rollout_cost(p, par, seq, cfg.segment_s, x0);
         if c < best.cost {
             best.cost = c;
             best.time = t;
@@ -297,18 +289,11 @@ pub fn search(p: &Problem<'_>, cfg: &SearchConfig, x0: &[f64; 4], seed: u64) -> 
         c
     };
     // π0 itself, then zero torque and the two bang inputs.
-    let zero = vec![0.0; dims];
-    eval(Parameterisation::Pi0Residual, &zero, &mut spent, &mut best);
-    for u in [0.0, -u_max, u_max] {
+    for (par, seq) in seed_plans(dims, u_max) {
         if best.found {
             break;
         }
-        eval(
-            Parameterisation::OpenLoop,
-            &vec![u; dims],
-            &mut spent,
-            &mut best,
-        );
+        eval(par, &seq, &mut spent, &mut best);
     }
     let cem_budget = ((cfg.budget as f64) * (1.0 - cfg.refine_share)) as usize;
     let mut restart = 0usize;
@@ -466,13 +451,6 @@ impl AuditSummary {
     }
 }
 
-/// A standard normal draw (Box–Muller).
-fn gaussian(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(1e-300);
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 /// The Nelder–Mead problem: each cost call is one rollout until the goal is met or the
 /// budget is spent; after that every call is a no-op returning `f64::MAX` (argmin unwraps
 /// cost errors inside its shrink step, so an error cannot stop it).
@@ -551,7 +529,6 @@ mod tests {
         // A test-domain state π0 alone does not bring into L: found, and replaying the
         // recorded sequence through the simulator enters L at the reported time.
         let fam = TargetFamily::new(Library::embedded().expect("library"));
-        let g = fam.library().gait(0.13).expect("gait");
         let x = [
             0.07184136934873475,
             -0.7016494680164729,
@@ -563,8 +540,7 @@ mod tests {
         let w = search(&p, &cfg, &x, 3);
         assert!(w.found, "no witness: cost {}", w.cost);
         assert!(w.rollouts > 1, "π0 alone must miss this state");
-        let pi0 = IoLin::new(p.params, g.vc, p.gains);
-        let (c, t) = rollout_cost(&p, &pi0, w.parameterisation, &w.sequence, cfg.segment_s, &x);
+        let (c, t) = rollout_cost(&p, w.parameterisation, &w.sequence, cfg.segment_s, &x);
         assert!(c <= 0.0 && t == w.time);
         // Deterministic for a seed.
         let w2 = search(&p, &cfg, &x, 3);
