@@ -20,7 +20,7 @@ fn main() {
         seed: 11,
         ..SuiteOptions::default()
     };
-    let res = run_suite(&lib, &entries, None, &opts);
+    let res = run_suite(&lib, &entries, None, &opts).expect("suite");
     println!(
         "{} threads, {} of {} valid states",
         res.threads, res.evaluated, res.grid_valid

@@ -53,14 +53,13 @@ fn main() {
             let targets = targets.clone();
             ControllerEntry::new(
                 format!("osp@{:.0}ms", period * 1e3),
-                Arc::new(move |beta: f64| -> Box<dyn Controller> {
+                Arc::new(move |beta: f64| {
                     let cfg = OspConfig {
                         period_s: period,
                         ..Default::default()
                     };
-                    Box::new(
-                        Osp::new(vf.clone(), targets.clone(), beta, cfg).expect("gait in range"),
-                    )
+                    Ok(Box::new(Osp::new(vf.clone(), targets.clone(), beta, cfg)?)
+                        as Box<dyn Controller>)
                 }),
             )
         })
@@ -70,7 +69,7 @@ fn main() {
         seed: 7,
         ..SuiteOptions::default()
     };
-    let res = run_suite(&lib, &entries, None, &opts);
+    let res = run_suite(&lib, &entries, None, &opts).expect("suite");
     for c in &res.controllers {
         println!(
             "{}: success {:.1} % ({}/{}, 95 % CI [{:.1}, {:.1}] %)",

@@ -115,7 +115,7 @@ fn run_all() -> Fixture {
                 .collect::<Vec<_>>()
                 .par_iter()
                 .map(|&&i| {
-                    let mut ctrl = (e.make)(spec.beta);
+                    let mut ctrl = (e.make)(spec.beta).unwrap();
                     let o = evaluate_state(
                         params,
                         cfg,

@@ -211,14 +211,14 @@ fn suite_counts_are_consistent_and_brt_split_uses_the_value_function() {
     // A plug-in controller: zero torque, added in one line.
     let zero = ControllerEntry::new(
         "zero",
-        Arc::new(|_b: f64| -> Box<dyn Controller> { Box::new(ConstantTorque(0.0)) }),
+        Arc::new(|_b: f64| Ok(Box::new(ConstantTorque(0.0)) as Box<dyn Controller>)),
     );
     let opts = SuiteOptions {
         subsample: Some(300),
         seed: 5,
         ..SuiteOptions::default()
     };
-    let res = run_suite(&lib, &[io, zero], Some(&vf), &opts);
+    let res = run_suite(&lib, &[io, zero], Some(&vf), &opts).unwrap();
     assert_eq!(res.evaluated, 300);
     assert_eq!(res.indices.len(), 300);
     let brt = res.brt.as_ref().unwrap();
@@ -250,7 +250,8 @@ fn suite_counts_are_consistent_and_brt_split_uses_the_value_function() {
         &[builtin_controller("io", &lib).unwrap()],
         None,
         &opts,
-    );
+    )
+    .unwrap();
     assert_eq!(again.indices, res.indices);
     assert_eq!(again.controllers[0].success, res.controllers[0].success);
 }
@@ -399,7 +400,7 @@ fn osp_plugs_in_through_a_value_function() {
         seed: 9,
         ..SuiteOptions::default()
     };
-    let res = run_suite(&lib, &entries, Some(vf.as_ref()), &opts);
+    let res = run_suite(&lib, &entries, Some(vf.as_ref()), &opts).unwrap();
     assert_eq!(res.controllers.len(), 2);
     for c in &res.controllers {
         assert_eq!(
@@ -437,12 +438,12 @@ fn scenarios_hand_commands_to_switching_controllers_and_rebuild_fixed_ones() {
     let builds = Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let commands = Arc::new(std::sync::Mutex::new(Vec::new()));
     let (b, c, l) = (builds.clone(), commands.clone(), lib.clone());
-    let make: gaitreach::eval::Factory = Arc::new(move |beta: f64| -> Box<dyn Controller> {
+    let make: gaitreach::eval::Factory = Arc::new(move |beta: f64| {
         b.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-        Box::new(Commandable {
-            pi0: IoLin::new(l.params(), l.gait(beta).unwrap().vc, l.gains()),
+        Ok(Box::new(Commandable {
+            pi0: IoLin::new(l.params(), l.gait(beta)?.vc, l.gains()),
             commands: c.clone(),
-        })
+        }) as Box<dyn Controller>)
     });
     let r = run_scenario(seq, &lib, lib.params(), lib.sim_config(), "c", &make).unwrap();
     let changes = r.beta_cmd.windows(2).filter(|w| w[1] != w[0]).count();

@@ -158,6 +158,8 @@ fn parameter_gradient_of_pde_loss_matches_finite_differences() {
             torque_max: 4.0,
             lower: 0.0,
             sup: 0.0,
+            wit: 0.0,
+            anchor: 0.0,
             lower_bound: -0.2,
             boundary_only: false,
         };

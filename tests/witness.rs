@@ -221,3 +221,38 @@ fn audit_counts_match_its_rows_and_reuse_reproduces_them() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("beta"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A witness replayed by `trace` reproduces the search's trajectory (it enters L at the
+/// witness time), and the bound it gives a later state holds for that state on its own:
+/// the rest of the plan, run from there, traces the same `l` (the walker is autonomous).
+#[test]
+fn replayed_witness_bounds_hold_from_every_later_state() {
+    use gaitreach::eval::witness::{SearchConfig, search, trace};
+    let fam = family();
+    let p = Problem::new(&fam, 0.13, Goal::Reach { horizon: 0.5 }).unwrap();
+    let cfg = SearchConfig::default();
+    let x0 = witnessed_state(&fam);
+    let w = search(&p, &cfg, &x0, 1);
+    assert!(w.found, "the test state has a witness");
+    let tr = trace(&p, w.parameterisation, &w.sequence, cfg.segment_s, &x0, 1.0);
+    let entry =
+        tr.l.iter()
+            .position(|&v| v <= 0.0)
+            .expect("the replay enters L");
+    let t_entry = entry as f64 * tr.hold_s;
+    let wt = w.time.unwrap();
+    assert!(
+        (t_entry - wt).abs() <= tr.hold_s + 1e-9,
+        "replay enters at {t_entry}, the search at {wt}"
+    );
+    // Restart from a later segment boundary with the rest of the plan (open loop only: a π0
+    // residual's base is state feedback, so it shifts the same way).
+    let seg = (cfg.segment_s / tr.hold_s).round() as usize;
+    let k = (entry / seg).clamp(1, 2);
+    let j = k * seg;
+    let rest: Vec<f64> = w.sequence.iter().skip(k).copied().collect();
+    let tail = trace(&p, w.parameterisation, &rest, cfg.segment_s, &tr.xs[j], 0.3);
+    for (i, (a, b)) in tail.l.iter().zip(&tr.l[j..]).enumerate().skip(1) {
+        assert!((a - b).abs() < 1e-6, "sample {i}: {a} vs {b}");
+    }
+}

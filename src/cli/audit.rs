@@ -404,19 +404,44 @@ fn read_reuse(
     success: bool,
 ) -> anyhow::Result<(Vec<[f64; 4]>, Vec<Witness>)> {
     let bad = |what: String| super::usage(format!("{}: {what}", path.display()));
+    let f = read_audit(path)?;
+    let goal = if success { "success" } else { "reach" };
+    if f.goal != goal {
+        return Err(bad(format!("its goal is {}, this audit's {goal}", f.goal)));
+    }
+    if (f.beta - beta).abs() > 1e-12 {
+        return Err(bad(format!("it audits β = {}, not {beta}", f.beta)));
+    }
+    Ok((f.states, f.witnesses))
+}
+
+/// What `gaitreach audit --out` wrote, read back.
+pub(super) struct AuditFile {
+    pub beta: f64,
+    pub goal: String,
+    pub horizon: f64,
+    pub segment_s: f64,
+    pub command: String,
+    pub states: Vec<[f64; 4]>,
+    pub witnesses: Vec<Witness>,
+}
+
+/// Reads an audit file (`gaitreach audit --out`).
+pub(super) fn read_audit(path: &std::path::Path) -> anyhow::Result<AuditFile> {
+    let bad = |what: String| super::usage(format!("{}: {what}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
     let j: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
-    let goal = if success { "success" } else { "reach" };
-    if j["goal"] != goal {
-        return Err(bad(format!(
-            "its goal is {}, this audit's {goal}",
-            j["goal"]
-        )));
-    }
-    if j["beta"].as_f64().is_none_or(|b| (b - beta).abs() > 1e-12) {
-        return Err(bad(format!("it audits β = {}, not {beta}", j["beta"])));
-    }
+    let num = |key: &str, v: &serde_json::Value| {
+        v.as_f64()
+            .ok_or_else(|| bad(format!("no number `{key}`: not an audit file")))
+    };
+    let beta = num("beta", &j["beta"])?;
+    let horizon = num("horizon", &j["horizon"])?;
+    let segment_s = num("search.segment_s", &j["search"]["segment_s"])?;
+    let Some(goal) = j["goal"].as_str() else {
+        return Err(bad("no `goal`: not an audit file".into()));
+    };
     let Some(rows) = j["states"].as_array() else {
         return Err(bad("no states array".into()));
     };
@@ -435,7 +460,15 @@ fn read_reuse(
             rollouts: row.rollouts,
         });
     }
-    Ok((states, witnesses))
+    Ok(AuditFile {
+        beta,
+        goal: goal.to_string(),
+        horizon,
+        segment_s,
+        command: j["command"].as_str().unwrap_or_default().to_string(),
+        states,
+        witnesses,
+    })
 }
 
 #[derive(serde::Deserialize)]

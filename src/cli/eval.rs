@@ -179,13 +179,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ..SuiteOptions::default()
     };
     let vf_ref: Option<&dyn ValueFunction> = vf.as_deref().map(|v| v as &dyn ValueFunction);
-    let res = run_suite(&lib, &entries, vf_ref, &opts);
+    let res = run_suite(&lib, &entries, vf_ref, &opts)?;
     let scenarios = presets(&lib);
     let t0 = std::time::Instant::now();
     let runs = if a.no_experiments {
         Vec::new()
     } else {
-        run_experiments(&lib, &scenarios, &entries)
+        run_experiments(&lib, &scenarios, &entries)?
     };
     let experiments_wall_s = t0.elapsed().as_secs_f64();
     let mut extras = ReportExtras {
@@ -202,7 +202,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 },
                 ..opts.clone()
             };
-            let r = run_suite(&lib, std::slice::from_ref(io), None, &o);
+            let r = run_suite(&lib, std::slice::from_ref(io), None, &o)?;
             if let Some(c) = r.controllers.first() {
                 extras.sensitivity.push((k, c.name.clone(), c.success));
             }

@@ -1,6 +1,7 @@
 //! The command line (native only): one file per subcommand; `main.rs` only dispatches.
 
 mod audit;
+mod bounds;
 mod brt;
 mod brt_downsample;
 mod calibrate;
@@ -50,6 +51,8 @@ pub enum Command {
     /// Trajectory witnesses against a value function: certain under-estimates, unconfirmed
     /// insides, and (--success) a lower bound on what any controller can reach.
     Audit(audit::Args),
+    /// Replay reach-audit witnesses into a bounds file for the trainer's witness hinge.
+    Bounds(bounds::Args),
     /// Per gait, the share of the raw learned BRT's test-grid states the calibrated set keeps.
     Coverage(coverage::Args),
 }
@@ -78,6 +81,7 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Grid(a) => grid::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Bounds(a) => bounds::run(a),
         Command::BrtDownsample(a) => brt_downsample::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Train(a) => train::run(a),

@@ -88,7 +88,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let log_every = cfg.log_every.max(1);
     let outcome = trainer.run(&stop, &mut |p| {
         let msg = format!(
-            "k {}/{} it {}/{} h1 {:.4} h2 {:.4} h3 {:.4} h4 {:.4} sup {:.4} {:.0} samples/s",
+            "k {}/{} it {}/{} h1 {:.4} h2 {:.4} h3 {:.4} h4 {:.4} sup {:.4} wit {:.4} anchor {:.4} {:.0} samples/s",
             p.interval + 1,
             p.intervals,
             p.iteration,
@@ -98,6 +98,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             p.losses[2],
             p.losses[3],
             p.sup,
+            p.wit,
+            p.anchor,
             p.samples_per_s
         );
         bar.set_position(p.total_iterations);

@@ -2,7 +2,7 @@
 //! success definition for every controller, Wilson intervals, replayable experiment
 //! scenarios, hand-written SVG plots and (native only) the parallel suite with its report.
 //!
-//! Plug-in points: a controller is a [`Factory`] `Fn(β) -> Box<dyn Controller>` under a
+//! Plug-in points: a controller is a [`Factory`] `Fn(β) -> Result<Box<dyn Controller>>` under a
 //! name ([`ControllerEntry`]); the suite evaluates any list of them and, given a
 //! [`crate::reach::ValueFunction`], the BRT coverage and each controller's success inside
 //! and outside the BRT.
@@ -24,7 +24,7 @@ pub use success::{EntryPhase, Outcome, SuccessSpec, evaluate_state, in_target};
 #[cfg(not(target_arch = "wasm32"))]
 pub use suite::{
     BrtSummary, ControllerEntry, ControllerResult, Limit, NmpcSummary, ReportExtras, SUCCESS_TEXT,
-    SuiteOptions, SuiteResult, builtin_controller, hit_map, run_experiments, run_suite,
+    SuiteError, SuiteOptions, SuiteResult, builtin_controller, hit_map, run_experiments, run_suite,
     scenario_svg, value_controller, write_report,
 };
 
@@ -32,5 +32,7 @@ use std::sync::Arc;
 
 use crate::control::Controller;
 
-/// Builds the controller that stabilises (or is commanded) gait β.
-pub type Factory = Arc<dyn Fn(f64) -> Box<dyn Controller> + Send + Sync>;
+/// Builds the controller that stabilises (or is commanded) gait β; a gait the library
+/// cannot give is an error, never a silent stand-in controller.
+pub type Factory =
+    Arc<dyn Fn(f64) -> Result<Box<dyn Controller>, crate::gait::LibraryError> + Send + Sync>;

@@ -166,7 +166,7 @@ pub fn run_scenario(
     };
     let mut sim = Sim::new(params, cfg, x0);
     let mut cmd = sc.beta_at(0);
-    let mut ctrl: Box<dyn Controller> = factory(cmd);
+    let mut ctrl: Box<dyn Controller> = factory(cmd)?;
     let mut out = ScenarioRun {
         name: sc.name.clone(),
         controller: name.into(),
@@ -202,7 +202,7 @@ pub fn run_scenario(
                 if ctrl.set_desired(cmd) {
                     strike.notify(ctrl.as_mut());
                 } else {
-                    ctrl = factory(cmd);
+                    ctrl = factory(cmd)?;
                 }
             } else {
                 strike.notify(ctrl.as_mut());

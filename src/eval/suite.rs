@@ -16,11 +16,26 @@ use super::{
     evaluate_state, run_scenario,
 };
 use crate::control::{
-    Calibration, ConstantTorque, Controller, Desired, GaitSwitching, IoLin, Nmpc, NmpcConfig,
-    NmpcLog, NmpcStats, Osp, OspConfig, SharedValue, SwitchPolicy,
+    Calibration, Controller, Desired, GaitSwitching, IoLin, Nmpc, NmpcConfig, NmpcLog, NmpcStats,
+    Osp, OspConfig, SharedValue, SwitchPolicy,
 };
-use crate::gait::Library;
+use crate::gait::{Library, LibraryError};
 use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
+
+/// What a [`Factory`] returns.
+type Built = Result<Box<dyn Controller>, LibraryError>;
+
+/// Why a suite cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum SuiteError {
+    #[error("controller `{name}` cannot be built for gait β = {beta}: {source}")]
+    Controller {
+        name: String,
+        beta: f64,
+        #[source]
+        source: LibraryError,
+    },
+}
 
 /// A named controller factory. `nmpc_log`, when set, collects solver statistics.
 #[derive(Clone)]
@@ -62,12 +77,7 @@ pub fn value_controller(
     match name {
         "osp" | "osp-paper" => Some(ControllerEntry::new(
             name,
-            Arc::new(move |beta: f64| -> Box<dyn Controller> {
-                match osp(&vf, &targets, beta) {
-                    Ok(c) => Box::new(c),
-                    Err(_) => Box::new(ConstantTorque(0.0)),
-                }
-            }),
+            Arc::new(move |beta: f64| -> Built { Ok(Box::new(osp(&vf, &targets, beta)?)) }),
         )),
         "osp-switch" | "osp-switch-nearest" | "osp-switch-paper" => {
             let policy = if name != "osp-switch-nearest" {
@@ -77,15 +87,11 @@ pub fn value_controller(
             };
             Some(ControllerEntry::new(
                 name,
-                Arc::new(move |beta: f64| -> Box<dyn Controller> {
-                    match osp(&vf, &targets, beta) {
-                        Ok(c) => {
-                            let mut s = GaitSwitching::new(c, Desired::Fixed(beta), calib.clone());
-                            s.policy = policy;
-                            Box::new(s)
-                        }
-                        Err(_) => Box::new(ConstantTorque(0.0)),
-                    }
+                Arc::new(move |beta: f64| -> Built {
+                    let c = osp(&vf, &targets, beta)?;
+                    let mut s = GaitSwitching::new(c, Desired::Fixed(beta), calib.clone());
+                    s.policy = policy;
+                    Ok(Box::new(s))
                 }),
             ))
         }
@@ -103,31 +109,27 @@ pub fn builtin_controller(name: &str, lib: &Library) -> Option<ControllerEntry> 
             let l = lib.clone();
             Some(ControllerEntry::new(
                 "io",
-                Arc::new(move |beta: f64| -> Box<dyn Controller> {
-                    match l.gait(beta.clamp(lo, hi)) {
-                        Ok(g) => Box::new(IoLin::new(l.params(), g.vc, l.gains())),
-                        Err(_) => Box::new(ConstantTorque(0.0)),
-                    }
+                Arc::new(move |beta: f64| -> Built {
+                    let g = l.gait(beta.clamp(lo, hi))?;
+                    Ok(Box::new(IoLin::new(l.params(), g.vc, l.gains())))
                 }),
             ))
         }
         "nmpc" => {
             let log: NmpcLog = Arc::new(Mutex::new(NmpcStats::default()));
             let (l, lg) = (lib.clone(), log.clone());
-            let make: Factory = Arc::new(move |beta: f64| -> Box<dyn Controller> {
-                match l.gait(beta.clamp(lo, hi)) {
-                    Ok(g) => Box::new(
-                        Nmpc::new(
-                            l.params(),
-                            l.sim_config(),
-                            g.vc,
-                            l.gains(),
-                            NmpcConfig::default(),
-                        )
-                        .with_log(lg.clone()),
-                    ),
-                    Err(_) => Box::new(ConstantTorque(0.0)),
-                }
+            let make: Factory = Arc::new(move |beta: f64| -> Built {
+                let g = l.gait(beta.clamp(lo, hi))?;
+                Ok(Box::new(
+                    Nmpc::new(
+                        l.params(),
+                        l.sim_config(),
+                        g.vc,
+                        l.gains(),
+                        NmpcConfig::default(),
+                    )
+                    .with_log(lg.clone()),
+                ))
             });
             Some(ControllerEntry {
                 name: "nmpc".into(),
@@ -256,7 +258,7 @@ pub fn run_suite(
     entries: &[ControllerEntry],
     vf: Option<&dyn ValueFunction>,
     opts: &SuiteOptions,
-) -> SuiteResult {
+) -> Result<SuiteResult, SuiteError> {
     let t_all = Instant::now();
     let params = lib.params();
     let cfg = lib.sim_config();
@@ -302,10 +304,18 @@ pub fn run_suite(
             bar.set_style(style);
         }
         bar.set_prefix(e.name.clone());
+        let beta = opts.spec.beta;
+        let build_error = |source| SuiteError::Controller {
+            name: e.name.clone(),
+            beta,
+            source,
+        };
+        // Refuse before the run rather than in the middle of it.
+        (e.make)(beta).map_err(build_error)?;
         let outcomes: Vec<Outcome> = indices
             .par_iter()
             .map(|&i| {
-                let mut ctrl = (e.make)(opts.spec.beta);
+                let mut ctrl = (e.make)(beta).map_err(build_error)?;
                 let o = evaluate_state(
                     params,
                     cfg,
@@ -316,14 +326,14 @@ pub fn run_suite(
                     &grid.states[i],
                 );
                 bar.inc(1);
-                o
+                Ok(o)
             })
-            .collect();
+            .collect::<Result<_, SuiteError>>()?;
         bar.finish_and_clear();
         let wall_s = t0.elapsed().as_secs_f64();
         controllers.push(summarise(e, outcomes, brt.as_ref(), wall_s));
     }
-    SuiteResult {
+    Ok(SuiteResult {
         options: opts.clone(),
         grid_total: grid.total,
         grid_filtered_out: grid.filtered_out,
@@ -335,7 +345,7 @@ pub fn run_suite(
         wall_s: t_all.elapsed().as_secs_f64(),
         grid,
         indices,
-    }
+    })
 }
 
 fn summarise(
@@ -420,19 +430,26 @@ fn summarise(
     }
 }
 
-/// Runs every scenario with every controller (in parallel).
+/// Runs every scenario with every controller (in parallel); a controller that cannot be
+/// built for a scenario's gait is an error naming both.
 pub fn run_experiments(
     lib: &Library,
     scenarios: &[Scenario],
     entries: &[ControllerEntry],
-) -> Vec<ScenarioRun> {
+) -> Result<Vec<ScenarioRun>, SuiteError> {
     let jobs: Vec<(&Scenario, &ControllerEntry)> = scenarios
         .iter()
         .flat_map(|s| entries.iter().map(move |e| (s, e)))
         .collect();
     jobs.par_iter()
-        .filter_map(|(s, e)| {
-            run_scenario(s, lib, lib.params(), lib.sim_config(), &e.name, &e.make).ok()
+        .map(|(s, e)| {
+            run_scenario(s, lib, lib.params(), lib.sim_config(), &e.name, &e.make).map_err(
+                |source| SuiteError::Controller {
+                    name: format!("{} (scenario {})", e.name, s.name),
+                    beta: s.beta_at(0),
+                    source,
+                },
+            )
         })
         .collect()
 }

@@ -562,3 +562,86 @@ mod tests {
         assert!(w.rollouts <= cfg.budget);
     }
 }
+
+/// A plan replayed through the simulator for a fixed time (not stopping in `L`): the data
+/// behind the trainer's witness hinge (`reach::learned::train::witness`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    /// Hold period (s): sample `i` is at `t = i · hold_s`.
+    pub hold_s: f64,
+    /// The state at every hold instant until the end or the fall (the first is `x0`).
+    pub xs: Vec<[f64; 4]>,
+    /// `l(·; β)` at sample `i`, lowered to the pre- and post-impact values of any strike in
+    /// `(t_{i-1}, t_i]`: `min(l[a..=b])` is the minimum of `l` over those samples of the
+    /// path on `[t_a, t_b]`, so it bounds `V(t_b - t_a, x_a)` from above.
+    pub l: Vec<f64>,
+    /// Whether the replay ended in a fall (the path stops there).
+    pub fell: bool,
+}
+
+/// Replays plan `seq` (in `par`, segments of `segment_s`) from `x0` for `duration` seconds,
+/// recording the state and `l` at every hold (see [`Trace`]). From the first hold in `L`
+/// on, π0 of the gait takes over (the plan only had to enter): any admissible torque keeps
+/// the bounds rigorous, and π0 draws the path toward the orbit, deeper into `L`, so the
+/// bounds after the entry are as low as the walker's own gait controller makes them.
+pub fn trace(
+    p: &Problem<'_>,
+    par: Parameterisation,
+    seq: &[f64],
+    segment_s: f64,
+    x0: &[f64; 4],
+    duration: f64,
+) -> Trace {
+    let mut ctrl = PlanController {
+        par,
+        seq,
+        segment_s,
+        t0: 0.0,
+        u_max: p.params.torque_limit_nm,
+        pi0: &p.pi0,
+    };
+    let hold = p.cfg.hold_s;
+    let mut sim = crate::walker::Sim::new(p.params, p.cfg, crate::walker::State::from(*x0));
+    let mut out = Trace {
+        hold_s: hold,
+        xs: Vec::new(),
+        l: Vec::new(),
+        fell: sim.fall.is_some(),
+    };
+    if out.fell {
+        return out;
+    }
+    out.xs.push(*x0);
+    out.l.push(p.index.value(x0));
+    let mut pi0 = p.pi0.clone();
+    let mut entered = out.l[0] <= 0.0;
+    let n = (duration / hold).round() as usize;
+    for _ in 0..n {
+        let obs = Observation::of(&sim);
+        let u = if entered {
+            pi0.control(&obs)
+        } else {
+            ctrl.control(&obs)
+        };
+        let before = sim.steps;
+        let events = sim.advance(u, hold);
+        let mut l = f64::INFINITY;
+        for (i, ev) in events.iter().enumerate() {
+            let post = crate::walker::State::from(ev.post);
+            ctrl.on_impact(&post, before + i + 1);
+            pi0.on_impact(&post, before + i + 1);
+            l = l.min(p.index.value(&ev.pre)).min(p.index.value(&ev.post));
+        }
+        if sim.fall.is_some() {
+            // The path stops at the last full hold before the fall.
+            out.fell = true;
+            break;
+        }
+        let x: [f64; 4] = sim.x.into();
+        let l = l.min(p.index.value(&x));
+        entered |= l <= 0.0;
+        out.xs.push(x);
+        out.l.push(l);
+    }
+    out
+}

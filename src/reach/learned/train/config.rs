@@ -138,6 +138,24 @@ pub struct TrainConfig {
     pub sup_near_below: f64,
     #[serde(default = "d_half")]
     pub sup_near_fraction: f64,
+    /// Optional witness hinge: bounds files (`gaitreach bounds`) of replayed audit
+    /// witnesses; each row asks `V(t, x; β) ≤ J` (see `train::witness`).
+    #[serde(default)]
+    pub witness_bounds: Vec<String>,
+    #[serde(default = "d_one")]
+    pub lambda_wit: f64,
+    /// Witness rows per iteration.
+    #[serde(default = "d_sup_batch")]
+    pub wit_batch: usize,
+    /// Start every sub-interval's network from this exported value (`value.json`, with
+    /// `value.bin` beside it) instead of a fresh initialisation: fine-tuning. The
+    /// architecture must match.
+    #[serde(default)]
+    pub init: Option<String>,
+    /// Weight of the anchor term `|c (NN - NN_init)|` on the PDE rows, which keeps a
+    /// fine-tuned network near its `init` where no other term asks otherwise (0: off).
+    #[serde(default)]
+    pub lambda_anchor: f64,
 }
 
 impl TrainConfig {
@@ -168,6 +186,21 @@ impl TrainConfig {
         {
             return Err(ConfigError::Invalid(
                 "with `supervised` grids, sup_batch must be positive and lambda_sup ≥ 0",
+            ));
+        }
+        if !self.witness_bounds.is_empty()
+            && (self.wit_batch == 0 || !self.lambda_wit.is_finite() || self.lambda_wit < 0.0)
+        {
+            return Err(ConfigError::Invalid(
+                "with `witness_bounds`, wit_batch must be positive and lambda_wit ≥ 0",
+            ));
+        }
+        if !self.lambda_anchor.is_finite() || self.lambda_anchor < 0.0 {
+            return Err(ConfigError::Invalid("lambda_anchor must be ≥ 0"));
+        }
+        if self.lambda_anchor > 0.0 && self.init.is_none() {
+            return Err(ConfigError::Invalid(
+                "lambda_anchor needs `init` (the network to stay near)",
             ));
         }
         Ok(self.arch((0.0, 1.0)).validate()?)

@@ -39,6 +39,15 @@ pub enum TrainError {
     MissingOptimiser { checkpoint: PathBuf },
     #[error("checkpoint was trained on another gait library (beta range differs)")]
     LibraryMismatch,
+    #[error(
+        "the init value {} has another architecture than this run (init {init:?}, run {run:?}); set width, layers, form, scale, horizon and intervals as the init value has them",
+        path.display()
+    )]
+    InitMismatch {
+        path: PathBuf,
+        init: Box<crate::reach::learned::ValueArch>,
+        run: Box<crate::reach::learned::ValueArch>,
+    },
     #[error("checkpoint chain has no networks")]
     EmptyChain,
     #[error("no checkpoint in {} (expected {}/checkpoint/state.json)", run.display(), run.display())]

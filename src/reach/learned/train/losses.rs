@@ -39,6 +39,11 @@ pub struct Batch {
     pub n_sup: usize,
     pub sup_target: Vec<f32>,
     pub sup_cap: f32,
+    /// Witness rows (after the supervised rows): the bound `J ≥ V` of each.
+    pub n_wit: usize,
+    pub wit_bound: Vec<f32>,
+    /// The initial network's output on the PDE rows (the anchor term; empty without it).
+    pub y_init: Vec<f32>,
 }
 
 impl Batch {
@@ -58,6 +63,9 @@ pub struct Samples {
     pub n_sup: usize,
     pub sup_target: Vec<f64>,
     pub sup_cap: f64,
+    /// Witness-hinge rows appended after the supervised rows.
+    pub n_wit: usize,
+    pub wit_bound: Vec<f64>,
 }
 
 impl Samples {
@@ -69,6 +77,15 @@ impl Samples {
         self.ts.extend(rows.ts);
         self.sup_target.extend(rows.targets);
         self.sup_cap = rows.cap;
+    }
+
+    /// Appends witness-hinge rows; call after [`Samples::push_supervised`].
+    pub fn push_witness(&mut self, rows: super::witness::WitRows) {
+        self.n_wit += rows.xs.len();
+        self.xs.extend(rows.xs);
+        self.betas.extend(rows.betas);
+        self.ts.extend(rows.ts);
+        self.wit_bound.extend(rows.bounds);
     }
 }
 
@@ -143,6 +160,8 @@ pub fn draw_samples(
         n_sup: 0,
         sup_target: Vec::new(),
         sup_cap: 0.0,
+        n_wit: 0,
+        wit_bound: Vec::new(),
     }
 }
 
@@ -230,6 +249,8 @@ pub fn build_batch(
         n_sup: s.n_sup,
         sup_target: s.sup_target.iter().map(|&v| v as f32).collect(),
         sup_cap: s.sup_cap as f32,
+        n_wit: s.n_wit,
+        wit_bound: s.wit_bound.iter().map(|&v| v as f32).collect(),
         ..Default::default()
     };
     for i in 0..n {
@@ -263,6 +284,10 @@ pub struct LossTerms {
     pub h4: Tensor<1>,
     /// Supervised term (zero without supervised rows).
     pub sup: Tensor<1>,
+    /// Witness hinge `max(V - J, 0)` (zero without witness rows).
+    pub wit: Tensor<1>,
+    /// Anchor `|c (NN - NN_init)|` on the PDE rows (zero without it).
+    pub anchor: Tensor<1>,
     pub total: Tensor<1>,
 }
 
@@ -279,6 +304,10 @@ pub struct LossWeights {
     pub lower_bound: f64,
     /// Weight of the supervised term.
     pub sup: f64,
+    /// Weight of the witness hinge.
+    pub wit: f64,
+    /// Weight of the anchor to the initial network.
+    pub anchor: f64,
     /// Boundary loss alone (DeepReach pretraining).
     pub boundary_only: bool,
 }
@@ -383,7 +412,7 @@ pub fn loss_terms(
         zero()
     };
     let total = if w.lower > 0.0 && !w.boundary_only {
-        let below = (v_all_for_bound.neg().add_scalar(w.lower_bound))
+        let below = (v_all_for_bound.clone().neg().add_scalar(w.lower_bound))
             .clamp_min(0.0)
             .mean();
         total + below.mul_scalar(w.lower)
@@ -395,12 +424,38 @@ pub fn loss_terms(
     } else {
         total
     };
+    let wit = if b.n_wit > 0 {
+        let v = v_all_for_bound
+            .clone()
+            .narrow(0, r0 + 2 * b.n_reset + b.n_sup, b.n_wit);
+        (v - col(&b.wit_bound, device)).clamp_min(0.0).mean()
+    } else {
+        zero()
+    };
+    let total = if w.wit > 0.0 && b.n_wit > 0 && !w.boundary_only {
+        total + wit.clone().mul_scalar(w.wit)
+    } else {
+        total
+    };
+    let anchor = if b.y_init.len() == p && p > 0 {
+        let d = y.narrow(0, 0, p) - col(&b.y_init, device);
+        (d * slice_col(&b.c, 0, p, device)).abs().mean()
+    } else {
+        zero()
+    };
+    let total = if w.anchor > 0.0 && b.y_init.len() == p && p > 0 {
+        total + anchor.clone().mul_scalar(w.anchor)
+    } else {
+        total
+    };
     LossTerms {
         h1,
         h2,
         h3,
         h4,
         sup,
+        wit,
+        anchor,
         total,
     }
 }

@@ -7,12 +7,14 @@ mod error;
 mod export;
 pub mod losses;
 pub mod supervised;
+pub mod witness;
 
 pub use config::{ConfigError, TrainConfig};
 pub use error::TrainError;
 pub use export::{Exported, export_run};
 pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
 pub use supervised::{GridSupervision, SupRows};
+pub use witness::{BOUNDS_SCHEMA, BoundTrace, BoundsFile, WitRows, WitnessBounds};
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -80,6 +82,11 @@ pub struct TrainState {
     /// Last supervised loss (0 without supervision).
     #[serde(default)]
     pub last_sup: f64,
+    /// Last witness-hinge and anchor losses (0 without them).
+    #[serde(default)]
+    pub last_wit: f64,
+    #[serde(default)]
+    pub last_anchor: f64,
 }
 
 impl TrainState {
@@ -100,6 +107,9 @@ pub struct Progress {
     pub losses: [f64; 4],
     /// Supervised loss (0 without supervision).
     pub sup: f64,
+    /// Witness-hinge and anchor losses (0 without them).
+    pub wit: f64,
+    pub anchor: f64,
     pub samples_per_s: f64,
     pub wall_s: f64,
 }
@@ -131,6 +141,9 @@ pub struct Trainer {
     optim: ModuleOptimizer,
     target: TargetCache,
     sup: Option<GridSupervision>,
+    wit: Option<WitnessBounds>,
+    /// The `init` value's networks (plain device), one per sub-interval; empty without it.
+    init_nets: Vec<SineNet>,
     params: Params,
     device: Device,
     out: PathBuf,
@@ -147,6 +160,49 @@ fn load_supervision(cfg: &TrainConfig, arch: &ValueArch) -> Result<Option<GridSu
         cfg.sup_near_fraction,
     )?;
     Ok(Some(s))
+}
+
+fn load_witness(cfg: &TrainConfig, arch: &ValueArch) -> Result<Option<WitnessBounds>> {
+    if cfg.witness_bounds.is_empty() {
+        return Ok(None);
+    }
+    let w = WitnessBounds::load(&cfg.witness_bounds, arch)?;
+    log::info!(
+        "witness hinge: {} traces, {} start states",
+        w.traces(),
+        w.starts()
+    );
+    Ok(Some(w))
+}
+
+/// The networks of the `init` value (`value.json` with `value.bin` beside it), checked
+/// against the run's architecture.
+fn load_init(cfg: &TrainConfig, arch: &ValueArch) -> Result<Vec<SineNet>> {
+    let Some(meta_path) = &cfg.init else {
+        return Ok(Vec::new());
+    };
+    let meta_path = Path::new(meta_path);
+    let text = std::fs::read_to_string(meta_path).map_err(TrainError::io("reading", meta_path))?;
+    let meta = super::asset::AssetMeta::parse(&text)?;
+    if &meta.arch != arch {
+        return Err(TrainError::InitMismatch {
+            path: meta_path.to_path_buf(),
+            init: Box::new(meta.arch),
+            run: Box::new(arch.clone()),
+        });
+    }
+    let bin = meta_path.with_extension("bin");
+    let weights = std::fs::read(&bin).map_err(TrainError::io("reading", &bin))?;
+    Ok(chain_from_record(arch, &weights)?.nets)
+}
+
+/// Sub-interval `k`'s starting network: the `init` value's, or a fresh one.
+fn start_net(cfg: &TrainConfig, init: &[SineNet], k: usize, device: &Device) -> SineNet {
+    match init.get(k) {
+        // `train` enables autodiff with gradient tracking (a plain `to_device` would not).
+        Some(n) => n.clone().set_require_grad(true).train(),
+        None => new_net(cfg, k, device),
+    }
 }
 
 fn new_net(cfg: &TrainConfig, k: usize, device: &Device) -> SineNet {
@@ -177,7 +233,8 @@ impl Trainer {
         atomic_write(&out.join("config.toml"), config_text.as_bytes())?;
         let device = base_device().autodiff();
         let arch = cfg.arch(lib.range());
-        let current = new_net(&cfg, 0, &device);
+        let init_nets = load_init(&cfg, &arch)?;
+        let current = start_net(&cfg, &init_nets, 0, &device);
         let state = TrainState {
             rng: Pcg64::seed_from_u64(cfg.seed ^ 0x005e_ed0f_7a11),
             config: cfg,
@@ -189,8 +246,11 @@ impl Trainer {
             interval_wall_s: 0.0,
             last_losses: [0.0; 4],
             last_sup: 0.0,
+            last_wit: 0.0,
+            last_anchor: 0.0,
         };
         let sup = load_supervision(&state.config, &state.arch)?;
+        let wit = load_witness(&state.config, &state.arch)?;
         let _ = std::fs::remove_file(out.join("losses.jsonl"));
         Ok(Self {
             state,
@@ -201,6 +261,8 @@ impl Trainer {
             params: lib.params(),
             target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
             sup,
+            wit,
+            init_nets,
             device,
             out: out.to_path_buf(),
         })
@@ -289,6 +351,8 @@ impl Trainer {
             )?;
         }
         let sup = load_supervision(&state.config, &state.arch)?;
+        let wit = load_witness(&state.config, &state.arch)?;
+        let init_nets = load_init(&state.config, &state.arch)?;
         Ok(Self {
             state,
             fresh_optimiser,
@@ -298,6 +362,8 @@ impl Trainer {
             params: lib.params(),
             target: TargetCache::new(lib, TARGET_WEIGHTS, TARGET_RADIUS),
             sup,
+            wit,
+            init_nets,
             device,
             out: dir.to_path_buf(),
         })
@@ -352,6 +418,8 @@ impl Trainer {
             lower: c.lambda_lower,
             lower_bound: -TARGET_RADIUS,
             sup: c.lambda_sup,
+            wit: c.lambda_wit,
+            anchor: c.lambda_anchor,
             boundary_only,
         }
     }
@@ -433,7 +501,13 @@ impl Trainer {
             );
             s.push_supervised(rows);
         }
-        let b = build_batch(
+        if let Some(wit) = &self.wit
+            && !boundary_only
+        {
+            let t0 = self.state.arch.interval_start(k);
+            s.push_witness(wit.draw(&mut self.state.rng, t0, tau, cfg.wit_batch));
+        }
+        let mut b = build_batch(
             &s,
             k,
             &self.state.arch,
@@ -442,10 +516,27 @@ impl Trainer {
             &self.frozen,
             &base_device(),
         );
+        if cfg.lambda_anchor > 0.0
+            && let Some(init) = self.init_nets.get(k)
+        {
+            let p = b.n_pde;
+            let z = Tensor::<2>::from_data(
+                TensorData::new(b.z[..p * 6].to_vec(), [p, 6]),
+                &base_device(),
+            );
+            b.y_init = init
+                .forward(z, self.state.arch.w0)
+                .into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .unwrap_or_default();
+        }
         let w = self.weights(boundary_only);
         let terms = loss_terms(&self.current, &b, &self.state.arch, &w, &self.device);
         let vals = [&terms.h1, &terms.h2, &terms.h3, &terms.h4].map(|t| scalar(t.clone()));
         self.state.last_sup = scalar(terms.sup.clone());
+        self.state.last_wit = scalar(terms.wit.clone());
+        self.state.last_anchor = scalar(terms.anchor.clone());
         let grads = terms.total.backward();
         let grads = GradientsParams::from_grads(grads, &self.current);
         let lr = self.lr();
@@ -462,7 +553,12 @@ impl Trainer {
         self.state.iteration = 0;
         self.state.interval_wall_s = 0.0;
         if !self.state.finished() {
-            self.current = new_net(&self.state.config, self.state.interval, &self.device);
+            self.current = start_net(
+                &self.state.config,
+                &self.init_nets,
+                self.state.interval,
+                &self.device,
+            );
             self.optim = AdamConfig::new().init();
         }
     }
@@ -474,6 +570,8 @@ impl Trainer {
             "iter": self.state.iteration,
             "h1": losses[0], "h2": losses[1], "h3": losses[2], "h4": losses[3],
             "sup": self.state.last_sup,
+            "wit": self.state.last_wit,
+            "anchor": self.state.last_anchor,
             "lr": self.lr(),
             "tau": self.tau(),
             "samples_per_s": samples_per_s,
@@ -501,7 +599,8 @@ impl Trainer {
         let mut window = (Instant::now(), 0u64);
         let mut sps = 0.0;
         let sup_rows = if self.sup.is_some() { cfg.sup_batch } else { 0 };
-        let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch + sup_rows) as f64;
+        let wit_rows = if self.wit.is_some() { cfg.wit_batch } else { 0 };
+        let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch + sup_rows + wit_rows) as f64;
         while !self.state.finished() {
             if self.interval_done() {
                 // A checkpoint taken exactly at the end of a sub-interval.
@@ -548,6 +647,8 @@ impl Trainer {
                 total_planned,
                 losses,
                 sup: self.state.last_sup,
+                wit: self.state.last_wit,
+                anchor: self.state.last_anchor,
                 samples_per_s: sps,
                 wall_s: self.state.wall_s,
             });
@@ -609,6 +710,8 @@ pub fn evaluate_residuals(
         lower: 0.0,
         lower_bound: -TARGET_RADIUS,
         sup: 0.0,
+        wit: 0.0,
+        anchor: 0.0,
         boundary_only: false,
     };
     let n = nets.len().min(arch.intervals);

@@ -1,0 +1,128 @@
+//! `gaitreach bounds`: replays the witnesses of reach audits (`gaitreach audit --out`)
+//! into a bounds file for the trainer's witness hinge (`witness_bounds` in a config).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use gaitreach::eval::witness::{Goal, Problem, trace};
+use gaitreach::reach::TargetFamily;
+use gaitreach::reach::learned::train::{BOUNDS_SCHEMA, BoundTrace, BoundsFile};
+use rayon::prelude::*;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Audit files (reach goal) whose witnesses are replayed.
+    #[arg(required = true)]
+    audits: Vec<PathBuf>,
+    /// The bounds file to write (JSON).
+    #[arg(long)]
+    out: PathBuf,
+    /// Replay each plan for this long (s); default: twice the audit's horizon, so every
+    /// state up to the entry has a full horizon of path after it.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Keep the state at every k-th hold (`l` is kept at every hold).
+    #[arg(long, default_value_t = 5)]
+    stride: usize,
+    /// Gait library file (default: the embedded one).
+    #[arg(long)]
+    gaits: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let started = Instant::now();
+    if a.stride == 0 {
+        return Err(super::usage("--stride must be at least 1"));
+    }
+    if let Some(d) = a.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(super::usage(format!(
+            "--duration must be positive, got {d}"
+        )));
+    }
+    let lib = super::simulate::load_library(a.gaits.as_ref())?;
+    let family = TargetFamily::new(lib.clone());
+    let mut traces = Vec::new();
+    let mut sources = Vec::new();
+    for path in &a.audits {
+        let f = super::audit::read_audit(path)?;
+        if f.goal != "reach" {
+            return Err(super::usage(format!(
+                "{}: a {} audit; bounds come from reach audits (without --success)",
+                path.display(),
+                f.goal
+            )));
+        }
+        let problem = Problem::new(&family, f.beta, Goal::Reach { horizon: f.horizon })
+            .map_err(|e| super::usage(format!("{}: β = {}: {e}", path.display(), f.beta)))?;
+        let duration = a.duration.unwrap_or(2.0 * f.horizon);
+        let found: Vec<usize> = (0..f.states.len())
+            .filter(|&i| f.witnesses[i].found && !f.witnesses[i].sequence.is_empty())
+            .collect();
+        let mut replayed: Vec<BoundTrace> = found
+            .par_iter()
+            .map(|&i| {
+                let w = &f.witnesses[i];
+                let tr = trace(
+                    &problem,
+                    w.parameterisation,
+                    &w.sequence,
+                    f.segment_s,
+                    &f.states[i],
+                    duration,
+                );
+                BoundTrace {
+                    beta: f.beta,
+                    hold_s: tr.hold_s,
+                    stride: a.stride,
+                    xs: tr.xs.iter().step_by(a.stride).copied().collect(),
+                    l: tr.l,
+                }
+            })
+            .collect();
+        // A replay must reproduce its witness: enter L within the horizon.
+        let horizon_samples = |t: &BoundTrace| (f.horizon / t.hold_s).round() as usize;
+        let before = replayed.len();
+        replayed.retain(|t| t.l.iter().take(horizon_samples(t) + 1).any(|&v| v <= 1e-9));
+        if replayed.len() < before {
+            eprintln!(
+                "{}: {} of {before} witnesses did not enter L when replayed (dropped; was the audit made with another gait library?)",
+                path.display(),
+                before - replayed.len()
+            );
+        }
+        println!(
+            "{}: β {}, {} witnesses of {} states replayed ({} s each)",
+            path.display(),
+            f.beta,
+            replayed.len(),
+            f.states.len(),
+            duration
+        );
+        traces.extend(replayed);
+        sources.push(format!("{} ({})", path.display(), f.command));
+    }
+    if traces.is_empty() {
+        return Err(super::usage(
+            "no witnesses in these audits: nothing to write (run `gaitreach audit` with more --samples or --budget)",
+        ));
+    }
+    let file = BoundsFile {
+        schema: BOUNDS_SCHEMA,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        commit: super::git_commit(),
+        sources,
+        traces,
+    };
+    let text = serde_json::to_string(&file)?;
+    std::fs::write(&a.out, text)
+        .map_err(|e| super::usage(format!("cannot write {}: {e}", a.out.display())))?;
+    println!(
+        "wrote {} traces to {} in {:.1} s",
+        file.traces.len(),
+        a.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
