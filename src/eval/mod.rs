@@ -8,6 +8,10 @@
 //! and outside the BRT.
 
 mod grid;
+#[cfg(not(target_arch = "wasm32"))]
+mod registry;
+#[cfg(not(target_arch = "wasm32"))]
+mod report;
 mod scenario;
 mod stats;
 mod success;
@@ -18,14 +22,17 @@ pub mod svg;
 pub mod witness;
 
 pub use grid::{Grid, GridSpec};
+#[cfg(not(target_arch = "wasm32"))]
+pub use registry::{ControllerEntry, builtin_controller, value_controller};
+#[cfg(not(target_arch = "wasm32"))]
+pub use report::{Limit, ReportExtras, SUCCESS_TEXT, hit_map, scenario_svg, write_report};
 pub use scenario::{PUSH_0096, PUSH_0145, PushAt, Scenario, ScenarioRun, presets, run_scenario};
 pub use stats::{Rate, wilson};
 pub use success::{EntryPhase, Outcome, SuccessSpec, evaluate_state, in_target};
 #[cfg(not(target_arch = "wasm32"))]
 pub use suite::{
-    BrtSummary, ControllerEntry, ControllerResult, Limit, NmpcSummary, ReportExtras, SUCCESS_TEXT,
-    SuiteError, SuiteOptions, SuiteResult, builtin_controller, hit_map, run_experiments, run_suite,
-    scenario_svg, value_controller, write_report,
+    BrtSummary, ControllerResult, NmpcSummary, SuiteError, SuiteOptions, SuiteResult,
+    run_experiments, run_suite,
 };
 
 use std::sync::Arc;
