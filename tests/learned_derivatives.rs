@@ -160,6 +160,7 @@ fn parameter_gradient_of_pde_loss_matches_finite_differences() {
             sup: 0.0,
             wit: 0.0,
             anchor: 0.0,
+            miss: 0.0,
             lower_bound: -0.2,
             boundary_only: false,
         };

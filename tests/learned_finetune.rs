@@ -80,6 +80,7 @@ fn init_continues_the_exported_value_and_the_hinge_pulls_it_down() {
         command: "test".into(),
         commit: "test".into(),
         sources: vec![],
+        misses: vec![],
         traces: vec![BoundTrace {
             beta: 0.13,
             hold_s: 0.001,

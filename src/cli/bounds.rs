@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use gaitreach::eval::witness::{Goal, Problem, trace};
 use gaitreach::reach::TargetFamily;
-use gaitreach::reach::learned::train::{BOUNDS_SCHEMA, BoundTrace, BoundsFile};
+use gaitreach::reach::learned::train::{BOUNDS_SCHEMA, BoundTrace, BoundsFile, Miss};
 use rayon::prelude::*;
 
 #[derive(clap::Args, Debug)]
@@ -44,6 +44,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let lib = super::simulate::load_library(a.gaits.as_ref())?;
     let family = TargetFamily::new(lib.clone());
     let mut traces = Vec::new();
+    let mut misses = Vec::new();
     let mut sources = Vec::new();
     for path in &a.audits {
         let f = super::audit::read_audit(path)?;
@@ -101,6 +102,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             duration
         );
         traces.extend(replayed);
+        misses.extend(
+            (0..f.states.len())
+                .filter(|&i| !f.witnesses[i].found)
+                .map(|i| Miss {
+                    beta: f.beta,
+                    x: f.states[i],
+                    horizon: f.horizon,
+                    rollouts: f.witnesses[i].rollouts,
+                }),
+        );
         sources.push(format!("{} ({})", path.display(), f.command));
     }
     if traces.is_empty() {
@@ -114,13 +125,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         commit: super::git_commit(),
         sources,
         traces,
+        misses,
     };
     let text = serde_json::to_string(&file)?;
     std::fs::write(&a.out, text)
         .map_err(|e| super::usage(format!("cannot write {}: {e}", a.out.display())))?;
     println!(
-        "wrote {} traces to {} in {:.1} s",
+        "wrote {} traces and {} misses to {} in {:.1} s",
         file.traces.len(),
+        file.misses.len(),
         a.out.display(),
         started.elapsed().as_secs_f64()
     );

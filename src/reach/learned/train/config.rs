@@ -147,6 +147,12 @@ pub struct TrainConfig {
     /// Witness rows per iteration.
     #[serde(default = "d_sup_batch")]
     pub wit_batch: usize,
+    /// Weight of the miss hinge `V ≥ 0` at the bounds files' misses (0: off).
+    #[serde(default)]
+    pub lambda_miss: f64,
+    /// Miss rows per iteration.
+    #[serde(default = "d_sup_batch")]
+    pub miss_batch: usize,
     /// Start every sub-interval's network from this exported value (`value.json`, with
     /// `value.bin` beside it) instead of a fresh initialisation: fine-tuning. The
     /// architecture must match.
@@ -193,6 +199,14 @@ impl TrainConfig {
         {
             return Err(ConfigError::Invalid(
                 "with `witness_bounds`, wit_batch must be positive and lambda_wit ≥ 0",
+            ));
+        }
+        if !self.lambda_miss.is_finite()
+            || self.lambda_miss < 0.0
+            || (self.lambda_miss > 0.0 && (self.witness_bounds.is_empty() || self.miss_batch == 0))
+        {
+            return Err(ConfigError::Invalid(
+                "lambda_miss must be ≥ 0, and > 0 needs witness_bounds and a positive miss_batch",
             ));
         }
         if !self.lambda_anchor.is_finite() || self.lambda_anchor < 0.0 {

@@ -42,6 +42,8 @@ pub struct Batch {
     /// Witness rows (after the supervised rows): the bound `J ≥ V` of each.
     pub n_wit: usize,
     pub wit_bound: Vec<f32>,
+    /// Miss rows (after the witness rows): `V ≥ 0` asked as a hinge.
+    pub n_miss: usize,
     /// The initial network's output on the PDE rows (the anchor term; empty without it).
     pub y_init: Vec<f32>,
 }
@@ -66,6 +68,8 @@ pub struct Samples {
     /// Witness-hinge rows appended after the supervised rows.
     pub n_wit: usize,
     pub wit_bound: Vec<f64>,
+    /// Miss rows appended after the witness rows.
+    pub n_miss: usize,
 }
 
 impl Samples {
@@ -77,6 +81,14 @@ impl Samples {
         self.ts.extend(rows.ts);
         self.sup_target.extend(rows.targets);
         self.sup_cap = rows.cap;
+    }
+
+    /// Appends miss rows (`V ≥ 0`); call after [`Samples::push_witness`].
+    pub fn push_misses(&mut self, rows: super::witness::WitRows) {
+        self.n_miss += rows.xs.len();
+        self.xs.extend(rows.xs);
+        self.betas.extend(rows.betas);
+        self.ts.extend(rows.ts);
     }
 
     /// Appends witness-hinge rows; call after [`Samples::push_supervised`].
@@ -162,6 +174,7 @@ pub fn draw_samples(
         sup_cap: 0.0,
         n_wit: 0,
         wit_bound: Vec::new(),
+        n_miss: 0,
     }
 }
 
@@ -250,6 +263,7 @@ pub fn build_batch(
         sup_target: s.sup_target.iter().map(|&v| v as f32).collect(),
         sup_cap: s.sup_cap as f32,
         n_wit: s.n_wit,
+        n_miss: s.n_miss,
         wit_bound: s.wit_bound.iter().map(|&v| v as f32).collect(),
         ..Default::default()
     };
@@ -288,6 +302,8 @@ pub struct LossTerms {
     pub wit: Tensor<1>,
     /// Anchor `|c (NN - NN_init)|` on the PDE rows (zero without it).
     pub anchor: Tensor<1>,
+    /// Miss hinge `max(-V, 0)` (zero without miss rows).
+    pub miss: Tensor<1>,
     pub total: Tensor<1>,
 }
 
@@ -308,6 +324,8 @@ pub struct LossWeights {
     pub wit: f64,
     /// Weight of the anchor to the initial network.
     pub anchor: f64,
+    /// Weight of the miss hinge.
+    pub miss: f64,
     /// Boundary loss alone (DeepReach pretraining).
     pub boundary_only: bool,
 }
@@ -437,6 +455,21 @@ pub fn loss_terms(
     } else {
         total
     };
+    let miss = if b.n_miss > 0 {
+        v_all_for_bound
+            .clone()
+            .narrow(0, r0 + 2 * b.n_reset + b.n_sup + b.n_wit, b.n_miss)
+            .neg()
+            .clamp_min(0.0)
+            .mean()
+    } else {
+        zero()
+    };
+    let total = if w.miss > 0.0 && b.n_miss > 0 && !w.boundary_only {
+        total + miss.clone().mul_scalar(w.miss)
+    } else {
+        total
+    };
     let anchor = if b.y_init.len() == p && p > 0 {
         let d = y.narrow(0, 0, p) - col(&b.y_init, device);
         (d * slice_col(&b.c, 0, p, device)).abs().mean()
@@ -456,6 +489,7 @@ pub fn loss_terms(
         sup,
         wit,
         anchor,
+        miss,
         total,
     }
 }

@@ -14,7 +14,7 @@ pub use error::TrainError;
 pub use export::{Exported, export_run};
 pub use losses::{Batch, LossTerms, LossWeights, Samples, build_batch, draw_samples, loss_terms};
 pub use supervised::{GridSupervision, SupRows};
-pub use witness::{BOUNDS_SCHEMA, BoundTrace, BoundsFile, WitRows, WitnessBounds};
+pub use witness::{BOUNDS_SCHEMA, BoundTrace, BoundsFile, Miss, WitRows, WitnessBounds};
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -87,6 +87,8 @@ pub struct TrainState {
     pub last_wit: f64,
     #[serde(default)]
     pub last_anchor: f64,
+    #[serde(default)]
+    pub last_miss: f64,
 }
 
 impl TrainState {
@@ -168,9 +170,10 @@ fn load_witness(cfg: &TrainConfig, arch: &ValueArch) -> Result<Option<WitnessBou
     }
     let w = WitnessBounds::load(&cfg.witness_bounds, arch)?;
     log::info!(
-        "witness hinge: {} traces, {} start states",
+        "witness hinge: {} traces, {} start states, {} misses",
         w.traces(),
-        w.starts()
+        w.starts(),
+        w.misses()
     );
     Ok(Some(w))
 }
@@ -248,6 +251,7 @@ impl Trainer {
             last_sup: 0.0,
             last_wit: 0.0,
             last_anchor: 0.0,
+            last_miss: 0.0,
         };
         let sup = load_supervision(&state.config, &state.arch)?;
         let wit = load_witness(&state.config, &state.arch)?;
@@ -420,6 +424,7 @@ impl Trainer {
             sup: c.lambda_sup,
             wit: c.lambda_wit,
             anchor: c.lambda_anchor,
+            miss: c.lambda_miss,
             boundary_only,
         }
     }
@@ -506,6 +511,9 @@ impl Trainer {
         {
             let t0 = self.state.arch.interval_start(k);
             s.push_witness(wit.draw(&mut self.state.rng, t0, tau, cfg.wit_batch));
+            if cfg.lambda_miss > 0.0 {
+                s.push_misses(wit.draw_misses(&mut self.state.rng, t0, tau, cfg.miss_batch));
+            }
         }
         let mut b = build_batch(
             &s,
@@ -537,6 +545,7 @@ impl Trainer {
         self.state.last_sup = scalar(terms.sup.clone());
         self.state.last_wit = scalar(terms.wit.clone());
         self.state.last_anchor = scalar(terms.anchor.clone());
+        self.state.last_miss = scalar(terms.miss.clone());
         let grads = terms.total.backward();
         let grads = GradientsParams::from_grads(grads, &self.current);
         let lr = self.lr();
@@ -572,6 +581,7 @@ impl Trainer {
             "sup": self.state.last_sup,
             "wit": self.state.last_wit,
             "anchor": self.state.last_anchor,
+            "miss": self.state.last_miss,
             "lr": self.lr(),
             "tau": self.tau(),
             "samples_per_s": samples_per_s,
@@ -600,6 +610,12 @@ impl Trainer {
         let mut sps = 0.0;
         let sup_rows = if self.sup.is_some() { cfg.sup_batch } else { 0 };
         let wit_rows = if self.wit.is_some() { cfg.wit_batch } else { 0 };
+        let wit_rows = wit_rows
+            + if cfg.lambda_miss > 0.0 {
+                cfg.miss_batch
+            } else {
+                0
+            };
         let rows_per_iter = (cfg.batch + 2 * cfg.reset_batch + sup_rows + wit_rows) as f64;
         while !self.state.finished() {
             if self.interval_done() {
@@ -712,6 +728,7 @@ pub fn evaluate_residuals(
         sup: 0.0,
         wit: 0.0,
         anchor: 0.0,
+        miss: 0.0,
         boundary_only: false,
     };
     let n = nets.len().min(arch.intervals);

@@ -7,6 +7,12 @@
 //! rest of the plan as its witness, so one trajectory gives a bound at each of its states
 //! and for every `t`. The term is one-sided: it only pulls `V` down where it is provably
 //! too high (`max(V - J, 0)`), and it is rigorous whatever the value's errors elsewhere.
+//!
+//! The same file carries the audits' *misses*: states from which the search found no
+//! trajectory into `L` within `T` in its whole budget. They are evidence, not proof (the
+//! search is incomplete), and their optional term `max(-V, 0)` errs on the conservative
+//! side: a missed state that is truly inside is only pushed out of the certified set. It
+//! stands where the PDE alone lets `V` sink below zero without a trajectory behind it.
 
 use std::path::Path;
 
@@ -43,6 +49,20 @@ pub struct BoundsFile {
     /// The audit files the witnesses came from.
     pub sources: Vec<String>,
     pub traces: Vec<BoundTrace>,
+    /// States without a witness (see the module notes).
+    #[serde(default)]
+    pub misses: Vec<Miss>,
+}
+
+/// A state from which the audit's search found no witness within its horizon.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Miss {
+    pub beta: f64,
+    pub x: [f64; 4],
+    /// The audit's horizon: the miss speaks for every `t` up to it.
+    pub horizon: f64,
+    /// Rollouts the search spent.
+    pub rollouts: usize,
 }
 
 /// Hinge rows for one batch.
@@ -58,6 +78,8 @@ pub struct WitRows {
 /// The loaded traces and the states the rows are drawn from.
 pub struct WitnessBounds {
     traces: Vec<BoundTrace>,
+    /// Misses inside the value's domain and β range.
+    misses: Vec<Miss>,
     /// `(trace, sample)` of every usable start: inside the value's domain, at or before the
     /// trace's first entry into `L`.
     starts: Vec<(u32, u32)>,
@@ -67,6 +89,7 @@ impl WitnessBounds {
     /// Loads bounds files; each trace must lie in the value's β range.
     pub fn load(paths: &[impl AsRef<Path>], arch: &ValueArch) -> Result<Self> {
         let mut traces = Vec::new();
+        let mut misses = Vec::new();
         for p in paths {
             let p = p.as_ref();
             let text = std::fs::read_to_string(p).map_err(TrainError::io("reading", p))?;
@@ -80,8 +103,19 @@ impl WitnessBounds {
                 )));
             }
             traces.extend(file.traces);
+            misses.extend(file.misses);
         }
-        Self::new(traces, arch)
+        let mut w = Self::new(traces, arch)?;
+        let (lo, hi) = arch.beta_range;
+        w.misses = misses
+            .into_iter()
+            .filter(|m| {
+                m.beta >= lo - 1e-9
+                    && m.beta <= hi + 1e-9
+                    && (0..4).all(|r| m.x[r] >= arch.domain_lo[r] && m.x[r] <= arch.domain_hi[r])
+            })
+            .collect();
+        Ok(w)
     }
 
     /// From traces in memory (checked as [`WitnessBounds::load`] does).
@@ -120,7 +154,33 @@ impl WitnessBounds {
                 "the witness bounds hold no state inside the value's domain".into(),
             ));
         }
-        Ok(Self { traces, starts })
+        Ok(Self {
+            traces,
+            misses: Vec::new(),
+            starts,
+        })
+    }
+
+    pub fn misses(&self) -> usize {
+        self.misses.len()
+    }
+
+    /// `n` miss rows (bound 0 from below) with `t ∈ [t0, t0 + tau]` within each miss's
+    /// horizon; empty without misses.
+    pub fn draw_misses(&self, rng: &mut Pcg64, t0: f64, tau: f64, n: usize) -> WitRows {
+        let mut rows = WitRows::default();
+        if self.misses.is_empty() {
+            return rows;
+        }
+        for _ in 0..n {
+            let m = &self.misses[rng.random_range(0..self.misses.len())];
+            let t = (t0 + tau * rng.random::<f64>()).min(m.horizon);
+            rows.xs.push(m.x);
+            rows.betas.push(m.beta);
+            rows.ts.push(t);
+            rows.bounds.push(0.0);
+        }
+        rows
     }
 
     pub fn traces(&self) -> usize {
@@ -209,6 +269,42 @@ mod tests {
             let j = (-rows.xs[i][2] * 100.0).round() as usize;
             assert!((rows.bounds[i] - w.bound(0, j, rows.ts[i])).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn misses_outside_the_domain_or_range_are_dropped_and_draw_at_zero() {
+        let miss = |beta, x| Miss {
+            beta,
+            x,
+            horizon: 0.5,
+            rollouts: 2000,
+        };
+        let file = BoundsFile {
+            schema: BOUNDS_SCHEMA,
+            command: String::new(),
+            commit: String::new(),
+            sources: vec![],
+            traces: vec![trace()],
+            misses: vec![
+                miss(0.1, [0.0, 0.1, -0.5, 0.0]),
+                miss(0.3, [0.0, 0.1, -0.5, 0.0]),
+                miss(0.1, [0.0, 0.1, -9.0, 0.0]),
+            ],
+        };
+        let path =
+            std::env::temp_dir().join(format!("gaitreach-misses-{}.json", std::process::id()));
+        std::fs::write(&path, serde_json::to_string(&file).unwrap()).unwrap();
+        let w = WitnessBounds::load(&[&path], &arch()).unwrap();
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(w.misses(), 1);
+        let mut rng = Pcg64::seed_from_u64(5);
+        let rows = w.draw_misses(&mut rng, 0.375, 0.25, 16);
+        assert_eq!(rows.xs.len(), 16);
+        assert!(rows.bounds.iter().all(|&b| b == 0.0));
+        assert!(
+            rows.ts.iter().all(|&t| (0.375..=0.5).contains(&t)),
+            "t capped at the horizon"
+        );
     }
 
     #[test]
