@@ -76,8 +76,11 @@ fn default_lookahead_segment_s() -> f64 {
     0.02
 }
 
+/// 128: on the witness-hinged value (configs/witness.toml) OSP reached L within T from
+/// 78 % of 51 witnessed inside states at 32, 92 % at 128, 96 % at 512 (β = 0.072, 60
+/// uniform inside states, `gaitreach audit --inside-only --check-controller osp`).
 fn default_shooting_first() -> usize {
-    32
+    128
 }
 
 fn default_shooting_period_s() -> f64 {
