@@ -1,6 +1,7 @@
 //! Asset loading: the embedded gait library at startup, and "Load weights…" (a path on
 //! native, a file upload on the web) through the registered [`WeightLoader`]. A file that
-//! fails to load leaves the running model as it was and shows why.
+//! fails to load (unreadable, not the bytes its `value.json` hashes, or implausible values)
+//! leaves the running model as it was and shows why, once.
 
 use std::sync::Arc;
 
@@ -9,6 +10,7 @@ use super::plugins::{ValueModel, WeightLoader};
 use super::synthetic::SyntheticValue;
 use super::{AppConfig, Live};
 use crate::gait::Library;
+use crate::reach::learned::asset::check_plausible;
 
 /// Largest weights file accepted (bytes).
 pub const MAX_WEIGHTS_BYTES: usize = 64 * 1024 * 1024;
@@ -70,15 +72,9 @@ pub fn load_weights(
             "{name}: the model's horizon {t} is not a positive number"
         ));
     }
-    let gait = library
-        .gait(library.range().0)
-        .map_err(|e| format!("{name}: {e}"))?;
-    let v = model.function.value(t, &gait.fixed_point.into(), gait.beta);
-    if !v.is_finite() {
-        return Err(format!(
-            "{name}: the model gives a non-finite value on a library gait"
-        ));
-    }
+    // Right shapes and hash are not enough: the model must also behave like a value
+    // function of this library (finite, ≤ 0 on the gaits' orbits, > 0 far away).
+    check_plausible(model.function.as_ref(), library).map_err(|e| format!("{name}: {e}"))?;
     Ok(model)
 }
 

@@ -1,12 +1,38 @@
 //! The BRT slice panel: a heat map of `V(T, ·; β)` over the q1–q2 plane at the current or
 //! the gait's velocities, the zero level set and the calibrated δ level as contours, the
 //! current state, the gait orbit projected. Computed by [`super::slice::SliceCache`] a
-//! budget of queries per frame, so the UI keeps its frame rate while it refines.
+//! budget of queries per frame, sized from the measured cost of a query so that the slice
+//! takes at most [`SLICE_FRAME_MS`] of a frame, and the UI keeps its frame rate while it
+//! refines.
 
 use egui::{Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, TextureOptions, Vec2};
 
 use super::harness::SimHarness;
 use super::slice::{DEFAULT_BUDGET, LEVELS, SLICE_Q1, SLICE_Q2, SliceCache, SliceGrid, SliceSpec};
+
+/// Time the slice may take per frame (ms).
+pub const SLICE_FRAME_MS: f64 = 3.0;
+/// Fewest queries a frame refines, whatever they cost.
+pub const MIN_QUERIES_PER_FRAME: usize = 16;
+
+/// Milliseconds since some fixed instant (the page's `performance.now()` on the web).
+pub fn now_ms() -> f64 {
+    #[cfg(target_arch = "wasm32")]
+    {
+        web_sys::window()
+            .and_then(|w| w.performance())
+            .map_or(0.0, |p| p.now())
+    }
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+        START
+            .get_or_init(std::time::Instant::now)
+            .elapsed()
+            .as_secs_f64()
+            * 1e3
+    }
+}
 
 /// Which velocities the slice holds fixed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -28,8 +54,12 @@ pub struct BrtSlicePanel {
     pub cache: SliceCache,
     pub velocities: Velocities,
     pub beta: SliceBeta,
-    /// Queries per frame.
+    /// Most queries per frame.
     pub budget: usize,
+    /// Time per frame (ms) the query budget is sized to; `None`: always `budget`.
+    pub frame_budget_ms: Option<f64>,
+    /// Measured cost of one query (ms), smoothed.
+    pub ms_per_query: Option<f64>,
     texture: Option<TextureHandle>,
     /// `(level, spec)` of the grid in the texture.
     texture_of: Option<(usize, SliceSpec)>,
@@ -43,6 +73,8 @@ impl Default for BrtSlicePanel {
             velocities: Velocities::Gait,
             beta: SliceBeta::Desired,
             budget: DEFAULT_BUDGET,
+            frame_budget_ms: Some(SLICE_FRAME_MS),
+            ms_per_query: None,
             texture: None,
             texture_of: None,
             idle: true,
@@ -108,9 +140,35 @@ impl BrtSlicePanel {
         };
         self.cache.request(spec);
         if let Some(vm) = h.value_model() {
-            self.cache.refine(vm.function.as_ref(), self.budget);
+            let budget = self.queries_this_frame();
+            let before = self.cache.queries_total;
+            let t0 = now_ms();
+            self.cache.refine(vm.function.as_ref(), budget);
+            let ms = now_ms() - t0;
+            let done = self.cache.queries_total - before;
+            if done >= MIN_QUERIES_PER_FRAME && ms.is_finite() && ms > 0.0 {
+                let per = ms / done as f64;
+                self.ms_per_query = Some(match self.ms_per_query {
+                    Some(old) => 0.7 * old + 0.3 * per,
+                    None => per,
+                });
+            }
         }
-        self.idle = self.cache.is_finished();
+        self.idle = self.cache.is_finished() && !self.cache.has_waiting();
+    }
+
+    /// The query budget of this frame: [`Self::budget`], or fewer when a query costs so
+    /// much that they would take more than [`Self::frame_budget_ms`].
+    pub fn queries_this_frame(&self) -> usize {
+        match (self.frame_budget_ms, self.ms_per_query) {
+            (Some(ms), Some(per)) if per > 0.0 => ((ms / per) as usize).clamp(
+                MIN_QUERIES_PER_FRAME,
+                self.budget.max(MIN_QUERIES_PER_FRAME),
+            ),
+            // First frame: a small probe measures the cost.
+            (Some(_), None) => MIN_QUERIES_PER_FRAME * 4,
+            _ => self.budget,
+        }
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
@@ -209,6 +267,11 @@ impl BrtSlicePanel {
         let n = LEVELS[grid.level];
         let status = if self.cache.is_finished() {
             format!("{n}×{n}, done")
+        } else if self.cache.is_refreshing() {
+            format!(
+                "{n}×{n}, updating to the newest velocities {:.0} %",
+                100.0 * self.cache.progress()
+            )
         } else {
             format!("{n}×{n}, refining {:.0} %", 100.0 * self.cache.progress())
         };

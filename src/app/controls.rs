@@ -3,7 +3,7 @@
 
 use egui::Key;
 
-use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness};
+use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness, speed_step};
 use super::plugins::ControllerKind;
 use super::scenario::Scenario;
 
@@ -32,10 +32,10 @@ pub fn keyboard(ui: &egui::Ui, h: &mut SimHarness) {
             actions.push(Action::Reset);
         }
         if i.key_pressed(Key::Plus) || i.key_pressed(Key::Equals) {
-            actions.push(Action::SetSpeed(h.speed() * 1.5));
+            actions.push(Action::SetSpeed(speed_step(h.speed(), true)));
         }
         if i.key_pressed(Key::Minus) {
-            actions.push(Action::SetSpeed(h.speed() / 1.5));
+            actions.push(Action::SetSpeed(speed_step(h.speed(), false)));
         }
         if i.key_pressed(Key::ArrowRight) {
             actions.push(Action::SetDesiredBeta(h.desired_beta() + step));
@@ -69,6 +69,7 @@ impl ControlsPanel {
             let r = ui.add(
                 egui::Slider::new(&mut speed, SPEED_RANGE.0..=SPEED_RANGE.1)
                     .logarithmic(true)
+                    .max_decimals(2)
                     .text("speed ×"),
             );
             if r.changed() {

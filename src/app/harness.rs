@@ -17,14 +17,50 @@ use crate::gait::{Gait, Library};
 use crate::reach::ValueQuery;
 use crate::walker::{Fall, Params, Sim, State};
 
-/// Longest real frame time the accumulator accepts (s); slower frames run in slow motion.
-pub const MAX_FRAME_DT_S: f64 = 0.1;
-/// Most holds simulated in one update; the rest of the accumulator is dropped.
-pub const MAX_HOLDS_PER_UPDATE: usize = 250;
+/// Longest real frame time the accumulator catches up on (s): a frame of up to 0.25 s
+/// (software WebGL at 4 fps) still runs in real time; slower frames run in slow motion, and
+/// the overlay says so ([`SimHarness::achieved_rate`]).
+pub const MAX_FRAME_DT_S: f64 = 0.25;
+/// Most holds simulated in one update (`MAX_FRAME_DT_S` at the top speed, 1 ms holds); the
+/// rest of the accumulator is dropped.
+pub const MAX_HOLDS_PER_UPDATE: usize = 500;
+/// Real time over which the achieved simulation rate is measured (s).
+pub const RATE_WINDOW_S: f64 = 1.0;
 /// Simulated time of one single step (s).
 pub const SINGLE_STEP_S: f64 = 0.01;
 /// Speed range of the real-time factor.
 pub const SPEED_RANGE: (f64, f64) = (0.1, 2.0);
+/// The speeds `+` and `−` step through (within [`SPEED_RANGE`]).
+pub const SPEED_STEPS: [f64; 9] = [0.1, 0.15, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0];
+
+/// A requested speed made clean: finite, in [`SPEED_RANGE`], two significant digits (so
+/// the slider's box and the overlay show the same number).
+pub fn clean_speed(s: f64) -> Option<f64> {
+    if !s.is_finite() {
+        return None;
+    }
+    let s = s.clamp(SPEED_RANGE.0, SPEED_RANGE.1);
+    let scale = 10f64.powi(1 - s.log10().floor() as i32);
+    Some(((s * scale).round() / scale).clamp(SPEED_RANGE.0, SPEED_RANGE.1))
+}
+
+/// The next speed of [`SPEED_STEPS`] above (`up`) or below `s`, or `s` at the ends.
+pub fn speed_step(s: f64, up: bool) -> f64 {
+    let next = if up {
+        SPEED_STEPS.iter().copied().find(|v| *v > s + 1e-9)
+    } else {
+        SPEED_STEPS.iter().rev().copied().find(|v| *v < s - 1e-9)
+    };
+    next.unwrap_or(s)
+}
+
+/// A speed factor as the UI shows it: up to two decimals, trailing zeros dropped
+/// (`1`, `0.5`, `0.12`).
+pub fn speed_text(s: f64) -> String {
+    let t = format!("{s:.2}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    t.to_string()
+}
 /// History kept for plots (s of simulated time).
 pub const HISTORY_S: f64 = 6.0;
 /// A history sample every this many holds.
@@ -153,6 +189,8 @@ pub struct SimHarness {
     mode: RunMode,
     speed: f64,
     accumulator_s: f64,
+    /// `(real s, simulated s)` of recent running updates, for [`Self::achieved_rate`].
+    rate_window: VecDeque<(f64, f64)>,
     holds_since_sample: usize,
     reset_beta: f64,
     beta_star: f64,
@@ -188,6 +226,7 @@ impl SimHarness {
             mode: RunMode::Running,
             speed: 1.0,
             accumulator_s: 0.0,
+            rate_window: VecDeque::new(),
             holds_since_sample: 0,
             reset_beta: beta,
             beta_star: beta,
@@ -274,8 +313,24 @@ impl SimHarness {
         self.mode
     }
 
+    /// The requested real-time factor.
     pub fn speed(&self) -> f64 {
         self.speed
+    }
+
+    /// Simulated seconds per real second over the last [`RATE_WINDOW_S`] of running
+    /// updates; `None` while paused or before a quarter second has been measured. Below
+    /// [`Self::speed`] when frames are slower than [`MAX_FRAME_DT_S`] or the simulation
+    /// cannot keep up.
+    pub fn achieved_rate(&self) -> Option<f64> {
+        if self.mode != RunMode::Running || self.sim.fall.is_some() {
+            return None;
+        }
+        let (real, sim) = self
+            .rate_window
+            .iter()
+            .fold((0.0, 0.0), |(r, s), (dr, ds)| (r + dr, s + ds));
+        (real >= 0.25).then(|| sim / real)
     }
 
     pub fn controller_kind(&self) -> ControllerKind {
@@ -365,13 +420,14 @@ impl SimHarness {
         }
         let hold = self.sim.cfg.hold_s;
         let mut n = step_holds;
-        if self.mode == RunMode::Running {
-            let dt = if real_dt_s.is_finite() {
-                real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
-            } else {
-                0.0
-            };
-            self.accumulator_s += dt * self.speed;
+        let real_dt_s = if real_dt_s.is_finite() {
+            real_dt_s.max(0.0)
+        } else {
+            0.0
+        };
+        let running = self.mode == RunMode::Running;
+        if running {
+            self.accumulator_s += real_dt_s.min(MAX_FRAME_DT_S) * self.speed;
             let due = (self.accumulator_s / hold).floor().max(0.0) as usize;
             if due > MAX_HOLDS_PER_UPDATE {
                 n += MAX_HOLDS_PER_UPDATE;
@@ -381,11 +437,25 @@ impl SimHarness {
                 self.accumulator_s -= due as f64 * hold;
             }
         }
+        let t0 = self.sim.t;
         for _ in 0..n {
             if self.sim.fall.is_some() {
                 break;
             }
             self.hold_step();
+        }
+        if running {
+            self.rate_window.push_back((real_dt_s, self.sim.t - t0));
+            let mut real: f64 = self.rate_window.iter().map(|(r, _)| r).sum();
+            while real > RATE_WINDOW_S
+                && let Some((r, _)) = self.rate_window.front().copied()
+                && real - r >= RATE_WINDOW_S
+            {
+                real -= r;
+                self.rate_window.pop_front();
+            }
+        } else {
+            self.rate_window.clear();
         }
         n
     }
@@ -413,8 +483,9 @@ impl SimHarness {
                 self.reset(beta);
             }
             Action::SetSpeed(s) => {
-                if s.is_finite() {
-                    self.speed = s.clamp(SPEED_RANGE.0, SPEED_RANGE.1);
+                if let Some(s) = clean_speed(s) {
+                    self.speed = s;
+                    self.rate_window.clear();
                 }
             }
             Action::SetDesiredBeta(b) => self.set_desired(b),
@@ -492,6 +563,7 @@ impl SimHarness {
         );
         self.gait_cache = Some(gait);
         self.accumulator_s = 0.0;
+        self.rate_window.clear();
         self.holds_since_sample = 0;
         self.last_u = 0.0;
         self.history.clear();

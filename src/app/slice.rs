@@ -30,6 +30,15 @@ pub struct SliceSpec {
 }
 
 impl SliceSpec {
+    /// Whether `other` is this slice at other velocities only (a walking robot's
+    /// "current velocities" slice).
+    pub fn differs_only_in_velocities(&self, other: &SliceSpec) -> bool {
+        let (mut a, mut b) = (self.key(), other.key());
+        a[1..3].fill(0);
+        b[1..3].fill(0);
+        a == b
+    }
+
     /// Cache key: the inputs rounded so that a walking robot's velocities do not restart
     /// the computation every frame (0.05 rad/s, 1e-4 rad in β).
     fn key(&self) -> [i64; 8] {
@@ -105,28 +114,67 @@ pub struct SliceCache {
     key: Option<[i64; 8]>,
     spec: Option<SliceSpec>,
     level: usize,
+    /// The level the current computation started at (0, or the finest when it refreshes a
+    /// finished grid for new velocities).
+    first_level: usize,
     filled: Vec<f64>,
     shown: Option<SliceGrid>,
     finished: bool,
+    /// A velocities-only request that waits for the computation in progress to finish.
+    waiting: Option<SliceSpec>,
     /// Queries evaluated since the current spec was requested.
     pub queries_done: usize,
+    /// Queries evaluated in all (never reset).
+    pub queries_total: usize,
+    /// Computations restarted before they finished (a walking robot should cause none).
+    pub abandoned: usize,
 }
 
 impl SliceCache {
     /// Asks for a slice. Same inputs (after rounding): nothing changes. New inputs: the
     /// computation restarts at the coarsest level, and the last grid stays shown until the
-    /// new coarse one is ready.
+    /// new coarse one is ready. New velocities only (the robot walks while the slice is
+    /// at its current velocities): the computation in progress finishes first, then the
+    /// newest velocities are computed at the finest level while the finished grid stays
+    /// shown, so the slice keeps its resolution and refreshes instead of restarting.
     pub fn request(&mut self, spec: SliceSpec) {
         let key = spec.key();
         if self.key == Some(key) {
+            self.waiting = None;
             return;
+        }
+        let velocities_only = self
+            .spec
+            .is_some_and(|s| s.differs_only_in_velocities(&spec));
+        if velocities_only && !self.finished {
+            self.waiting = Some(spec);
+            return;
+        }
+        let refresh = velocities_only
+            && self.shown.as_ref().is_some_and(|g| {
+                g.level + 1 == LEVELS.len() && g.spec.differs_only_in_velocities(&spec)
+            });
+        if !self.finished && self.spec.is_some() {
+            self.abandoned += 1;
         }
         self.key = Some(key);
         self.spec = Some(spec);
-        self.level = 0;
+        self.level = if refresh { LEVELS.len() - 1 } else { 0 };
+        self.first_level = self.level;
         self.filled.clear();
         self.finished = false;
+        self.waiting = None;
         self.queries_done = 0;
+    }
+
+    /// The spec being computed (or last computed).
+    pub fn spec(&self) -> Option<&SliceSpec> {
+        self.spec.as_ref()
+    }
+
+    /// A velocities-only request is waiting for the computation in progress.
+    pub fn has_waiting(&self) -> bool {
+        self.waiting.is_some()
     }
 
     /// Forgets everything (e.g. the value model was removed).
@@ -136,14 +184,14 @@ impl SliceCache {
 
     /// Evaluates up to `budget` queries. Returns whether anything was computed.
     pub fn refine(&mut self, vf: &dyn ValueFunction, budget: usize) -> bool {
-        let Some(spec) = self.spec else {
-            return false;
-        };
-        if self.finished || budget == 0 {
+        if self.spec.is_none() || self.finished || budget == 0 {
             return false;
         }
         let mut left = budget;
         while left > 0 && !self.finished {
+            let Some(spec) = self.spec else {
+                break;
+            };
             let n = LEVELS[self.level];
             let total = n * n;
             let start = self.filled.len();
@@ -162,6 +210,7 @@ impl SliceCache {
             v.resize(count, f64::NAN);
             self.filled.extend(v);
             self.queries_done += count;
+            self.queries_total += count;
             left -= count;
             if self.filled.len() == total {
                 self.shown = Some(SliceGrid {
@@ -174,6 +223,11 @@ impl SliceCache {
                     self.level += 1;
                 } else {
                     self.finished = true;
+                    // The newest velocities waited for this one: refine them with what is
+                    // left of the budget.
+                    if let Some(next) = self.waiting.take() {
+                        self.request(next);
+                    }
                 }
             }
         }
@@ -192,13 +246,22 @@ impl SliceCache {
 
     /// Fraction of the whole refinement done for the current inputs.
     pub fn progress(&self) -> f64 {
-        let total: usize = LEVELS.iter().map(|n| n * n).sum();
+        let levels = &LEVELS[self.first_level.min(LEVELS.len() - 1)..];
+        let total: usize = levels.iter().map(|n| n * n).sum();
         if self.finished {
             return 1.0;
         }
-        let done: usize =
-            LEVELS[..self.level].iter().map(|n| n * n).sum::<usize>() + self.filled.len();
+        let done: usize = LEVELS[self.first_level..self.level.max(self.first_level)]
+            .iter()
+            .map(|n| n * n)
+            .sum::<usize>()
+            + self.filled.len();
         done as f64 / total as f64
+    }
+
+    /// The current computation refreshes a finished grid (new velocities, finest level).
+    pub fn is_refreshing(&self) -> bool {
+        !self.finished && self.first_level > 0
     }
 }
 

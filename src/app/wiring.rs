@@ -18,6 +18,8 @@ use crate::walker::State;
 /// The embedded learned value with the embedded calibration δ(β).
 pub fn embedded_value_model() -> Result<ValueModel, String> {
     let lv = LearnedValue::embedded().map_err(|e| format!("embedded value asset: {e}"))?;
+    crate::reach::learned::asset::check_plausible(&lv, lv.target().library())
+        .map_err(|e| format!("embedded value asset: {e}"))?;
     let calib = Calibration::embedded().map_err(|e| format!("embedded calibration: {e}"))?;
     Ok(with_calibration("embedded", lv, calib))
 }
@@ -31,8 +33,10 @@ fn with_calibration(name: &str, lv: LearnedValue, calib: Calibration) -> ValueMo
     ValueModel::new(name, Arc::new(lv)).with_calibration(Arc::new(move |b| calib.delta(b)))
 }
 
-/// "Load weights…": a `value.bin` (burn record bytes) of the same architecture as the
-/// embedded `value.json`; the embedded calibration applies.
+/// "Load weights…": a `value.bin` (burn record bytes) that the embedded `value.json`
+/// describes: its SHA-256 must be the one recorded there (a corrupted or foreign file is
+/// refused), and [`super::assets::load_weights`] then checks that it is plausible. The
+/// embedded calibration applies.
 pub fn weight_loader() -> WeightLoader {
     Arc::new(|name: &str, bytes: &[u8]| {
         if bytes.first() == Some(&b'{') {

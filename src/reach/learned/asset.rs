@@ -1,6 +1,8 @@
 //! The value asset: `value.json` (schema, architecture, provenance, quality figures) beside
 //! `value.bin` (burnpack record bytes of the network chain). Every mismatch between the two
-//! is an error, never a panic.
+//! is an error, never a panic: `value.json` records the SHA-256 of `value.bin`
+//! ([`AssetMeta::weights_sha256`]), checked before the weights are read, and
+//! [`check_plausible`] rejects a model that is finite but not a value function.
 
 use std::collections::BTreeMap;
 
@@ -8,12 +10,14 @@ use burn::module::Module;
 use burn::prelude::Device;
 use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 use thiserror::Error;
 
 use super::arch::{ArchError, ValueArch};
 use super::kernel::NetF32;
 use super::network::{ChainModule, dense_from_linear};
-use crate::gait::LibraryError;
+use crate::gait::{Library, LibraryError};
+use crate::reach::{TARGET_RADIUS, ValueFunction, ValueQuery};
 
 /// Version of the `value.json` layout.
 pub const VALUE_SCHEMA: u32 = 1;
@@ -34,6 +38,18 @@ pub enum AssetError {
     Library(LibraryError),
     #[error("cannot read value asset: {0}")]
     Io(String),
+    #[error(
+        "the weights do not match value.json (SHA-256 {found}, value.json records {expected}): \
+         the file is corrupted or from another export. Restore the committed assets/value.bin \
+         (git checkout assets/value.bin), or load the value.json written beside these weights \
+         by `gaitreach export`"
+    )]
+    Integrity { expected: String, found: String },
+    #[error(
+        "the weights load but do not behave like a value function ({0}); re-export them with \
+         `gaitreach export`, or restore the committed assets/value.bin"
+    )]
+    Implausible(String),
 }
 
 /// Where an asset came from and how good it is (free-form figures in `quality`).
@@ -70,8 +86,20 @@ pub struct Provenance {
 pub struct AssetMeta {
     pub schema: u32,
     pub arch: ValueArch,
+    /// SHA-256 of `value.bin` (lower-case hex), written by `gaitreach export`. Files from
+    /// before it was recorded have none and load unchecked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_sha256: Option<String>,
     #[serde(default)]
     pub provenance: Provenance,
+}
+
+/// SHA-256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 impl AssetMeta {
@@ -79,7 +107,24 @@ impl AssetMeta {
         Self {
             schema: VALUE_SCHEMA,
             arch,
+            weights_sha256: None,
             provenance,
+        }
+    }
+
+    /// Checks `weights` against the recorded SHA-256 (nothing to check without one).
+    pub fn verify_weights(&self, weights: &[u8]) -> Result<(), AssetError> {
+        let Some(expected) = &self.weights_sha256 else {
+            return Ok(());
+        };
+        let found = sha256_hex(weights);
+        if found.eq_ignore_ascii_case(expected.trim()) {
+            Ok(())
+        } else {
+            Err(AssetError::Integrity {
+                expected: expected.clone(),
+                found,
+            })
         }
     }
 
@@ -173,4 +218,147 @@ pub(super) fn nets_from_record(
 ) -> Result<Vec<NetF32>, AssetError> {
     let chain = chain_from_record(arch, weights)?;
     nets_from_chain(arch, &chain)
+}
+
+/// Lowest `V(T, x; β)` a plausible model gives anywhere probed. The true value is at least
+/// `−r` (`l ≥ −r`); learned models undershoot it (the shipped one to about −0.45 on its
+/// orbits), so this is `−5 r`: a corrupted chain that reads ≈ −2 everywhere fails.
+pub const PLAUSIBLE_FLOOR: f64 = -5.0 * TARGET_RADIUS;
+/// Share of the probes on each side (orbits inside, far corners outside) that must agree.
+pub const PLAUSIBLE_SHARE: f64 = 0.9;
+
+/// A coarse check that a loaded model is a value function of this gait library: finite
+/// everywhere probed, `V(T, x; β) ≤ 0` on (at least 90 % of) 8 states of each library
+/// gait's own orbit, `V(T, x; β) > 0` at (at least 90 % of) the 16 corners of the paper's
+/// test box at three gaits, and never below [`PLAUSIBLE_FLOOR`]. 216 queries. It catches
+/// garbage weights with the right shapes; the SHA-256 in `value.json` catches the rest.
+pub fn check_plausible(vf: &dyn ValueFunction, lib: &Library) -> Result<(), AssetError> {
+    let t = vf.horizon();
+    if !(t.is_finite() && t > 0.0) {
+        return Err(AssetError::Implausible(format!("horizon {t}")));
+    }
+    let mut inside = Vec::new();
+    for beta in lib.betas() {
+        let gait = lib.gait(beta).map_err(AssetError::Library)?;
+        let m = gait.orbit.len();
+        if m < 2 {
+            continue;
+        }
+        for k in 0..8 {
+            let s = gait.orbit[k * (m - 1) / 7];
+            inside.push(ValueQuery {
+                t,
+                x: [s[0], s[1], s[2], s[3]],
+                beta,
+            });
+        }
+    }
+    let (lo, hi) = (crate::paper::TEST_DOMAIN_LO, crate::paper::TEST_DOMAIN_HI);
+    let (blo, bhi) = lib.range();
+    let mut outside = Vec::new();
+    for corner in 0..16 {
+        let x: [f64; 4] = std::array::from_fn(|k| if corner >> k & 1 == 1 { hi[k] } else { lo[k] });
+        for beta in [blo, 0.5 * (blo + bhi), bhi] {
+            outside.push(ValueQuery { t, x, beta });
+        }
+    }
+    let v_in = vf.values(&inside);
+    let v_out = vf.values(&outside);
+    if v_in.len() != inside.len() || v_out.len() != outside.len() {
+        return Err(AssetError::Implausible(
+            "a batch query came back short".into(),
+        ));
+    }
+    let all = v_in.iter().chain(&v_out);
+    if let Some(k) = all.clone().position(|v| !v.is_finite()) {
+        return Err(AssetError::Implausible(format!(
+            "a non-finite value at probe {k}"
+        )));
+    }
+    let lowest = all.fold(f64::INFINITY, |a, v| a.min(*v));
+    if lowest < PLAUSIBLE_FLOOR {
+        return Err(AssetError::Implausible(format!(
+            "V reaches {lowest:.2}, below the floor {PLAUSIBLE_FLOOR:.2} (V ≥ −r = {:.2})",
+            -TARGET_RADIUS
+        )));
+    }
+    let share = |v: &[f64], ok: fn(f64) -> bool| {
+        v.iter().filter(|a| ok(**a)).count() as f64 / v.len().max(1) as f64
+    };
+    let on_orbits = share(&v_in, |v| v <= 0.0);
+    if on_orbits < PLAUSIBLE_SHARE {
+        return Err(AssetError::Implausible(format!(
+            "V(T) ≤ 0 on only {:.0} % of states on the gaits' own orbits",
+            100.0 * on_orbits
+        )));
+    }
+    let far = share(&v_out, |v| v > 0.0);
+    if far < PLAUSIBLE_SHARE {
+        return Err(AssetError::Implausible(format!(
+            "V(T) > 0 at only {:.0} % of the test box's corners",
+            100.0 * far
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reach::learned::{EMBEDDED_VALUE_BIN, EMBEDDED_VALUE_JSON, LearnedValue};
+
+    /// `V ≡ c`: the shape of a corrupted chain that reads the same everywhere.
+    struct Constant(f64);
+    impl ValueFunction for Constant {
+        fn horizon(&self) -> f64 {
+            crate::paper::HORIZON_S
+        }
+        fn beta_range(&self) -> (f64, f64) {
+            (0.072, 0.145)
+        }
+        fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
+            vec![self.0; queries.len()]
+        }
+    }
+
+    #[test]
+    fn the_committed_weights_match_their_recorded_hash() {
+        let meta = AssetMeta::parse(EMBEDDED_VALUE_JSON).unwrap();
+        assert_eq!(
+            meta.weights_sha256.as_deref(),
+            Some(sha256_hex(EMBEDDED_VALUE_BIN).as_str())
+        );
+        meta.verify_weights(EMBEDDED_VALUE_BIN).unwrap();
+    }
+
+    #[test]
+    fn a_same_length_corruption_is_refused_with_what_to_do() {
+        let mut bin = EMBEDDED_VALUE_BIN.to_vec();
+        let mid = bin.len() / 2;
+        // 4 kB of zeros in the middle: still a readable record with finite weights.
+        bin[mid - 2048..mid + 2048].fill(0);
+        assert_eq!(bin.len(), EMBEDDED_VALUE_BIN.len());
+        let err = LearnedValue::from_bytes(EMBEDDED_VALUE_JSON, &bin).unwrap_err();
+        assert!(matches!(err, AssetError::Integrity { .. }), "{err}");
+        let msg = err.to_string();
+        assert!(msg.contains("git checkout assets/value.bin"), "{msg}");
+        // One flipped bit is refused too.
+        let mut bin = EMBEDDED_VALUE_BIN.to_vec();
+        bin[mid] ^= 1;
+        assert!(matches!(
+            LearnedValue::from_bytes(EMBEDDED_VALUE_JSON, &bin),
+            Err(AssetError::Integrity { .. })
+        ));
+    }
+
+    #[test]
+    fn the_committed_model_is_plausible_and_constants_are_not() {
+        let lv = LearnedValue::embedded().unwrap();
+        check_plausible(&lv, lv.target().library()).unwrap();
+        let lib = lv.target().library();
+        for c in [-2.0, -0.1, 0.5, f64::NAN] {
+            let err = check_plausible(&Constant(c), lib).unwrap_err();
+            assert!(matches!(err, AssetError::Implausible(_)), "V ≡ {c}: {err}");
+        }
+    }
 }

@@ -89,6 +89,7 @@ impl LearnedValue {
                 "networks were trained for beta in [{alo}, {ahi}], the gait library spans [{lo}, {hi}]"
             )));
         }
+        meta.verify_weights(weights)?;
         let nets = asset::nets_from_record(&meta.arch, weights)?;
         Ok(Self {
             meta,

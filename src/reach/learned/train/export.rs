@@ -8,7 +8,7 @@ use super::{Result, TrainError};
 
 use super::{backend_name, evaluate_residuals, load_finished};
 use crate::gait::Library;
-use crate::reach::learned::asset::chain_to_bytes;
+use crate::reach::learned::asset::{chain_to_bytes, sha256_hex};
 use crate::reach::learned::quality::{Quality, quality};
 use crate::reach::learned::target_batch::TargetCache;
 use crate::reach::learned::{AssetMeta, LearnedValue, Provenance};
@@ -67,6 +67,7 @@ pub fn export_run(
             note: note.to_string(),
         },
     );
+    meta.weights_sha256 = Some(sha256_hex(&bytes));
     let meta_json = serde_json::to_string(&meta).map_err(TrainError::json("value metadata"))?;
     let value =
         LearnedValue::from_bytes(&meta_json, &bytes).map_err(TrainError::ExportDoesNotLoad)?;
