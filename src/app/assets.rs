@@ -33,15 +33,22 @@ pub fn load_live(config: &AppConfig) -> Result<Live, String> {
         .unwrap_or_else(|| harness.default_kind());
     harness.queue(super::Action::SelectController(kind));
     harness.update(0.0);
+    let mut slice = super::brt_slice::BrtSlicePanel::default();
+    if config.slice_at_current_velocities {
+        slice.velocities = super::brt_slice::Velocities::Current;
+    }
     Ok(Live {
         harness,
         view: Default::default(),
         push: Default::default(),
-        slice: Default::default(),
+        slice,
         phase: Default::default(),
         controls: Default::default(),
         weights: WeightsUi::new(config.weight_loader.clone()),
         fixed_dt_s: config.fixed_dt_s,
+        layout: super::Layout::Wide,
+        side_tab: super::SideTab::default(),
+        panel_rects: Vec::new(),
     })
 }
 

@@ -3,9 +3,35 @@
 
 use egui::Key;
 
+use super::Layout;
 use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness, speed_step};
 use super::plugins::ControllerKind;
 use super::scenario::Scenario;
+
+/// Lines of text the gait note keeps room for (its height never changes).
+pub const NOTE_LINES: usize = 6;
+
+/// Runs `add` in an area exactly `lines` text lines high and as wide as `ui`, clipped:
+/// whatever it shows, the widgets after it stay where they are.
+pub fn fixed_height(
+    ui: &mut egui::Ui,
+    lines: usize,
+    id: &str,
+    add: impl FnOnce(&mut egui::Ui),
+) -> egui::Rect {
+    let row = ui.text_style_height(&egui::TextStyle::Body) + ui.spacing().item_spacing.y;
+    let size = egui::vec2(ui.available_width(), row * lines as f32);
+    let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
+    let mut child = ui.new_child(
+        egui::UiBuilder::new()
+            .id_salt(id)
+            .max_rect(rect)
+            .layout(egui::Layout::top_down(egui::Align::Min)),
+    );
+    child.set_clip_rect(rect.intersect(ui.clip_rect()));
+    add(&mut child);
+    rect
+}
 
 /// Keyboard shortcuts (ignored while a text field has focus).
 pub const SHORTCUTS: &str = "Space play/pause · S step · R reset · +/− speed · Left/Right β*";
@@ -50,8 +76,9 @@ pub fn keyboard(ui: &egui::Ui, h: &mut SimHarness) {
 }
 
 impl ControlsPanel {
-    pub fn toolbar_ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
-        ui.horizontal_wrapped(|ui| {
+    /// The toolbar's widgets (the caller lays them out in a wrapping row).
+    pub fn toolbar_ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness, layout: Layout) {
+        {
             ui.strong("gaitreach");
             ui.separator();
             let playing = h.mode() == RunMode::Running;
@@ -96,9 +123,11 @@ impl ControlsPanel {
                         }
                     }
                 });
-            ui.separator();
-            ui.weak(SHORTCUTS);
-        });
+            if layout == Layout::Wide {
+                ui.separator();
+                ui.weak(SHORTCUTS);
+            }
+        }
     }
 
     pub fn side_ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
@@ -113,26 +142,15 @@ impl ControlsPanel {
         if r.changed() {
             h.queue(Action::SetDesiredBeta(beta));
         }
-        ui.label(format!("active β = {:.4}", h.active_beta()));
-        if let Some(d) = h.last_decision() {
-            if d.none_feasible {
-                ui.colored_label(
-                    ui.visuals().error_fg_color,
-                    "B_feas empty: stability not ensured",
-                );
-            } else if d.refused {
-                ui.colored_label(
-                    ui.visuals().warn_fg_color,
-                    format!(
-                        "β* {:.4} refused (infeasible), picked {:.4}",
-                        d.desired, d.selected
-                    ),
-                );
-            }
-        }
-        if h.controller_kind() == ControllerKind::Pi0 {
-            ui.weak("π0 takes β* at the next foot strike, without a feasibility check.");
-        }
+        ui.label(format!("active β = {:.4} rad", h.active_beta()));
+        // The rule and what it does with β* now, in a fixed-height area: the text changes
+        // every decision, the buttons below never move.
+        let (tone, why) = super::feasibility::reason(h);
+        let rule = super::feasibility::rule_text(h.controller_kind());
+        fixed_height(ui, NOTE_LINES, "gait-note", |ui| {
+            ui.weak(rule);
+            ui.colored_label(tone.colour_on(ui.visuals()), why);
+        });
         if ui.button("Reset on β*").clicked() {
             h.queue(Action::ResetAt(h.desired_beta()));
         }
@@ -153,7 +171,10 @@ impl ControlsPanel {
         ui.heading("State");
         let x = h.state();
         egui::Grid::new("state").num_columns(2).show(ui, |ui| {
-            for (name, v) in ["q1", "q2", "dq1", "dq2"].iter().zip(x.iter()) {
+            for (name, v) in ["q1 (rad)", "q2 (rad)", "dq1 (rad/s)", "dq2 (rad/s)"]
+                .iter()
+                .zip(x.iter())
+            {
                 ui.label(*name);
                 ui.monospace(format!("{v:+.4}"));
                 ui.end_row();
@@ -168,7 +189,7 @@ impl ControlsPanel {
             ui.monospace(format!("{}", h.pushes_applied()));
             ui.end_row();
             if let Some(s) = h.history().back() {
-                ui.label("V(T, x; β)");
+                ui.label("V(T, x; β) (−)");
                 ui.monospace(s.value.map_or("—".into(), |v| format!("{v:+.3}")));
                 ui.end_row();
                 ui.label("TTR (s)");

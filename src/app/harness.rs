@@ -139,7 +139,47 @@ pub struct Sample {
     pub value: Option<f64>,
     /// Time-to-reach at `β_active`: the least `t ∈ [0, T]` with `V(t, x; β) <= δ`.
     pub ttr: Option<f64>,
+    /// Changes at every jump of the state (foot strike, push): plots break their lines
+    /// between samples of different segments.
+    pub segment: u64,
 }
+
+/// The feasible gait set at one state: every library gait's calibrated margin
+/// `V(T, x; β) − δ(β)` (feasible where ≤ 0), refreshed at every foot strike (where gait
+/// switching decides), after a push or reset, and every [`FEASIBILITY_EVERY_SAMPLES`]
+/// history samples in between.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Feasibility {
+    pub t: f64,
+    /// Foot strikes so far when it was taken.
+    pub steps: usize,
+    /// `(β, V(T, x; β) − δ(β))` over the library gaits, in β order.
+    pub margins: Vec<(f64, f64)>,
+    /// β* and its margin.
+    pub desired: (f64, f64),
+    /// The active β and its margin.
+    pub active: (f64, f64),
+}
+
+impl Feasibility {
+    /// The feasible gaits.
+    pub fn feasible(&self) -> impl Iterator<Item = f64> + '_ {
+        self.margins
+            .iter()
+            .filter(|(_, m)| *m <= 0.0)
+            .map(|(b, _)| *b)
+    }
+
+    /// The feasible gait nearest β*, if any.
+    pub fn nearest_feasible(&self) -> Option<f64> {
+        let b = self.desired.0;
+        self.feasible()
+            .min_by(|x, y| (x - b).abs().total_cmp(&(y - b).abs()))
+    }
+}
+
+/// History samples between two feasibility snapshots while walking (50 ms).
+pub const FEASIBILITY_EVERY_SAMPLES: usize = 5;
 
 /// A change of the active gait.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,6 +244,9 @@ pub struct SimHarness {
     pushes_applied: usize,
     notice: Option<Notice>,
     gait_cache: Option<Gait>,
+    feasibility: Option<Feasibility>,
+    samples_since_feasibility: usize,
+    segment: u64,
 }
 
 impl SimHarness {
@@ -240,8 +283,12 @@ impl SimHarness {
             pushes_applied: 0,
             notice: None,
             gait_cache: Some(gait),
+            feasibility: None,
+            samples_since_feasibility: 0,
+            segment: 0,
         };
         h.record_sample();
+        h.refresh_feasibility();
         Ok(h)
     }
 
@@ -276,6 +323,7 @@ impl SimHarness {
             self.note(format!("{}: {e}; using π0", kind.label()), true);
             let _ = self.rebuild_controller(ControllerKind::Pi0);
         }
+        self.refresh_feasibility();
     }
 
     pub fn value_model(&self) -> Option<&ValueModel> {
@@ -384,6 +432,51 @@ impl SimHarness {
 
     pub fn notice(&self) -> Option<&Notice> {
         self.notice.as_ref()
+    }
+
+    /// The last feasible-set snapshot (`None` without a value model).
+    pub fn feasibility(&self) -> Option<&Feasibility> {
+        self.feasibility.as_ref()
+    }
+
+    /// Computes the feasible set at the current state now (one batch of queries).
+    pub fn refresh_feasibility(&mut self) {
+        self.samples_since_feasibility = 0;
+        let Some(vm) = &self.value else {
+            self.feasibility = None;
+            return;
+        };
+        let x: [f64; 4] = self.sim.x.into();
+        let t = vm.horizon();
+        let (desired, active) = (self.beta_star, self.active_beta());
+        let mut queries: Vec<ValueQuery> = self
+            .betas
+            .iter()
+            .map(|&beta| ValueQuery { t, x, beta })
+            .collect();
+        queries.push(ValueQuery {
+            t,
+            x,
+            beta: desired,
+        });
+        queries.push(ValueQuery { t, x, beta: active });
+        let v = vm.function.values(&queries);
+        if v.len() != queries.len() {
+            self.feasibility = None;
+            return;
+        }
+        let margin = |k: usize| {
+            let m = v[k] - vm.delta(queries[k].beta);
+            if m.is_finite() { m } else { f64::INFINITY }
+        };
+        let n = self.betas.len();
+        self.feasibility = Some(Feasibility {
+            t: self.sim.t,
+            steps: self.sim.steps,
+            margins: (0..n).map(|k| (queries[k].beta, margin(k))).collect(),
+            desired: (desired, margin(n)),
+            active: (active, margin(n + 1)),
+        });
     }
 
     /// The gait `β` (cached for the last β asked), for orbit overlays.
@@ -526,6 +619,14 @@ impl SimHarness {
         let (lo, hi) = self.library.range();
         self.beta_star = beta.clamp(lo, hi);
         self.controller.set_desired_beta(self.beta_star);
+        if self
+            .feasibility
+            .as_ref()
+            .is_some_and(|f| f.desired.0 != self.beta_star)
+        {
+            // β* moved: its margin at the snapshot's state, without waiting 50 ms.
+            self.refresh_feasibility();
+        }
     }
 
     fn rebuild_controller(&mut self, kind: ControllerKind) -> Result<(), String> {
@@ -593,6 +694,7 @@ impl SimHarness {
             }
         }
         self.record_sample();
+        self.refresh_feasibility();
     }
 
     /// The velocity jump of a push at the current state: `Δdq = D(q)⁻¹ J(q)ᵀ P`, with `J` the
@@ -623,6 +725,7 @@ impl SimHarness {
         }
         let ddq = self.push_velocity_jump(&spec);
         let before: [f64; 4] = self.sim.x.into();
+        self.segment += 1;
         self.sim.apply_velocity_jump(Vector2::new(ddq[0], ddq[1]));
         self.last_push = Some(PushRecord {
             t: self.sim.t,
@@ -633,6 +736,7 @@ impl SimHarness {
         });
         self.pushes_applied += 1;
         self.record_sample();
+        self.refresh_feasibility();
     }
 
     /// What the push would do, evaluated on the current state without changing anything.
@@ -686,6 +790,7 @@ impl SimHarness {
         let hold = self.sim.cfg.hold_s;
         let x_prev = self.sim.x;
         let strikes = control::advance(&mut self.sim, u, hold);
+        let mut struck = false;
         if !self.sim.x.iter().all(|v| v.is_finite()) {
             // Keep the last finite state on show; the fall (non_finite) says what happened.
             self.sim.x = x_prev;
@@ -700,6 +805,12 @@ impl SimHarness {
                 self.world.footprints.pop_front();
             }
             self.advance_scenario();
+            struck = true;
+            // Close the segment at the pre-impact state and open the next at the post-impact
+            // one, so the plots end and start their lines at the jump itself.
+            self.push_plain_sample(ev.t, ev.pre);
+            self.segment += 1;
+            self.push_plain_sample(ev.t, ev.post);
         }
         let after = self.active_beta();
         if after != before {
@@ -712,11 +823,20 @@ impl SimHarness {
                 self.switches.pop_front();
             }
         }
+        let pushes = self.pushes_applied;
         self.scenario_push();
         self.holds_since_sample += 1;
         if self.holds_since_sample >= SAMPLE_EVERY_HOLDS {
             self.holds_since_sample = 0;
             self.record_sample();
+            self.samples_since_feasibility += 1;
+        }
+        if struck
+            || after != before
+            || pushes != self.pushes_applied
+            || self.samples_since_feasibility >= FEASIBILITY_EVERY_SAMPLES
+        {
+            self.refresh_feasibility();
         }
     }
 
@@ -745,6 +865,7 @@ impl SimHarness {
             && self.sim.t_in_step >= PUSH_AT_T_IN_STEP_S
         {
             let before: [f64; 4] = self.sim.x.into();
+            self.segment += 1;
             self.sim
                 .apply_velocity_jump(Vector2::new(STRONG_PUSH_DDQ[0], STRONG_PUSH_DDQ[1]));
             self.last_push = Some(PushRecord {
@@ -799,6 +920,23 @@ impl SimHarness {
         Some((v[TTR_SAMPLES], ttr))
     }
 
+    /// A history sample of a state at a time, without value queries.
+    fn push_plain_sample(&mut self, t: f64, x: [f64; 4]) {
+        if !x.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        self.history.push_back(Sample {
+            t,
+            x,
+            u: self.last_u,
+            beta_active: self.active_beta(),
+            beta_star: self.beta_star,
+            value: None,
+            ttr: None,
+            segment: self.segment,
+        });
+    }
+
     fn record_sample(&mut self) {
         let x: [f64; 4] = self.sim.x.into();
         let beta = self.active_beta();
@@ -814,6 +952,7 @@ impl SimHarness {
             beta_star: self.beta_star,
             value,
             ttr,
+            segment: self.segment,
         });
         while self
             .history

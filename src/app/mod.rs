@@ -7,6 +7,7 @@
 pub mod assets;
 pub mod brt_slice;
 pub mod controls;
+pub mod feasibility;
 pub mod harness;
 pub mod phase;
 pub mod plugins;
@@ -47,6 +48,8 @@ pub struct AppConfig {
     pub weight_loader: Option<WeightLoader>,
     /// A fixed simulated frame time (tests); `None`: the real frame time.
     pub fixed_dt_s: Option<f64>,
+    /// Start the BRT slice at the robot's current velocities (`?current` on the web).
+    pub slice_at_current_velocities: bool,
 }
 
 impl Default for AppConfig {
@@ -58,6 +61,7 @@ impl Default for AppConfig {
             start_controller: None,
             weight_loader: None,
             fixed_dt_s: None,
+            slice_at_current_velocities: false,
         }
     }
 }
@@ -72,6 +76,13 @@ pub struct Live {
     pub controls: controls::ControlsPanel,
     pub weights: assets::WeightsUi,
     pub fixed_dt_s: Option<f64>,
+    /// The arrangement of the last frame.
+    pub layout: Layout,
+    /// The side panel shown at medium widths.
+    pub side_tab: SideTab,
+    /// The top-level panels of the last frame and the walker view (screen rects), for the
+    /// layout checks.
+    pub panel_rects: Vec<(&'static str, egui::Rect)>,
 }
 
 enum Stage {
@@ -106,6 +117,14 @@ impl GaitreachApp {
     /// The live state once loaded.
     pub fn live(&self) -> Option<&Live> {
         match &self.stage {
+            Stage::Ready(l) => Some(l),
+            _ => None,
+        }
+    }
+
+    /// The live state once loaded, to change (tests).
+    pub fn live_mut(&mut self) -> Option<&mut Live> {
+        match &mut self.stage {
             Stage::Ready(l) => Some(l),
             _ => None,
         }
@@ -199,6 +218,43 @@ fn error_page(ui: &mut egui::Ui, msg: &str) -> bool {
     retry
 }
 
+/// Window widths (points) at which the layout changes.
+pub const WIDE_MIN_PT: f32 = 1200.0;
+pub const NARROW_MAX_PT: f32 = 700.0;
+
+/// How the panels are arranged for the window's width.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// Controls left, BRT slice right, plots below, walker in the middle.
+    Wide,
+    /// One side panel at a time (toolbar tabs), at most a third of the width: the walker
+    /// keeps at least 60 % of it.
+    Medium,
+    /// One column that scrolls: walker, then the controls, slice and plots as sections.
+    Narrow,
+}
+
+impl Layout {
+    pub fn for_width(width: f32) -> Self {
+        if width >= WIDE_MIN_PT {
+            Layout::Wide
+        } else if width > NARROW_MAX_PT {
+            Layout::Medium
+        } else {
+            Layout::Narrow
+        }
+    }
+}
+
+/// Which side panel a medium-width window shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SideTab {
+    #[default]
+    Controls,
+    Slice,
+    Hidden,
+}
+
 impl Live {
     /// One frame: keyboard, actions, simulation, panels.
     pub fn show(&mut self, ui: &mut egui::Ui) {
@@ -209,38 +265,140 @@ impl Live {
         self.weights.poll(&mut self.harness);
         self.harness.update(dt);
 
-        egui::Panel::top("toolbar").show(ui, |ui| {
-            self.controls.toolbar_ui(ui, &mut self.harness);
-        });
-        egui::Panel::left("controls")
-            .resizable(true)
-            .default_size(270.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| {
-                    self.controls.side_ui(ui, &mut self.harness);
+        let width = ui.available_width();
+        let layout = Layout::for_width(width);
+        self.layout = layout;
+        self.panel_rects.clear();
+        let r = egui::Panel::top("toolbar").show(ui, |ui| {
+            ui.horizontal_wrapped(|ui| {
+                self.controls.toolbar_ui(ui, &mut self.harness, layout);
+                if layout == Layout::Medium {
                     ui.separator();
-                    self.weights.ui(ui, &mut self.harness);
-                });
+                    ui.label("panel");
+                    ui.selectable_value(&mut self.side_tab, SideTab::Controls, "Controls");
+                    ui.selectable_value(&mut self.side_tab, SideTab::Slice, "BRT slice");
+                    ui.selectable_value(&mut self.side_tab, SideTab::Hidden, "none");
+                }
             });
-        egui::Panel::right("brt")
-            .resizable(true)
-            .default_size(360.0)
-            .show(ui, |ui| {
-                self.slice.ui(ui, &mut self.harness);
-            });
-        egui::Panel::bottom("plots")
-            .resizable(true)
-            .min_size(200.0)
-            .default_size(240.0)
-            .show(ui, |ui| {
-                self.phase.ui(ui, &mut self.harness);
-            });
-        egui::CentralPanel::default().show(ui, |ui| {
-            self.view.ui(ui, &mut self.harness, &mut self.push);
         });
+        self.panel_rects.push(("toolbar", r.response.rect));
+        match layout {
+            Layout::Wide => self.wide(ui),
+            Layout::Medium => self.medium(ui, width),
+            Layout::Narrow => self.narrow(ui),
+        }
+        if let Some(r) = self.view.last_rect {
+            self.panel_rects.push(("walker", r));
+        }
         if self.harness.mode() == RunMode::Running || !self.slice.is_idle() {
             ui.ctx().request_repaint();
         }
+    }
+
+    fn controls_ui(&mut self, ui: &mut egui::Ui) {
+        self.controls.side_ui(ui, &mut self.harness);
+        ui.separator();
+        self.weights.ui(ui, &mut self.harness);
+    }
+
+    fn plots_panel(&mut self, ui: &mut egui::Ui) {
+        let r = egui::Panel::bottom("plots")
+            .resizable(true)
+            .min_size(160.0)
+            .default_size(240.0)
+            .show(ui, |ui| {
+                self.phase.ui(ui, &mut self.harness, 4);
+            });
+        self.panel_rects.push(("plots", r.response.rect));
+    }
+
+    fn wide(&mut self, ui: &mut egui::Ui) {
+        let r = egui::Panel::left("controls")
+            .resizable(true)
+            .default_size(270.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
+            });
+        self.panel_rects.push(("controls", r.response.rect));
+        let r = egui::Panel::right("brt")
+            .resizable(true)
+            .default_size(360.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    self.slice.ui(ui, &mut self.harness);
+                });
+            });
+        self.panel_rects.push(("slice", r.response.rect));
+        self.plots_panel(ui);
+        egui::CentralPanel::default().show(ui, |ui| {
+            self.view.ui(ui, &mut self.harness, &mut self.push);
+        });
+    }
+
+    fn medium(&mut self, ui: &mut egui::Ui, width: f32) {
+        let side = (0.34 * width).clamp(200.0, 340.0);
+        match self.side_tab {
+            SideTab::Controls => {
+                let r = egui::Panel::left("controls-medium")
+                    .resizable(false)
+                    .exact_size(side)
+                    .show(ui, |ui| {
+                        egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
+                    });
+                self.panel_rects.push(("controls", r.response.rect));
+            }
+            SideTab::Slice => {
+                let r = egui::Panel::right("brt-medium")
+                    .resizable(false)
+                    .exact_size(side)
+                    .show(ui, |ui| {
+                        egui::ScrollArea::vertical().show(ui, |ui| {
+                            self.slice.ui(ui, &mut self.harness);
+                        });
+                    });
+                self.panel_rects.push(("slice", r.response.rect));
+            }
+            SideTab::Hidden => {}
+        }
+        let r = egui::Panel::bottom("plots-medium")
+            .resizable(true)
+            .min_size(150.0)
+            .default_size(200.0)
+            .show(ui, |ui| {
+                let cols = if ui.available_width() >= 760.0 { 4 } else { 2 };
+                self.phase.ui(ui, &mut self.harness, cols);
+            });
+        self.panel_rects.push(("plots", r.response.rect));
+        egui::CentralPanel::default().show(ui, |ui| {
+            self.view.ui(ui, &mut self.harness, &mut self.push);
+        });
+    }
+
+    fn narrow(&mut self, ui: &mut egui::Ui) {
+        egui::CentralPanel::default().show(ui, |ui| {
+            let view_h = (0.55 * ui.available_height()).clamp(300.0, 460.0);
+            egui::ScrollArea::vertical()
+                .id_salt("column")
+                .show(ui, |ui| {
+                    let w = ui.available_width();
+                    ui.allocate_ui(egui::vec2(w, view_h), |ui| {
+                        ui.set_min_size(egui::vec2(w, view_h));
+                        self.view.ui(ui, &mut self.harness, &mut self.push);
+                    });
+                    egui::CollapsingHeader::new("Controls")
+                        .default_open(true)
+                        .show(ui, |ui| self.controls_ui(ui));
+                    egui::CollapsingHeader::new("BRT slice")
+                        .default_open(false)
+                        .show(ui, |ui| self.slice.ui(ui, &mut self.harness));
+                    egui::CollapsingHeader::new("Plots")
+                        .default_open(true)
+                        .show(ui, |ui| {
+                            ui.set_min_height(4.0 * 190.0);
+                            self.phase.ui(ui, &mut self.harness, 1);
+                        });
+                });
+        });
     }
 }
 

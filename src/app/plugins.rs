@@ -72,30 +72,35 @@ pub type WeightLoader = Arc<dyn Fn(&str, &[u8]) -> Result<ValueModel, String> + 
 /// The controller selector, in order of preference for the default.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ControllerKind {
-    /// One-step predictive control with gait switching (Algorithm 1): the default once wired.
+    /// One-step predictive control with gait switching as the paper writes Algorithm 1
+    /// (`SwitchPolicy::SmallestMargin`).
     OspSwitching,
-    /// The same with the nearest-feasible policy (`SwitchPolicy::NearestFeasible`): a far
-    /// β* is approached through the gaits in between.
+    /// The same with the nearest-feasible policy (`SwitchPolicy::NearestFeasible`): β* when
+    /// feasible, else the feasible gait nearest it, so a far β* is approached through the
+    /// gaits in between. The default once wired.
     OspSwitchingNearest,
-    /// One-step predictive control on a fixed gait (β* changes only on request).
+    /// One-step predictive control on one gait; a new β* is taken at the next foot strike
+    /// without a feasibility check.
     OspFixed,
     /// π0: input-output linearisation (always available).
     Pi0,
 }
 
 impl ControllerKind {
+    /// In order of preference: the default follows β* whenever it is feasible and walks
+    /// towards it through feasible gaits otherwise; the paper's rule stays selectable.
     pub const ALL: [ControllerKind; 4] = [
-        ControllerKind::OspSwitching,
         ControllerKind::OspSwitchingNearest,
+        ControllerKind::OspSwitching,
         ControllerKind::OspFixed,
         ControllerKind::Pi0,
     ];
 
     pub fn label(self) -> &'static str {
         match self {
-            ControllerKind::OspSwitching => "OSP + gait switching",
-            ControllerKind::OspSwitchingNearest => "OSP + gait switching, nearest feasible",
-            ControllerKind::OspFixed => "OSP, fixed gait",
+            ControllerKind::OspSwitching => "OSP + gait switching (paper's rule)",
+            ControllerKind::OspSwitchingNearest => "OSP + gait switching (nearest feasible to β*)",
+            ControllerKind::OspFixed => "OSP, β* at the next strike (no check)",
             ControllerKind::Pi0 => "π0 (IO linearisation)",
         }
     }

@@ -7,7 +7,8 @@
 
 use egui::{Color32, Pos2, Rect, Stroke, Vec2};
 
-use super::harness::{Action, PushPreview, PushSpec, SimHarness};
+use super::feasibility::{self, Tone};
+use super::harness::{Action, PushSpec, SimHarness};
 use super::walker_view::ViewTransform;
 
 /// Impulse per metre of drag (N s / m).
@@ -30,6 +31,8 @@ pub struct PushTool {
     pub grab: Option<Grab>,
     /// Current pointer (screen).
     pub pointer: Option<Pos2>,
+    /// Where the readout was drawn in the last frame (screen).
+    pub last_readout: Option<Rect>,
 }
 
 /// World position of a grabbed point for the state `x`, stance foot at `foot_x`.
@@ -132,15 +135,29 @@ impl PushTool {
         }
     }
 
-    /// Draws the arrow and the preview while dragging.
-    pub fn paint(&self, painter: &egui::Painter, rect: Rect, h: &SimHarness, tf: &ViewTransform) {
+    /// Draws the arrow (to the capped impulse, not past it), the readout (kept inside
+    /// `rect`) and the preview band while dragging. Returns whether it drew anything.
+    pub fn paint(
+        &mut self,
+        painter: &egui::Painter,
+        rect: Rect,
+        h: &SimHarness,
+        tf: &ViewTransform,
+    ) -> bool {
+        self.last_readout = None;
         let (Some(grab), Some(pointer)) = (self.grab, self.pointer) else {
-            return;
+            return false;
         };
         let Some(spec) = self.spec(h, tf) else {
-            return;
+            return false;
         };
-        let from = tf.to_screen(grab_point_world(h, &grab));
+        let from_world = grab_point_world(h, &grab);
+        let from = tf.to_screen(from_world);
+        let p = spec.impulse_ns;
+        let tip = tf.to_screen([
+            from_world[0] + p[0] / PUSH_GAIN_NS_PER_M,
+            from_world[1] + p[1] / PUSH_GAIN_NS_PER_M,
+        ]);
         let preview = h.preview_push(&spec);
         let ok = preview.value_at_desired.map(|(v, d)| v <= d);
         let colour = match ok {
@@ -148,11 +165,19 @@ impl PushTool {
             Some(false) => Color32::from_rgb(230, 70, 60),
             None => Color32::from_rgb(240, 200, 60),
         };
-        painter.arrow(from, pointer - from, Stroke::new(3.0, colour));
-        let p = spec.impulse_ns;
+        painter.arrow(from, tip - from, Stroke::new(3.0, colour));
+        if (pointer - tip).length() > 2.0 {
+            // Past the impulse limit: the pointer's leash, thin and grey.
+            painter.line_segment([tip, pointer], Stroke::new(1.0, Color32::from_gray(120)));
+        }
+        let capped = (p[0].hypot(p[1]) - MAX_IMPULSE_NS).abs() < 1e-9;
         let mut text = format!(
-            "P = ({:+.2}, {:+.2}) N s\nΔdq = ({:+.2}, {:+.2}) rad/s",
-            p[0], p[1], preview.ddq[0], preview.ddq[1]
+            "P = ({:+.2}, {:+.2}) N s{}\nΔdq = ({:+.2}, {:+.2}) rad/s",
+            p[0],
+            p[1],
+            if capped { " (limit)" } else { "" },
+            preview.ddq[0],
+            preview.ddq[1]
         );
         match preview.value_at_desired {
             // What the preview can claim: certified (inside the calibrated set) or not; an
@@ -169,57 +194,68 @@ impl PushTool {
             )),
             None => text.push_str("\nno value function: no preview"),
         }
-        painter.text(
-            pointer + Vec2::new(12.0, -12.0),
-            egui::Align2::LEFT_BOTTOM,
-            text,
-            egui::FontId::monospace(12.0),
-            colour,
+        let galley = painter.layout_no_wrap(text, egui::FontId::monospace(12.0), colour);
+        let at = readout_rect(pointer, galley.size(), rect);
+        painter.rect_filled(
+            at.expand(3.0),
+            3.0,
+            Color32::from_rgba_unmultiplied(15, 18, 22, 200),
         );
-        feasibility_strip(painter, rect, h, &preview);
+        painter.galley(at.min, galley, colour);
+        self.last_readout = Some(at);
+        if let Some(vm) = h.value_model() {
+            let margins: Vec<(f64, f64)> = preview
+                .feasible
+                .iter()
+                .map(|(b, v, _)| (*b, v - vm.delta(*b)))
+                .collect();
+            let (lo, hi) = h.library().range();
+            let line = match preview.value_at_desired {
+                Some((v, d)) if v <= d => (
+                    Tone::Ok,
+                    "after this push β* is certified: x+ is inside its calibrated BRT".to_string(),
+                ),
+                Some(_) => (
+                    Tone::Warn,
+                    format!(
+                        "after this push β* is not certified; {} (not a prediction of a fall: the BRT is an inner estimate)",
+                        match margins.iter().filter(|(_, m)| *m <= 0.0).count() {
+                            0 => "no gait is".to_string(),
+                            k => format!("{k} of {} gaits are", margins.len()),
+                        }
+                    ) + " certified",
+                ),
+                None => (Tone::Plain, String::new()),
+            };
+            feasibility::paint_band(
+                painter,
+                rect,
+                Some((&margins, h.desired_beta(), None)),
+                &format!("B_feas(x+) after the push: V − δ over β in [{lo:.3}, {hi:.3}] (| β*)"),
+                line,
+            );
+        }
+        true
     }
 }
 
-/// `B_feas(x+)` as a strip over β along the bottom of the walker view: green inside, red
-/// outside, with β* marked.
-fn feasibility_strip(painter: &egui::Painter, rect: Rect, h: &SimHarness, pre: &PushPreview) {
-    if pre.feasible.is_empty() {
-        return;
+/// Where the readout of a drag goes: up and right of the pointer, flipped to the other
+/// side near an edge, and always inside `canvas` (as far as it fits).
+pub fn readout_rect(pointer: Pos2, size: Vec2, canvas: Rect) -> Rect {
+    let gap = 12.0;
+    let mut x = pointer.x + gap;
+    if x + size.x > canvas.right() - 4.0 {
+        x = pointer.x - gap - size.x;
     }
-    let strip = Rect::from_min_max(
-        Pos2::new(rect.left() + 20.0, rect.bottom() - 34.0),
-        Pos2::new(rect.right() - 20.0, rect.bottom() - 18.0),
-    );
-    let n = pre.feasible.len() as f32;
-    for (k, (_, _, ok)) in pre.feasible.iter().enumerate() {
-        let x0 = strip.left() + strip.width() * k as f32 / n;
-        let x1 = strip.left() + strip.width() * (k + 1) as f32 / n;
-        let c = if *ok {
-            Color32::from_rgb(50, 170, 80)
-        } else {
-            Color32::from_rgb(190, 50, 45)
-        };
-        painter.rect_filled(
-            Rect::from_min_max(Pos2::new(x0, strip.top()), Pos2::new(x1, strip.bottom())),
-            0.0,
-            c,
-        );
+    let mut y = pointer.y - gap - size.y;
+    if y < canvas.top() + 4.0 {
+        y = pointer.y + gap;
     }
-    let (lo, hi) = h.library().range();
-    let s = ((h.desired_beta() - lo) / (hi - lo)) as f32;
-    let x = strip.left() + strip.width() * s.clamp(0.0, 1.0);
-    painter.line_segment(
-        [
-            Pos2::new(x, strip.top() - 4.0),
-            Pos2::new(x, strip.bottom() + 4.0),
-        ],
-        Stroke::new(2.0, Color32::WHITE),
+    let max_x = (canvas.right() - 4.0 - size.x).max(canvas.left() + 4.0);
+    let max_y = (canvas.bottom() - 4.0 - size.y).max(canvas.top() + 4.0);
+    let min = Pos2::new(
+        x.clamp(canvas.left() + 4.0, max_x),
+        y.clamp(canvas.top() + 4.0, max_y),
     );
-    painter.text(
-        Pos2::new(strip.left(), strip.top() - 2.0),
-        egui::Align2::LEFT_BOTTOM,
-        format!("B_feas(x+) over β in [{lo:.3}, {hi:.3}]   (| = β*)"),
-        egui::FontId::proportional(12.0),
-        Color32::LIGHT_GRAY,
-    );
+    Rect::from_min_size(min, size)
 }

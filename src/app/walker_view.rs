@@ -4,7 +4,8 @@
 
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
 
-use super::harness::{RunMode, SimHarness};
+use super::feasibility;
+use super::harness::{RunMode, SimHarness, speed_text};
 use super::push::PushTool;
 
 const STANCE: Color32 = Color32::from_rgb(70, 140, 230);
@@ -42,6 +43,8 @@ impl ViewTransform {
 pub struct WalkerView {
     /// The transform used for the last frame (tests and the web status line read it).
     pub last_transform: Option<ViewTransform>,
+    /// The view's rect in the last frame.
+    pub last_rect: Option<Rect>,
 }
 
 impl WalkerView {
@@ -58,13 +61,17 @@ impl WalkerView {
         // The camera follows the hip exactly: the hip stays put on screen (so a press lands
         // where it was seen) and the ground ticks and footprints show the motion.
         let cam = if hip[0].is_finite() { hip[0] } else { 0.0 };
-        let ppm = (rect.height() / 2.0).clamp(40.0, 600.0);
+        // Room for the B_feas band at the bottom: the ground sits above it.
+        let band_h = if rect.width() < 560.0 { 96.0 } else { 76.0 };
+        let ground = (0.2 * rect.height()).max(band_h + 8.0);
+        let ppm = ((rect.height() - ground) / 1.6).clamp(40.0, 600.0);
         let tf = ViewTransform {
-            origin: Pos2::new(rect.center().x, rect.bottom() - 0.2 * rect.height()),
+            origin: Pos2::new(rect.center().x, rect.bottom() - ground),
             camera_x: cam,
             pixels_per_m: ppm,
         };
         self.last_transform = Some(tf);
+        self.last_rect = Some(rect);
         push.interact(&resp, h, &tf);
 
         let painter = ui.painter_at(rect);
@@ -72,8 +79,11 @@ impl WalkerView {
         draw_ground(&painter, rect, &tf);
         draw_trail(&painter, h, &tf);
         draw_robot(&painter, h, &tf);
-        push.paint(&painter, rect, h, &tf);
         draw_overlay(&painter, rect, h);
+        // The push preview replaces the live strip while a drag is in progress.
+        if !push.paint(&painter, rect, h, &tf) {
+            feasibility::paint_live(&painter, rect, h);
+        }
     }
 }
 
@@ -163,71 +173,75 @@ fn draw_robot(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
     }
 }
 
-fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness) {
+/// The speed line: the requested factor and the one achieved against the wall clock.
+pub fn speed_line(h: &SimHarness) -> String {
+    let asked = speed_text(h.speed());
+    match (h.mode(), h.achieved_rate()) {
+        (RunMode::Paused, _) => format!("×{asked} asked · PAUSED"),
+        (_, Some(rate)) => format!("×{asked} asked · ×{} achieved", speed_text(rate)),
+        (_, None) => format!("×{asked} asked"),
+    }
+}
+
+/// The overlay's text, top left of the view.
+pub fn overlay_lines(h: &SimHarness) -> Vec<String> {
     let mut lines = vec![
+        format!("t = {:.2} s   steps {}", h.sim().t, h.sim().steps),
+        h.controller_kind().label().to_string(),
+        speed_line(h),
         format!(
-            "t = {:7.2} s   steps {:4}   {}   ×{:.1}{}",
-            h.sim().t,
-            h.sim().steps,
-            h.controller_kind().label(),
-            h.speed(),
-            if h.mode() == RunMode::Paused {
-                "   PAUSED"
-            } else {
-                ""
-            }
-        ),
-        format!(
-            "active β = {:.4}   desired β* = {:.4}",
+            "active β = {:.4}   β* = {:.4}",
             h.active_beta(),
             h.desired_beta()
         ),
     ];
-    if let Some(d) = h.last_decision() {
-        if d.none_feasible {
-            lines.push(format!(
-                "B_feas empty: stability not ensured (picked β = {:.4})",
-                d.selected
-            ));
-        } else if d.refused {
-            lines.push(format!(
-                "β* = {:.4} infeasible: switched to β = {:.4}",
-                d.desired, d.selected
-            ));
-        }
-    }
     if let Some(ev) = h.switches().back()
         && (0.0..FLASH_S * 2.0).contains(&(h.sim().t - ev.t))
     {
-        lines.push(format!("gait switch β {:.4} -> {:.4}", ev.from, ev.to));
+        lines.push(format!("gait switch β {:.4} → {:.4}", ev.from, ev.to));
     }
-    painter.text(
-        rect.left_top() + Vec2::new(10.0, 8.0),
-        egui::Align2::LEFT_TOP,
-        lines.join("\n"),
-        egui::FontId::monospace(13.0),
+    lines
+}
+
+fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness) {
+    let wrap = (rect.width() - 20.0).max(40.0);
+    let galley = painter.layout(
+        overlay_lines(h).join("\n"),
+        egui::FontId::monospace(12.0),
         Color32::from_gray(220),
+        wrap,
     );
-    if let Some(f) = h.fall() {
-        painter.text(
-            rect.center_top() + Vec2::new(0.0, 70.0),
-            egui::Align2::CENTER_TOP,
-            format!("FELL: {} — press R or Reset", f.describe()),
-            egui::FontId::proportional(22.0),
-            Color32::from_rgb(240, 90, 80),
-        );
-    }
+    let below = rect.top() + 8.0 + galley.size().y + 4.0;
+    painter.galley(
+        rect.left_top() + Vec2::new(10.0, 8.0),
+        galley,
+        Color32::WHITE,
+    );
+    // Notices sit under the overlay, painted on the view: they never move a widget.
     if let Some(n) = h.notice() {
-        painter.text(
-            rect.left_bottom() + Vec2::new(10.0, -44.0),
-            egui::Align2::LEFT_BOTTOM,
-            &n.text,
+        let g = painter.layout(
+            n.text.clone(),
             egui::FontId::proportional(13.0),
             if n.is_error {
                 Color32::from_rgb(240, 120, 100)
             } else {
                 Color32::LIGHT_GRAY
             },
+            wrap,
         );
+        painter.galley(Pos2::new(rect.left() + 10.0, below), g, Color32::WHITE);
+    }
+    if let Some(f) = h.fall() {
+        let g = painter.layout(
+            format!("FELL: {} — press R or Reset", f.describe()),
+            egui::FontId::proportional(20.0),
+            Color32::from_rgb(240, 90, 80),
+            wrap,
+        );
+        let pos = Pos2::new(
+            rect.center().x - 0.5 * g.size().x,
+            rect.top() + 0.35 * rect.height(),
+        );
+        painter.galley(pos, g, Color32::WHITE);
     }
 }

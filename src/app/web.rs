@@ -48,8 +48,12 @@ fn query_string() -> String {
 }
 
 /// Starts the app on the page's canvas `#gaitreach_canvas`. `?synthetic` in the address
-/// loads the synthetic value function (for trying the panels and measuring them).
+/// loads the synthetic value function (for trying the panels and measuring them);
+/// `?current` starts the BRT slice at the robot's current velocities.
 pub fn start(mut config: AppConfig) {
+    if query_string().contains("current") {
+        config.slice_at_current_velocities = true;
+    }
     if query_string().contains("synthetic")
         && config.value.is_none()
         && let Ok(lib) = crate::gait::Library::embedded()
@@ -106,6 +110,13 @@ pub fn report_status(app: &GaitreachApp) {
     let x: Vec<f64> = h.state().iter().copied().collect();
     let hip = live.view.hip_on_screen(h).map(|p| [p.x, p.y]);
     let cpu = app.cpu_time_stats_ms();
+    let slice = serde_json::json!({
+        "n": live.slice.cache.shown().map(|g| g.n),
+        "finished": live.slice.cache.is_finished(),
+        "abandoned": live.slice.cache.abandoned,
+        "queries_per_frame": live.slice.queries_this_frame(),
+        "current_velocities": live.slice.velocities == super::brt_slice::Velocities::Current,
+    });
     let status = serde_json::json!({
         "frames": app.frames,
         "t": h.sim().t,
@@ -120,6 +131,20 @@ pub fn report_status(app: &GaitreachApp) {
         "controller": h.controller_kind().label(),
         "cpu_ms_median": cpu.map(|c| c.0),
         "cpu_ms_p95": cpu.map(|c| c.1),
+        "speed": h.speed(),
+        "achieved_rate": h.achieved_rate(),
+        "speed_line": super::walker_view::speed_line(h),
+        "layout": format!("{:?}", live.layout),
+        "panels": live
+            .panel_rects
+            .iter()
+            .map(|(name, r)| (name.to_string(), [r.min.x, r.min.y, r.max.x, r.max.y]))
+            .collect::<std::collections::BTreeMap<_, _>>(),
+        "feasible": h.feasibility().map(|f| f.feasible().collect::<Vec<_>>()),
+        "beta_star_margin": h.feasibility().map(|f| f.desired.1),
+        "reason": super::feasibility::reason(h).1,
+        "slice": slice,
+        "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
     });
     if let Some(el) = doc.get_element_by_id("status") {
         el.set_text_content(Some(&status.to_string()));
