@@ -98,7 +98,7 @@ fn accumulator_runs_real_time_and_never_spirals() {
     let t1 = h.sim().t;
     let n = h.update(10.0);
     assert!(n <= gaitreach::app::harness::MAX_HOLDS_PER_UPDATE);
-    assert!(h.sim().t - t1 <= 0.1 + 1e-9);
+    assert!(h.sim().t - t1 <= gaitreach::app::harness::MAX_FRAME_DT_S + 1e-9);
     h.queue(Action::SetSpeed(100.0));
     h.update(0.0);
     assert_eq!(h.speed(), 2.0);
@@ -306,5 +306,163 @@ fn a_bad_weights_file_is_named_once_and_fall_reasons_read_as_words() {
             "{}",
             f.describe()
         );
+    }
+}
+
+#[test]
+fn the_achieved_rate_is_measured_against_the_wall_clock() {
+    use gaitreach::app::harness::{MAX_FRAME_DT_S, speed_text};
+    let mut h = harness(0.13);
+    // Frames of 100 ms are caught up on: real time.
+    for _ in 0..20 {
+        h.update(0.1);
+    }
+    let r = h.achieved_rate().unwrap();
+    assert!((r - 1.0).abs() < 0.01, "×{r}");
+    // A slow frame clock: 400 ms frames, of which MAX_FRAME_DT_S are simulated.
+    for _ in 0..10 {
+        h.update(0.4);
+    }
+    let r = h.achieved_rate().unwrap();
+    let expected = MAX_FRAME_DT_S / 0.4;
+    assert!((r - expected).abs() < 0.01, "×{r}, expected ×{expected}");
+    let mut view = gaitreach::app::walker_view::speed_line(&h);
+    assert!(view.starts_with("×1 asked"), "{view}");
+    // The overlay shows the achieved rate, to the digits it prints.
+    let shown: f64 = view
+        .split('×')
+        .nth(2)
+        .and_then(|s| s.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((shown - r).abs() <= 0.006, "{view} vs ×{r}");
+    assert_eq!(speed_text(0.5), "0.5");
+    // At half speed with fast frames: ×0.5 asked, ×0.5 achieved.
+    h.queue(Action::SetSpeed(0.5));
+    for _ in 0..120 {
+        h.update(1.0 / 60.0);
+    }
+    view = gaitreach::app::walker_view::speed_line(&h);
+    assert_eq!(view, "×0.5 asked · ×0.5 achieved");
+    h.queue(Action::Pause);
+    h.update(0.1);
+    assert_eq!(h.achieved_rate(), None);
+}
+
+#[test]
+fn speeds_are_clean_numbers() {
+    use gaitreach::app::harness::{clean_speed, speed_step};
+    let mut h = harness(0.13);
+    h.queue(Action::SetSpeed(0.11706));
+    h.update(0.0);
+    assert_eq!(h.speed(), 0.12);
+    assert_eq!(clean_speed(1.234), Some(1.2));
+    assert_eq!(clean_speed(f64::NAN), None);
+    let mut s = 1.0;
+    for _ in 0..7 {
+        s = speed_step(s, false);
+    }
+    assert_eq!(s, 0.1);
+    assert_eq!(speed_step(2.0, true), 2.0);
+}
+
+#[test]
+fn plot_segments_break_at_every_strike_and_push() {
+    let mut h = harness(0.13);
+    for _ in 0..180 {
+        h.update(1.0 / 60.0);
+    }
+    h.queue(Action::Push(PushSpec {
+        on_stance_leg: true,
+        along_m: 0.0,
+        impulse_ns: [3.0, 0.0],
+    }));
+    for _ in 0..60 {
+        h.update(1.0 / 60.0);
+    }
+    let hist: Vec<_> = h.history().iter().collect();
+    let segments = hist
+        .windows(2)
+        .filter(|w| w[0].segment != w[1].segment)
+        .count();
+    assert!(
+        segments >= h.sim().steps.min(4),
+        "{segments} breaks for {} steps",
+        h.sim().steps
+    );
+    let mut biggest_inside = 0.0f64;
+    let mut biggest_across = 0.0f64;
+    for w in hist.windows(2) {
+        let d = (w[1].x[2] - w[0].x[2])
+            .abs()
+            .max((w[1].x[3] - w[0].x[3]).abs());
+        if w[0].segment == w[1].segment {
+            biggest_inside = biggest_inside.max(d);
+        } else {
+            biggest_across = biggest_across.max(d);
+        }
+    }
+    // The jumps are between segments, never inside one.
+    assert!(
+        biggest_across > 3.0 * biggest_inside,
+        "across {biggest_across}, inside {biggest_inside}"
+    );
+    let runs =
+        gaitreach::app::phase::split_at_jumps(hist.iter().map(|s| (s.segment, [s.t, s.x[2]])));
+    assert_eq!(runs.len(), segments + 1);
+}
+
+#[test]
+fn a_corrupted_weights_file_is_refused_and_the_model_kept() {
+    use gaitreach::app::assets::WeightsUi;
+    use gaitreach::reach::learned::EMBEDDED_VALUE_BIN;
+    let mut h = harness(0.13);
+    h.set_value_model(Some(
+        gaitreach::app::wiring::embedded_value_model().unwrap(),
+    ));
+    let mut ui = WeightsUi::new(Some(gaitreach::app::wiring::weight_loader()));
+    let mut bin = EMBEDDED_VALUE_BIN.to_vec();
+    let mid = bin.len() / 2;
+    bin[mid - 2048..mid + 2048].fill(0x41);
+    ui.load_bytes(&mut h, "value.bin", &bin);
+    let (ok, msg) = ui.message.clone().unwrap();
+    assert!(!ok);
+    assert!(
+        msg.contains("corrupted") && msg.contains("kept the running model"),
+        "{msg}"
+    );
+    assert_eq!(msg.matches("value.bin:").count(), 1, "named once: {msg}");
+    assert_eq!(h.value_model().unwrap().name, "embedded");
+    // The committed file itself loads.
+    ui.load_bytes(&mut h, "value.bin", EMBEDDED_VALUE_BIN);
+    assert!(ui.message.clone().unwrap().0, "{:?}", ui.message);
+}
+
+#[test]
+fn the_feasible_set_is_refreshed_at_strikes_and_follows_beta_star() {
+    let lib = Library::embedded().unwrap();
+    let mut h = harness(0.13);
+    h.set_value_model(Some(synthetic(&lib)));
+    let f0 = h.feasibility().unwrap().clone();
+    assert_eq!(f0.margins.len(), lib.betas().len());
+    h.queue(Action::SetDesiredBeta(0.09));
+    h.update(0.0);
+    let f = h.feasibility().unwrap();
+    assert_eq!(f.desired.0, 0.09);
+    let steps = h.sim().steps;
+    while h.sim().steps == steps {
+        h.update(0.05);
+    }
+    let f = h.feasibility().unwrap();
+    assert_eq!(f.steps, h.sim().steps, "taken at the strike");
+    let vm = h.value_model().unwrap();
+    let x: [f64; 4] = h.state().into();
+    // Between strikes it is at most 50 ms old; its margins are V(T, x; β) − δ(β).
+    let (b, m) = f.margins[3];
+    let v = gaitreach::reach::ValueFunction::value(vm.function.as_ref(), vm.horizon(), &x, b);
+    assert!((h.sim().t - f.t) <= 0.051, "{} {}", h.sim().t, f.t);
+    if h.sim().t == f.t {
+        assert!((m - (v - vm.delta(b))).abs() < 1e-12);
     }
 }

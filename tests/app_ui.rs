@@ -159,6 +159,8 @@ fn the_slice_panel_finishes_refining_with_a_synthetic_value_function() {
         value: Some(ValueModel::new("synthetic", vf.clone())),
         ..config()
     });
+    // A query count per frame, not a time: the test does not depend on the machine.
+    h.state_mut().live_mut().unwrap().slice.frame_budget_ms = None;
     h.get_by_role_and_label(Role::Button, "Pause").click();
     h.run_steps(2);
     // A new β* restarts the slice at the coarsest level.
@@ -194,4 +196,250 @@ fn the_slice_panel_finishes_refining_with_a_synthetic_value_function() {
     // V and TTR are recorded while walking.
     let s = live.harness.history().back().unwrap();
     assert!(s.value.is_some_and(f64::is_finite));
+}
+
+fn app_at(config: AppConfig, size: egui::Vec2) -> Harness<'static, GaitreachApp> {
+    let mut h = Harness::builder()
+        .with_size(size)
+        .with_step_dt(1.0 / 60.0)
+        .build_ui_state(
+            |ui, app: &mut GaitreachApp| app.show(ui),
+            GaitreachApp::new(config),
+        );
+    h.run_steps(4);
+    h
+}
+
+fn synthetic_config() -> AppConfig {
+    let lib = Library::embedded().unwrap();
+    AppConfig {
+        value: Some(ValueModel::new(
+            "synthetic",
+            Arc::new(SyntheticValue::new(lib, 0.5, 0.4)),
+        )),
+        ..config()
+    }
+}
+
+#[test]
+fn the_scenario_buttons_hold_still_when_notices_and_refusals_appear() {
+    let mut h = app_harness(synthetic_config());
+    let rects = |h: &Harness<'static, GaitreachApp>| {
+        ["β increasing", "β min/max every 2 steps", "Reset on β*"]
+            .map(|label| h.get_by_role_and_label(Role::Button, label).rect())
+    };
+    let before = rects(&h);
+    // A notice (an unavailable controller), a far β* and a scenario with a strong push: the
+    // note above the list changes its text, the list stays put.
+    {
+        let live = h.state_mut().live_mut().unwrap();
+        live.harness.queue(gaitreach::app::Action::SelectController(
+            gaitreach::app::ControllerKind::OspSwitching,
+        ));
+        live.harness
+            .queue(gaitreach::app::Action::SetDesiredBeta(0.078));
+    }
+    h.run_steps(3);
+    assert!(h.state().live().unwrap().harness.notice().is_some());
+    assert_eq!(rects(&h), before, "a notice moved the buttons");
+    h.get_by_role_and_label(Role::Button, "strong push at β1 = 0.096")
+        .click();
+    for _ in 0..6 {
+        h.run_steps(50);
+        assert_eq!(rects(&h), before, "the scenario moved the buttons");
+    }
+}
+
+/// Every top-level panel lies inside the window, none overlaps another, and the walker
+/// view has the width the layout promises.
+fn check_layout(size: egui::Vec2) {
+    let mut h = app_at(synthetic_config(), size);
+    h.run_steps(10);
+    let live = h.state().live().unwrap();
+    let screen = egui::Rect::from_min_size(egui::Pos2::ZERO, size).expand(0.5);
+    let rects = &live.panel_rects;
+    assert!(rects.iter().any(|(n, _)| *n == "walker"), "{rects:?}");
+    for (name, r) in rects {
+        assert!(
+            screen.contains_rect(*r),
+            "{size:?}: {name} {r:?} leaves the window"
+        );
+    }
+    for (i, (a, ra)) in rects.iter().enumerate() {
+        for (b, rb) in &rects[i + 1..] {
+            let overlap = ra.intersect(*rb);
+            let area = overlap.width().max(0.0) * overlap.height().max(0.0);
+            // Panels share their borders (a point or so), never their insides.
+            assert!(
+                area <= 2.0 * ra.width().max(rb.height()),
+                "{size:?}: {a} {ra:?} overlaps {b} {rb:?}"
+            );
+        }
+    }
+    let walker = rects.iter().find(|(n, _)| *n == "walker").unwrap().1;
+    match live.layout {
+        gaitreach::app::Layout::Wide => assert!(size.x >= 1200.0),
+        gaitreach::app::Layout::Medium | gaitreach::app::Layout::Narrow => {
+            assert!(
+                walker.width() >= 0.6 * size.x,
+                "{size:?}: the walker is {} wide",
+                walker.width()
+            )
+        }
+    }
+    assert!(walker.height() >= 250.0, "{size:?}: walker {walker:?}");
+    // The slider and the scenarios are reachable: in the side panel or further down the
+    // one column.
+    assert!(
+        h.query_by_label("β increasing").is_some() || live.layout == gaitreach::app::Layout::Medium
+    );
+}
+
+#[test]
+fn the_layout_fits_a_phone() {
+    check_layout(egui::vec2(390.0, 844.0));
+    let h = app_at(synthetic_config(), egui::vec2(390.0, 844.0));
+    assert_eq!(
+        h.state().live().unwrap().layout,
+        gaitreach::app::Layout::Narrow
+    );
+}
+
+#[test]
+fn the_layout_fits_a_small_laptop() {
+    check_layout(egui::vec2(1024.0, 640.0));
+}
+
+#[test]
+fn the_layout_fits_a_full_hd_screen() {
+    check_layout(egui::vec2(1920.0, 1080.0));
+}
+
+#[test]
+fn the_push_readout_stays_inside_the_view_and_the_impulse_is_capped() {
+    let mut h = app_harness(synthetic_config());
+    h.get_by_role_and_label(Role::Button, "Pause").click();
+    h.run_steps(20);
+    let (hip, view) = {
+        let live = h.state().live().unwrap();
+        (
+            live.view.hip_on_screen(&live.harness).unwrap(),
+            live.view.last_rect.unwrap(),
+        )
+    };
+    // Far to the left, down to the bottom: past the impulse limit and to the view's edges.
+    let far = egui::pos2(view.left() + 3.0, view.bottom() - 3.0);
+    h.hover_at(hip);
+    h.run_steps(1);
+    h.drag_at(hip);
+    h.run_steps(1);
+    for k in 1..=8 {
+        h.hover_at(hip + (far - hip) * (k as f32 / 8.0));
+        h.run_steps(1);
+    }
+    let live = h.state().live().unwrap();
+    let readout = live.push.last_readout.expect("a readout while dragging");
+    assert!(view.contains_rect(readout), "{readout:?} outside {view:?}");
+    // At every corner, any readout that fits the view stays in it.
+    for corner in [
+        view.left_top(),
+        view.right_top(),
+        view.left_bottom(),
+        view.right_bottom(),
+    ] {
+        let r = gaitreach::app::push::readout_rect(corner, egui::vec2(300.0, 50.0), view);
+        assert!(view.contains_rect(r), "{corner:?}: {r:?}");
+    }
+    // Further, out of the view over the side panel: the impulse stops at its limit.
+    let out = egui::pos2(1.0, 890.0);
+    h.hover_at(out);
+    h.run_steps(1);
+    let live = h.state().live().unwrap();
+    let tf = live.view.last_transform.unwrap();
+    let mut tool = live.push;
+    tool.pointer = Some(hip + egui::vec2(-5000.0, 3000.0));
+    let spec = tool.spec(&live.harness, &tf).unwrap();
+    let p = spec.impulse_ns[0].hypot(spec.impulse_ns[1]);
+    assert!(
+        (p - gaitreach::app::push::MAX_IMPULSE_NS).abs() < 1e-9,
+        "P = {p}"
+    );
+    h.drop_at(out);
+    h.run_steps(2);
+}
+
+#[test]
+fn a_current_velocities_slice_finishes_while_the_robot_walks() {
+    let mut h = app_harness(synthetic_config());
+    {
+        let live = h.state_mut().live_mut().unwrap();
+        live.slice.velocities = gaitreach::app::brt_slice::Velocities::Current;
+        // A query count per frame, not a time: the test does not depend on the machine.
+        live.slice.frame_budget_ms = None;
+    }
+    let mut finest = None;
+    for frame in 0..120 {
+        h.run_steps(1);
+        let live = h.state().live().unwrap();
+        if finest.is_none() && live.slice.cache.shown().is_some_and(|g| g.n == 96) {
+            finest = Some(frame);
+        }
+    }
+    let live = h.state().live().unwrap();
+    assert!(live.harness.sim().t > 1.5, "it walked");
+    assert!(
+        finest.is_some_and(|f| f < 20),
+        "96×96 reached at frame {finest:?}"
+    );
+    assert_eq!(
+        live.slice.cache.abandoned, 0,
+        "no computation was restarted unfinished"
+    );
+    // It keeps following the robot: the slice shown is of recent velocities.
+    let shown = live.slice.cache.shown().unwrap();
+    assert_eq!(shown.n, 96);
+    let x = live.harness.state();
+    let spec = live.slice.cache.spec().unwrap();
+    assert!((spec.velocities[0] - x[2]).abs() < 2.0 && (spec.velocities[1] - x[3]).abs() < 4.0);
+}
+
+#[test]
+fn the_gait_note_says_why_a_far_beta_star_is_refused_or_taken() {
+    let mut h = app_harness(synthetic_config());
+    h.get_by_role_and_label(Role::Slider, "β* (rad)")
+        .set_value_accesskit(0.09);
+    h.run_steps(3);
+    let live = h.state().live().unwrap();
+    let f = live
+        .harness
+        .feasibility()
+        .expect("a snapshot with a value model");
+    assert!((f.desired.0 - 0.09).abs() < 1e-9);
+    assert_eq!(f.margins.len(), live.harness.library().betas().len());
+    let (_, why) = gaitreach::app::feasibility::reason(&live.harness);
+    assert!(
+        why.contains("0.0900") && why.contains("V − δ") || why.contains("B_feas empty"),
+        "{why}"
+    );
+    assert!(
+        h.query_by_label_contains(why.as_str()).is_some(),
+        "shown: {why}"
+    );
+}
+
+#[test]
+fn the_speed_box_and_the_overlay_agree_after_seven_minus_presses() {
+    let mut h = app_harness(config());
+    for _ in 0..7 {
+        h.key_press(egui::Key::Minus);
+        h.run_steps(1);
+    }
+    let live = h.state().live().unwrap();
+    let s = live.harness.speed();
+    assert_eq!(s, 0.1, "the ladder ends at the slowest speed");
+    let line = gaitreach::app::walker_view::speed_line(&live.harness);
+    assert!(line.starts_with("×0.1 asked"), "{line}");
+    h.key_press(egui::Key::Plus);
+    h.run_steps(1);
+    assert_eq!(h.state().live().unwrap().harness.speed(), 0.15);
 }

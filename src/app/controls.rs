@@ -91,7 +91,11 @@ impl ControlsPanel {
             if ui.button("Reset").clicked() {
                 h.queue(Action::Reset);
             }
-            ui.separator();
+            if layout == Layout::Narrow {
+                ui.end_row();
+            } else {
+                ui.separator();
+            }
             let mut speed = h.speed();
             let r = ui.add(
                 egui::Slider::new(&mut speed, SPEED_RANGE.0..=SPEED_RANGE.1)
@@ -102,7 +106,11 @@ impl ControlsPanel {
             if r.changed() {
                 h.queue(Action::SetSpeed(speed));
             }
-            ui.separator();
+            if layout == Layout::Narrow {
+                ui.end_row();
+            } else {
+                ui.separator();
+            }
             let current = h.controller_kind();
             egui::ComboBox::from_label("controller")
                 .selected_text(current.label())

@@ -266,7 +266,7 @@ pub fn paint_band(
 pub fn paint_live(painter: &egui::Painter, rect: Rect, h: &SimHarness) -> Rect {
     let (lo, hi) = h.library().range();
     let label = format!(
-        "B_feas(x) now: V − δ over β in [{lo:.3}, {hi:.3}] (green: feasible; | β*, ▲ active)"
+        "B_feas(x) now: V − δ over β in [{lo:.3}, {hi:.3}] (green: feasible; white bar: β*, yellow mark: active)"
     );
     let strip = h
         .feasibility()

@@ -95,7 +95,8 @@ impl PhasePanel {
                 }
             }
             2 => {
-                let height = ((ui.available_height() - 60.0) / 2.0).max(120.0);
+                let per_row = (ui.available_height() - ui.spacing().item_spacing.y) / 2.0;
+                let height = (per_row - legend_height(ui) - 2.0).max(90.0);
                 for row in plots.chunks(2) {
                     ui.columns(2, |cols| {
                         for (c, p) in cols.iter_mut().zip(row) {
@@ -105,7 +106,7 @@ impl PhasePanel {
                 }
             }
             _ => {
-                let height = (ui.available_height() - 30.0).max(110.0);
+                let height = (ui.available_height() - legend_height(ui) - 2.0).max(90.0);
                 ui.columns(4, |cols| {
                     for (c, p) in cols.iter_mut().zip(plots) {
                         p(c, height);
@@ -116,14 +117,25 @@ impl PhasePanel {
     }
 }
 
-/// A legend as a row of coloured names above a plot.
+/// A legend as one line of coloured names above a plot (cut short, never wrapped, so the
+/// plot below keeps its height).
 fn legend(ui: &mut egui::Ui, entries: &[(&str, Color32)]) {
-    ui.horizontal_wrapped(|ui| {
-        ui.spacing_mut().item_spacing.x = 8.0;
-        for (name, c) in entries {
-            ui.label(egui::RichText::new(format!("━ {name}")).color(*c).small());
-        }
-    });
+    let mut job = egui::text::LayoutJob::default();
+    let font = egui::TextStyle::Small.resolve(ui.style());
+    for (k, (name, c)) in entries.iter().enumerate() {
+        let text = if k == 0 {
+            format!("— {name}")
+        } else {
+            format!("   — {name}")
+        };
+        job.append(&text, 0.0, egui::TextFormat::simple(font.clone(), *c));
+    }
+    ui.add(egui::Label::new(job).truncate());
+}
+
+/// Height of a legend line and the spacing under it.
+fn legend_height(ui: &egui::Ui) -> f32 {
+    ui.text_style_height(&egui::TextStyle::Small) + ui.spacing().item_spacing.y
 }
 
 /// A plot that does not scroll, drag or zoom (the panel redraws it live), with axis names.

@@ -231,7 +231,9 @@ impl PushTool {
                 painter,
                 rect,
                 Some((&margins, h.desired_beta(), None)),
-                &format!("B_feas(x+) after the push: V − δ over β in [{lo:.3}, {hi:.3}] (| β*)"),
+                &format!(
+                    "B_feas(x+) after the push: V − δ over β in [{lo:.3}, {hi:.3}] (white bar: β*)"
+                ),
                 line,
             );
         }

@@ -198,7 +198,7 @@ pub fn overlay_lines(h: &SimHarness) -> Vec<String> {
     if let Some(ev) = h.switches().back()
         && (0.0..FLASH_S * 2.0).contains(&(h.sim().t - ev.t))
     {
-        lines.push(format!("gait switch β {:.4} → {:.4}", ev.from, ev.to));
+        lines.push(format!("gait switch β {:.4} -> {:.4}", ev.from, ev.to));
     }
     lines
 }

@@ -278,7 +278,7 @@ pub fn check_plausible(vf: &dyn ValueFunction, lib: &Library) -> Result<(), Asse
     let lowest = all.fold(f64::INFINITY, |a, v| a.min(*v));
     if lowest < PLAUSIBLE_FLOOR {
         return Err(AssetError::Implausible(format!(
-            "V reaches {lowest:.2}, below the floor {PLAUSIBLE_FLOOR:.2} (V ≥ −r = {:.2})",
+            "V reaches {lowest:.2}, below the floor {PLAUSIBLE_FLOOR:.2} (V >= -r = {:.2})",
             -TARGET_RADIUS
         )));
     }
@@ -288,7 +288,7 @@ pub fn check_plausible(vf: &dyn ValueFunction, lib: &Library) -> Result<(), Asse
     let on_orbits = share(&v_in, |v| v <= 0.0);
     if on_orbits < PLAUSIBLE_SHARE {
         return Err(AssetError::Implausible(format!(
-            "V(T) ≤ 0 on only {:.0} % of states on the gaits' own orbits",
+            "V(T) <= 0 on only {:.0} % of states on the gaits' own orbits",
             100.0 * on_orbits
         )));
     }
