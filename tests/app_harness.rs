@@ -466,3 +466,33 @@ fn the_feasible_set_is_refreshed_at_strikes_and_follows_beta_star() {
         assert!((m - (v - vm.delta(b))).abs() < 1e-12);
     }
 }
+
+#[test]
+fn a_cpu_budget_slows_the_simulation_down_and_says_so() {
+    use std::cell::Cell;
+    let mut h = harness(0.13);
+    // A fake clock that advances 1 ms per reading: about 8 holds per ms of budget.
+    let clock = Cell::new(0.0);
+    let now = || {
+        clock.set(clock.get() + 1.0);
+        clock.get()
+    };
+    let mut holds = Vec::new();
+    for _ in 0..40 {
+        holds.push(h.update_within(0.05, Some((4.0, &now))));
+    }
+    // 50 holds are due per frame; the budget lets about 40 run.
+    assert!(holds.iter().all(|n| *n <= 48), "{holds:?}");
+    let r = h.achieved_rate().unwrap();
+    assert!(r < 0.97 && r > 0.5, "×{r}");
+    let line = gaitreach::app::walker_view::speed_line(&h);
+    assert!(
+        line.contains("×1 asked") && !line.contains("×1 achieved"),
+        "{line}"
+    );
+    // Without a budget it catches up to real time again.
+    for _ in 0..40 {
+        h.update(0.05);
+    }
+    assert!((h.achieved_rate().unwrap() - 1.0).abs() < 0.01);
+}

@@ -1,8 +1,11 @@
 // Browser end-to-end test of the gaitreach page: serves dist/ on 127.0.0.1, loads it in
 // headless Chromium (Debian /usr/bin/chromium through playwright-core), asserts no console
 // errors, a non-blank canvas, and that a drag on the robot changes what the page reports
-// (the #status line: pushes and velocities); saves a screenshot and prints the figures
-// (wasm size, time to first frame, frame-time median / p95).
+// (the #status line: pushes and velocities); that a touch drag pushes too; that the
+// layout fits 390x844, 1024x640 and 1920x1080 (no panel outside the viewport); that a far
+// beta* is taken or refused with a reason; that the overlay's achieved rate matches the
+// page's own clock; saves screenshots and prints the figures (wasm size, time to first
+// frame, frame-time and app CPU-time median / p95, also with a current-velocities slice).
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
@@ -109,7 +112,7 @@ const browser = await chromium.launch({
     '--disable-background-networking', '--disable-component-update', '--disable-sync'],
 });
 try {
-  for (const variant of ['', '?synthetic']) {
+  for (const variant of ['', '?synthetic', '?current']) {
     const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
     const errors = [];
     page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
@@ -118,7 +121,7 @@ try {
     await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
       null, { timeout: 60000, polling: 'raf' });
     const firstFrameMs = await page.evaluate(() => performance.now());
-    const tag = variant ? 'synthetic' : 'default';
+    const tag = variant ? variant.slice(1) : 'default';
     figures[`first_frame_ms_${tag}`] = Math.round(firstFrameMs);
     await page.waitForTimeout(1500);
     const intervals = await frameIntervals(page, 301);
@@ -129,7 +132,42 @@ try {
     figures[`cpu_ms_p95_${tag}`] = s0?.cpu_ms_p95 != null ? +s0.cpu_ms_p95.toFixed(2) : null;
     check(s0 && s0.t > 0.5 && s0.steps > 0, `${tag}: the robot walks (t = ${s0?.t?.toFixed(2)}, steps = ${s0?.steps})`);
 
-    if (variant) await page.screenshot({ path: path.join(outDir, 'screenshot-synthetic.png') });
+    if (variant) await page.screenshot({ path: path.join(outDir, `screenshot-${tag}.png`) });
+    if (variant === '?current') {
+      // The current-velocities slice reaches 96x96 and keeps refreshing instead of restarting.
+      await page.waitForFunction(() => JSON.parse(document.getElementById('status').textContent).slice?.n === 96,
+        null, { timeout: 60000, polling: 500 }).catch(() => {});
+      const sl = (await status(page)).slice;
+      // An upper bound: the check runs after the frame-time measurement.
+      figures.slice_96_by_s_current = +(((await page.evaluate(() => performance.now())) - firstFrameMs) / 1000).toFixed(1);
+      check(sl?.n === 96 && sl.current_velocities && sl.abandoned === 0,
+        `current-velocities slice at 96x96, ${sl?.abandoned} restarts (${JSON.stringify(sl)})`);
+    }
+    if (!variant) {
+      // Honest time: the achieved rate on the overlay against the page's clock.
+      const a0 = await status(page); const w0 = Date.now();
+      await page.waitForTimeout(3000);
+      const a1 = await status(page); const w1 = Date.now();
+      const measured = (a1.t - a0.t) / ((w1 - w0) / 1000);
+      figures.sim_rate_measured = +measured.toFixed(3);
+      figures.sim_rate_reported = a1.achieved_rate != null ? +a1.achieved_rate.toFixed(3) : null;
+      check(a1.achieved_rate != null && Math.abs(a1.achieved_rate - measured) < 0.2 && a1.speed_line.includes('achieved'),
+        `the overlay shows the achieved rate (${a1.speed_line}; measured ×${measured.toFixed(2)})`);
+      // A far beta*: ArrowLeft steps (range / 20) from 0.13 down to about 0.09.
+      await page.focus('#gaitreach_canvas');
+      for (let k = 0; k < 11; k++) { await page.keyboard.press('ArrowLeft'); await page.waitForTimeout(50); }
+      const g0 = await status(page);
+      await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).steps >= n + 3,
+        g0.steps, { timeout: 30000, polling: 200 }).catch(() => {});
+      const g1 = await status(page);
+      figures.beta_star_asked = +g1.beta_star.toFixed(4);
+      figures.beta_active_after_3_steps = +g1.beta_active.toFixed(4);
+      const moved = Math.abs(g1.beta_active - g0.beta_active) > 1e-6 || Math.abs(g1.beta_active - g1.beta_star) < 1e-6;
+      const explained = /refused|B_feas empty/.test(g1.reason) && /Feasible now|no gait/.test(g1.reason);
+      check(Math.abs(g1.beta_star - 0.09) < 0.003 && (moved || explained),
+        `beta* ${g1.beta_star.toFixed(4)}: active ${g0.beta_active.toFixed(4)} -> ${g1.beta_active.toFixed(4)} in 3 steps; ${g1.reason}`);
+      await page.screenshot({ path: path.join(outDir, 'screenshot-far-beta.png') });
+    }
     if (!variant) {
       const png = decodePng(await page.screenshot({ path: path.join(outDir, 'screenshot.png') }));
       const colours = distinctColours(png);
@@ -177,6 +215,49 @@ try {
     }
     check(errors.length === 0, `${tag}: no console errors${errors.length ? ': ' + errors.join(' | ') : ''}`);
     await page.close();
+  }
+
+  // The layout at a phone, a small laptop and a large screen: every panel inside the
+  // viewport, the walker at least 60 % of the width below 1200 px.
+  for (const [w, hgt] of [[390, 844], [1024, 640], [1920, 1080]]) {
+    const page = await browser.newPage({ viewport: { width: w, height: hgt } });
+    await page.goto(base);
+    await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
+      null, { timeout: 60000, polling: 'raf' });
+    await page.waitForTimeout(1500);
+    const s = await status(page);
+    await page.screenshot({ path: path.join(outDir, `screenshot-${w}x${hgt}.png`) });
+    const outside = Object.entries(s.panels ?? {}).filter(([, r]) => r[0] < -0.5 || r[1] < -0.5 || r[2] > w + 0.5 || r[3] > hgt + 0.5);
+    const walker = s.panels?.walker;
+    const wide = walker ? (walker[2] - walker[0]) / w : 0;
+    check(s.panels && outside.length === 0 && (w >= 1200 || wide >= 0.6),
+      `${w}x${hgt}: ${s.layout} layout, walker ${(100 * wide).toFixed(0)} % wide${outside.length ? ', outside: ' + JSON.stringify(outside) : ''}`);
+    await page.close();
+  }
+
+  // Touch: a finger dragged from the hip pushes the robot (paused first).
+  {
+    const context = await browser.newContext({ viewport: { width: 1024, height: 640 }, hasTouch: true });
+    const page = await context.newPage();
+    await page.goto(base);
+    await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
+      null, { timeout: 60000, polling: 'raf' });
+    await page.waitForTimeout(1000);
+    await page.focus('#gaitreach_canvas');
+    await page.keyboard.press('Space');
+    await page.waitForTimeout(500);
+    const s0 = await status(page);
+    const [hx, hy] = s0.hip_px;
+    const cdp = await context.newCDPSession(page);
+    const touch = (type, pts) => cdp.send('Input.dispatchTouchEvent', { type, touchPoints: pts });
+    await touch('touchStart', [{ x: hx, y: hy }]);
+    for (let k = 1; k <= 10; k++) { await touch('touchMove', [{ x: hx + 8 * k, y: hy - 2 * k }]); await page.waitForTimeout(30); }
+    await touch('touchEnd', []);
+    await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).pushes > n,
+      s0.pushes, { timeout: 10000, polling: 'raf' }).catch(() => {});
+    const s1 = await status(page);
+    check(s1.pushes === s0.pushes + 1, `a touch drag applied one push (${s0.pushes} → ${s1.pushes})`);
+    await context.close();
   }
 } finally {
   await browser.close();

@@ -24,6 +24,9 @@ pub const MAX_FRAME_DT_S: f64 = 0.25;
 /// Most holds simulated in one update (`MAX_FRAME_DT_S` at the top speed, 1 ms holds); the
 /// rest of the accumulator is dropped.
 pub const MAX_HOLDS_PER_UPDATE: usize = 500;
+/// CPU time (ms) the app lets the simulation take per frame; the rest waits for the next
+/// frames (see [`SimHarness::update_within`]).
+pub const SIM_FRAME_MS: f64 = 4.0;
 /// Real time over which the achieved simulation rate is measured (s).
 pub const RATE_WINDOW_S: f64 = 1.0;
 /// Simulated time of one single step (s).
@@ -505,6 +508,20 @@ impl SimHarness {
     /// simulated time (capped, see [`MAX_FRAME_DT_S`], [`MAX_HOLDS_PER_UPDATE`]).
     /// Returns the holds simulated.
     pub fn update(&mut self, real_dt_s: f64) -> usize {
+        self.update_within(real_dt_s, None)
+    }
+
+    /// [`Self::update`] with a CPU budget: `Some((ms, now_ms))` stops simulating once
+    /// `now_ms()` has advanced `ms` since the start, and keeps the holds not simulated in
+    /// the accumulator for the next frames (up to [`MAX_FRAME_DT_S`] × speed of them; the
+    /// rest is dropped). Slow machines then run in slow motion, and
+    /// [`Self::achieved_rate`] says how slow, instead of stretching every frame.
+    pub fn update_within(
+        &mut self,
+        real_dt_s: f64,
+        budget: Option<(f64, &dyn Fn() -> f64)>,
+    ) -> usize {
+        let started = budget.map(|(_, now)| now());
         let mut step_holds = 0;
         for action in std::mem::take(&mut self.queue) {
             if let Some(n) = self.apply(action) {
@@ -512,32 +529,42 @@ impl SimHarness {
             }
         }
         let hold = self.sim.cfg.hold_s;
-        let mut n = step_holds;
         let real_dt_s = if real_dt_s.is_finite() {
             real_dt_s.max(0.0)
         } else {
             0.0
         };
         let running = self.mode == RunMode::Running;
+        let mut due = 0;
         if running {
             self.accumulator_s += real_dt_s.min(MAX_FRAME_DT_S) * self.speed;
-            let due = (self.accumulator_s / hold).floor().max(0.0) as usize;
-            if due > MAX_HOLDS_PER_UPDATE {
-                n += MAX_HOLDS_PER_UPDATE;
-                self.accumulator_s = 0.0;
-            } else {
-                n += due;
-                self.accumulator_s -= due as f64 * hold;
-            }
+            // Never more than one capped frame behind.
+            self.accumulator_s = self.accumulator_s.min(MAX_FRAME_DT_S * self.speed + hold);
+            due = (self.accumulator_s / hold).floor().max(0.0) as usize;
+            due = due.min(MAX_HOLDS_PER_UPDATE);
+            self.accumulator_s -= due as f64 * hold;
         }
         let t0 = self.sim.t;
-        for _ in 0..n {
+        let mut done = 0;
+        for k in 0..step_holds + due {
             if self.sim.fall.is_some() {
                 break;
             }
+            // Single steps always run; the clock's holds stop when the budget is spent.
+            if k >= step_holds
+                && k % 8 == 0
+                && let (Some((ms, now)), Some(t_start)) = (budget, started)
+                && now() - t_start > ms
+            {
+                break;
+            }
             self.hold_step();
+            done += 1;
         }
         if running {
+            let skipped = (step_holds + due).saturating_sub(done.max(step_holds));
+            self.accumulator_s = (self.accumulator_s + skipped as f64 * hold)
+                .min(MAX_FRAME_DT_S * self.speed + hold);
             self.rate_window.push_back((real_dt_s, self.sim.t - t0));
             let mut real: f64 = self.rate_window.iter().map(|(r, _)| r).sum();
             while real > RATE_WINDOW_S
@@ -550,7 +577,7 @@ impl SimHarness {
         } else {
             self.rate_window.clear();
         }
-        n
+        done
     }
 
     fn apply(&mut self, action: Action) -> Option<usize> {

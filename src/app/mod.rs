@@ -258,12 +258,20 @@ pub enum SideTab {
 impl Live {
     /// One frame: keyboard, actions, simulation, panels.
     pub fn show(&mut self, ui: &mut egui::Ui) {
-        let dt = self
-            .fixed_dt_s
-            .unwrap_or_else(|| ui.input(|i| i.stable_dt as f64));
         controls::keyboard(ui, &mut self.harness);
         self.weights.poll(&mut self.harness);
-        self.harness.update(dt);
+        match self.fixed_dt_s {
+            // Tests: a fixed clock and no CPU budget, so runs repeat exactly.
+            Some(dt) => {
+                self.harness.update(dt);
+            }
+            None => {
+                let dt = ui.input(|i| i.stable_dt as f64);
+                let now: &dyn Fn() -> f64 = &brt_slice::now_ms;
+                self.harness
+                    .update_within(dt, Some((harness::SIM_FRAME_MS, now)));
+            }
+        }
 
         let width = ui.available_width();
         let layout = Layout::for_width(width);
