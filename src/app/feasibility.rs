@@ -232,12 +232,20 @@ pub fn paint_strip(
     );
 }
 
+/// What a strip shows: margins over β, β* and (optionally) the active β.
+#[derive(Clone, Copy, Debug)]
+pub struct Strip<'a> {
+    pub margins: &'a [(f64, f64)],
+    pub beta_star: f64,
+    pub active: Option<f64>,
+}
+
 /// A strip with its label and a line of text under it, along the bottom of `rect` (the
 /// walker view), over a dark band. Returns the band's rect (nothing else is drawn there).
 pub fn paint_band(
     painter: &egui::Painter,
     rect: Rect,
-    strip: Option<(&[(f64, f64)], f64, Option<f64>)>,
+    strip: Option<Strip<'_>>,
     label: &str,
     line: (Tone, String),
 ) -> Rect {
@@ -255,8 +263,8 @@ pub fn paint_band(
     );
     let band = Rect::from_min_max(Pos2::new(rect.left(), bar.top() - 20.0), rect.max);
     painter.rect_filled(band, 0.0, Color32::from_rgba_unmultiplied(15, 18, 22, 210));
-    if let Some((margins, beta_star, active)) = strip {
-        paint_strip(painter, bar, margins, beta_star, active, label);
+    if let Some(st) = strip {
+        paint_strip(painter, bar, st.margins, st.beta_star, st.active, label);
     }
     painter.galley(text_pos, galley, Color32::WHITE);
     band
@@ -265,11 +273,17 @@ pub fn paint_band(
 /// The live `B_feas(x)` strip and the reason line (see [`paint_band`]).
 pub fn paint_live(painter: &egui::Painter, rect: Rect, h: &SimHarness) -> Rect {
     let (lo, hi) = h.library().range();
-    let label = format!(
-        "B_feas(x) now: V − δ over β in [{lo:.3}, {hi:.3}] (green: feasible; white bar: β*, yellow mark: active)"
-    );
-    let strip = h
-        .feasibility()
-        .map(|f| (f.margins.as_slice(), f.desired.0, Some(f.active.0)));
+    let label = if rect.width() < 640.0 {
+        format!("B_feas(x): V − δ over β in [{lo:.3}, {hi:.3}]")
+    } else {
+        format!(
+            "B_feas(x) now: V − δ over β in [{lo:.3}, {hi:.3}] (green: feasible; white bar: β*, yellow mark: active)"
+        )
+    };
+    let strip = h.feasibility().map(|f| Strip {
+        margins: &f.margins,
+        beta_star: f.desired.0,
+        active: Some(f.active.0),
+    });
     paint_band(painter, rect, strip, &label, reason(h))
 }

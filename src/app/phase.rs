@@ -22,6 +22,9 @@ const TTR: Color32 = Color32::from_rgb(90, 170, 255);
 #[derive(Clone, Debug, Default)]
 pub struct PhasePanel;
 
+/// Draws one plot of the given height.
+type PlotFn<'a> = &'a dyn Fn(&mut egui::Ui, f32);
+
 /// Splits `(segment, point)` pairs into runs of one segment: one polyline per run, so no
 /// line crosses a jump.
 pub fn split_at_jumps(points: impl IntoIterator<Item = (u64, [f64; 2])>) -> Vec<Vec<[f64; 2]>> {
@@ -59,7 +62,7 @@ impl PhasePanel {
             .filter(|s| s.t >= t_now - TRAIL_S)
             .collect();
         let h: &SimHarness = h;
-        let plots: [&dyn Fn(&mut egui::Ui, f32); 4] = [
+        let plots: [PlotFn<'_>; 4] = [
             &|ui, height| {
                 phase_plot(
                     ui,

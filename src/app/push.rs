@@ -230,7 +230,11 @@ impl PushTool {
             feasibility::paint_band(
                 painter,
                 rect,
-                Some((&margins, h.desired_beta(), None)),
+                Some(feasibility::Strip {
+                    margins: &margins,
+                    beta_star: h.desired_beta(),
+                    active: None,
+                }),
                 &format!(
                     "B_feas(x+) after the push: V − δ over β in [{lo:.3}, {hi:.3}] (white bar: β*)"
                 ),
