@@ -235,9 +235,10 @@ try {
     await page.close();
   }
 
-  // Touch: a finger dragged from the hip pushes the robot (paused first).
-  {
-    const context = await browser.newContext({ viewport: { width: 1024, height: 640 }, hasTouch: true });
+  // Touch: a finger dragged from the hip pushes the robot (paused first), also in the
+  // phone's scrolling column.
+  for (const [w, hgt] of [[1024, 640], [390, 844]]) {
+    const context = await browser.newContext({ viewport: { width: w, height: hgt }, hasTouch: true });
     const page = await context.newPage();
     await page.goto(base);
     await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
@@ -256,7 +257,7 @@ try {
     await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).pushes > n,
       s0.pushes, { timeout: 10000, polling: 'raf' }).catch(() => {});
     const s1 = await status(page);
-    check(s1.pushes === s0.pushes + 1, `a touch drag applied one push (${s0.pushes} → ${s1.pushes})`);
+    check(s1.pushes === s0.pushes + 1, `${w}x${hgt}: a touch drag applied one push (${s0.pushes} → ${s1.pushes})`);
     await context.close();
   }
 } finally {

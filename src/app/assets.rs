@@ -158,10 +158,10 @@ impl WeightsUi {
             }
         });
         #[cfg(target_arch = "wasm32")]
-        if ui.button("Load weights…").clicked() {
-            if let Err(e) = super::web::pick_file(self.pending.clone()) {
-                self.message = Some((false, e));
-            }
+        if ui.button("Load weights…").clicked()
+            && let Err(e) = super::web::pick_file(self.pending.clone())
+        {
+            self.message = Some((false, e));
         }
         if let Some((ok, msg)) = &self.message {
             let c = if *ok {

@@ -8,6 +8,15 @@ use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness, speed_step};
 use super::plugins::ControllerKind;
 use super::scenario::Scenario;
 
+/// The theme menu's words.
+fn theme_label(t: egui::ThemePreference) -> &'static str {
+    match t {
+        egui::ThemePreference::System => "theme: system",
+        egui::ThemePreference::Light => "theme: light",
+        egui::ThemePreference::Dark => "theme: dark",
+    }
+}
+
 /// Lines of text the gait note keeps room for (its height never changes).
 pub const NOTE_LINES: usize = 6;
 
@@ -131,6 +140,25 @@ impl ControlsPanel {
                         }
                     }
                 });
+            ui.separator();
+            // Follows the system's light/dark preference until one is picked here (words,
+            // not egui's icon buttons: the default fonts lack their glyphs).
+            let mut theme = ui.options(|o| o.theme_preference);
+            let before = theme;
+            egui::ComboBox::from_id_salt("theme")
+                .selected_text(theme_label(theme))
+                .show_ui(ui, |ui| {
+                    for t in [
+                        egui::ThemePreference::System,
+                        egui::ThemePreference::Light,
+                        egui::ThemePreference::Dark,
+                    ] {
+                        ui.selectable_value(&mut theme, t, theme_label(t));
+                    }
+                });
+            if theme != before {
+                ui.ctx().set_theme(theme);
+            }
             if layout == Layout::Wide {
                 ui.separator();
                 ui.weak(SHORTCUTS);
