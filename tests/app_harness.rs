@@ -471,10 +471,11 @@ fn the_feasible_set_is_refreshed_at_strikes_and_follows_beta_star() {
 fn a_cpu_budget_slows_the_simulation_down_and_says_so() {
     use std::cell::Cell;
     let mut h = harness(0.13);
-    // A fake clock that advances 1 ms per reading: about 8 holds per ms of budget.
+    // A fake clock that advances 0.125 ms per reading (one reading per hold): 8 holds per
+    // ms of budget.
     let clock = Cell::new(0.0);
     let now = || {
-        clock.set(clock.get() + 1.0);
+        clock.set(clock.get() + 0.125);
         clock.get()
     };
     let mut holds = Vec::new();

@@ -49,6 +49,7 @@ pub fn load_live(config: &AppConfig) -> Result<Live, String> {
         layout: super::Layout::Wide,
         side_tab: super::SideTab::default(),
         panel_rects: Vec::new(),
+        profile: Default::default(),
     })
 }
 

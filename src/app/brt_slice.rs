@@ -60,6 +60,8 @@ pub struct BrtSlicePanel {
     pub frame_budget_ms: Option<f64>,
     /// Measured cost of one query (ms), smoothed.
     pub ms_per_query: Option<f64>,
+    /// Time the last [`Self::step`] took (ms; 0 when the panel is hidden or idle).
+    pub last_step_ms: f64,
     texture: Option<TextureHandle>,
     /// `(level, spec)` of the grid in the texture.
     texture_of: Option<(usize, SliceSpec)>,
@@ -75,6 +77,7 @@ impl Default for BrtSlicePanel {
             budget: DEFAULT_BUDGET,
             frame_budget_ms: Some(SLICE_FRAME_MS),
             ms_per_query: None,
+            last_step_ms: 0.0,
             texture: None,
             texture_of: None,
             idle: true,
@@ -145,6 +148,7 @@ impl BrtSlicePanel {
             let t0 = now_ms();
             self.cache.refine(vm.function.as_ref(), budget);
             let ms = now_ms() - t0;
+            self.last_step_ms = ms;
             let done = self.cache.queries_total - before;
             if done >= MIN_QUERIES_PER_FRAME && ms.is_finite() && ms > 0.0 {
                 let per = ms / done as f64;

@@ -552,7 +552,6 @@ impl SimHarness {
             }
             // Single steps always run; the clock's holds stop when the budget is spent.
             if k >= step_holds
-                && k % 8 == 0
                 && let (Some((ms, now)), Some(t_start)) = (budget, started)
                 && now() - t_start > ms
             {

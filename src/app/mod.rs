@@ -83,6 +83,36 @@ pub struct Live {
     /// The top-level panels of the last frame and the walker view (screen rects), for the
     /// layout checks.
     pub panel_rects: Vec<(&'static str, egui::Rect)>,
+    /// Where the frames' CPU time goes (ms): simulation, BRT slice, the whole `show`.
+    pub profile: FrameProfile,
+}
+
+/// Recent per-frame times (ms) of the app's parts, for the profile the web status reports.
+#[derive(Clone, Debug, Default)]
+pub struct FrameProfile {
+    pub sim_ms: VecDeque<f64>,
+    pub slice_ms: VecDeque<f64>,
+    pub show_ms: VecDeque<f64>,
+}
+
+/// Median and 95th percentile of `xs`.
+pub fn p50_p95(xs: &VecDeque<f64>) -> Option<(f64, f64)> {
+    if xs.is_empty() {
+        return None;
+    }
+    let mut v: Vec<f64> = xs.iter().copied().collect();
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    Some((at(0.5), at(0.95)))
+}
+
+impl FrameProfile {
+    fn push(q: &mut VecDeque<f64>, ms: f64) {
+        q.push_back(ms);
+        while q.len() > 600 {
+            q.pop_front();
+        }
+    }
 }
 
 enum Stage {
@@ -258,6 +288,7 @@ pub enum SideTab {
 impl Live {
     /// One frame: keyboard, actions, simulation, panels.
     pub fn show(&mut self, ui: &mut egui::Ui) {
+        let t_show = brt_slice::now_ms();
         controls::keyboard(ui, &mut self.harness);
         self.weights.poll(&mut self.harness);
         match self.fixed_dt_s {
@@ -273,6 +304,7 @@ impl Live {
             }
         }
 
+        FrameProfile::push(&mut self.profile.sim_ms, brt_slice::now_ms() - t_show);
         let width = ui.available_width();
         let layout = Layout::for_width(width);
         self.layout = layout;
@@ -298,6 +330,9 @@ impl Live {
         if let Some(r) = self.view.last_rect {
             self.panel_rects.push(("walker", r));
         }
+        FrameProfile::push(&mut self.profile.slice_ms, self.slice.last_step_ms);
+        self.slice.last_step_ms = 0.0;
+        FrameProfile::push(&mut self.profile.show_ms, brt_slice::now_ms() - t_show);
         if self.harness.mode() == RunMode::Running || !self.slice.is_idle() {
             ui.ctx().request_repaint();
         }

@@ -144,6 +144,11 @@ pub fn report_status(app: &GaitreachApp) {
         "beta_star_margin": h.feasibility().map(|f| f.desired.1),
         "reason": super::feasibility::reason(h).1,
         "slice": slice,
+        "profile": {
+            "sim_ms": super::p50_p95(&live.profile.sim_ms),
+            "slice_ms": super::p50_p95(&live.profile.slice_ms),
+            "show_ms": super::p50_p95(&live.profile.show_ms),
+        },
         "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
     });
     if let Some(el) = doc.get_element_by_id("status") {
