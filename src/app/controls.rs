@@ -224,7 +224,9 @@ impl ControlsPanel {
             ui.label("pushes");
             ui.monospace(format!("{}", h.pushes_applied()));
             ui.end_row();
-            if let Some(s) = h.history().back() {
+            // The newest sample with a value (the plain ones at strikes carry none).
+            let valued = h.history().iter().rev().find(|s| s.value.is_some());
+            if let Some(s) = valued.or(h.history().back()) {
                 ui.label("V(T, x; β) (−)");
                 ui.monospace(s.value.map_or("—".into(), |v| format!("{v:+.3}")));
                 ui.end_row();
