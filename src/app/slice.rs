@@ -325,3 +325,70 @@ pub fn marching_squares(values: &[f64], nx: usize, ny: usize, level: f64) -> Vec
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `V = q1 + q2` at every time and velocity.
+    struct Plane;
+    impl ValueFunction for Plane {
+        fn horizon(&self) -> f64 {
+            0.5
+        }
+        fn beta_range(&self) -> (f64, f64) {
+            (0.072, 0.145)
+        }
+        fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
+            queries.iter().map(|q| q.x[0] + q.x[1]).collect()
+        }
+    }
+
+    fn spec(beta: f64, dq1: f64) -> SliceSpec {
+        SliceSpec {
+            beta,
+            velocities: [dq1, 0.0],
+            t: 0.5,
+            q1: SLICE_Q1,
+            q2: SLICE_Q2,
+            delta: 0.0,
+            model_generation: 1,
+        }
+    }
+
+    #[test]
+    fn new_velocities_wait_for_the_computation_then_refresh_at_full_resolution() {
+        let total: usize = LEVELS.iter().map(|n| n * n).sum();
+        let mut c = SliceCache::default();
+        c.request(spec(0.1, -0.5));
+        c.refine(&Plane, 1000);
+        // The robot moved: the computation in progress goes on.
+        c.request(spec(0.1, -0.2));
+        assert!(c.has_waiting());
+        assert_eq!(c.spec().map(|s| s.velocities[0]), Some(-0.5));
+        c.request(spec(0.1, 0.1));
+        c.refine(&Plane, total - 1000);
+        // Finished, then the newest velocities start at the finest level; the 96×96 grid of
+        // the old ones stays shown meanwhile.
+        assert_eq!(c.spec().map(|s| s.velocities[0]), Some(0.1));
+        assert!(c.is_refreshing() && !c.has_waiting());
+        assert_eq!(
+            c.shown().map(|g| (g.n, g.spec.velocities[0])),
+            Some((96, -0.5))
+        );
+        c.refine(&Plane, 96 * 96);
+        assert!(c.is_finished());
+        assert_eq!(
+            c.shown().map(|g| (g.n, g.spec.velocities[0])),
+            Some((96, 0.1))
+        );
+        assert_eq!(c.abandoned, 0);
+        // Another gait is a new slice: it restarts at the coarsest level.
+        c.request(spec(0.12, 0.1));
+        c.refine(&Plane, 100);
+        c.request(spec(0.13, 0.1));
+        assert_eq!(c.abandoned, 1);
+        assert!(!c.is_refreshing());
+        assert_eq!(c.progress(), 0.0);
+    }
+}
