@@ -17,14 +17,53 @@ use crate::gait::{Gait, Library};
 use crate::reach::ValueQuery;
 use crate::walker::{Fall, Params, Sim, State};
 
-/// Longest real frame time the accumulator accepts (s); slower frames run in slow motion.
-pub const MAX_FRAME_DT_S: f64 = 0.1;
-/// Most holds simulated in one update; the rest of the accumulator is dropped.
-pub const MAX_HOLDS_PER_UPDATE: usize = 250;
+/// Longest real frame time the accumulator catches up on (s): a frame of up to 0.25 s
+/// (software WebGL at 4 fps) still runs in real time; slower frames run in slow motion, and
+/// the overlay says so ([`SimHarness::achieved_rate`]).
+pub const MAX_FRAME_DT_S: f64 = 0.25;
+/// Most holds simulated in one update (`MAX_FRAME_DT_S` at the top speed, 1 ms holds); the
+/// rest of the accumulator is dropped.
+pub const MAX_HOLDS_PER_UPDATE: usize = 500;
+/// CPU time (ms) the app lets the simulation take per frame; the rest waits for the next
+/// frames (see [`SimHarness::update_within`]).
+pub const SIM_FRAME_MS: f64 = 4.0;
+/// Real time over which the achieved simulation rate is measured (s).
+pub const RATE_WINDOW_S: f64 = 1.0;
 /// Simulated time of one single step (s).
 pub const SINGLE_STEP_S: f64 = 0.01;
 /// Speed range of the real-time factor.
 pub const SPEED_RANGE: (f64, f64) = (0.1, 2.0);
+/// The speeds `+` and `−` step through (within [`SPEED_RANGE`]).
+pub const SPEED_STEPS: [f64; 9] = [0.1, 0.15, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0];
+
+/// A requested speed made clean: finite, in [`SPEED_RANGE`], two significant digits (so
+/// the slider's box and the overlay show the same number).
+pub fn clean_speed(s: f64) -> Option<f64> {
+    if !s.is_finite() {
+        return None;
+    }
+    let s = s.clamp(SPEED_RANGE.0, SPEED_RANGE.1);
+    let scale = 10f64.powi(1 - s.log10().floor() as i32);
+    Some(((s * scale).round() / scale).clamp(SPEED_RANGE.0, SPEED_RANGE.1))
+}
+
+/// The next speed of [`SPEED_STEPS`] above (`up`) or below `s`, or `s` at the ends.
+pub fn speed_step(s: f64, up: bool) -> f64 {
+    let next = if up {
+        SPEED_STEPS.iter().copied().find(|v| *v > s + 1e-9)
+    } else {
+        SPEED_STEPS.iter().rev().copied().find(|v| *v < s - 1e-9)
+    };
+    next.unwrap_or(s)
+}
+
+/// A speed factor as the UI shows it: up to two decimals, trailing zeros dropped
+/// (`1`, `0.5`, `0.12`).
+pub fn speed_text(s: f64) -> String {
+    let t = format!("{s:.2}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    t.to_string()
+}
 /// History kept for plots (s of simulated time).
 pub const HISTORY_S: f64 = 6.0;
 /// A history sample every this many holds.
@@ -103,7 +142,47 @@ pub struct Sample {
     pub value: Option<f64>,
     /// Time-to-reach at `β_active`: the least `t ∈ [0, T]` with `V(t, x; β) <= δ`.
     pub ttr: Option<f64>,
+    /// Changes at every jump of the state (foot strike, push): plots break their lines
+    /// between samples of different segments.
+    pub segment: u64,
 }
+
+/// The feasible gait set at one state: every library gait's calibrated margin
+/// `V(T, x; β) − δ(β)` (feasible where ≤ 0), refreshed at every foot strike (where gait
+/// switching decides), after a push or reset, and every [`FEASIBILITY_EVERY_SAMPLES`]
+/// history samples in between.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Feasibility {
+    pub t: f64,
+    /// Foot strikes so far when it was taken.
+    pub steps: usize,
+    /// `(β, V(T, x; β) − δ(β))` over the library gaits, in β order.
+    pub margins: Vec<(f64, f64)>,
+    /// β* and its margin.
+    pub desired: (f64, f64),
+    /// The active β and its margin.
+    pub active: (f64, f64),
+}
+
+impl Feasibility {
+    /// The feasible gaits.
+    pub fn feasible(&self) -> impl Iterator<Item = f64> + '_ {
+        self.margins
+            .iter()
+            .filter(|(_, m)| *m <= 0.0)
+            .map(|(b, _)| *b)
+    }
+
+    /// The feasible gait nearest β*, if any.
+    pub fn nearest_feasible(&self) -> Option<f64> {
+        let b = self.desired.0;
+        self.feasible()
+            .min_by(|x, y| (x - b).abs().total_cmp(&(y - b).abs()))
+    }
+}
+
+/// History samples between two feasibility snapshots while walking (50 ms).
+pub const FEASIBILITY_EVERY_SAMPLES: usize = 5;
 
 /// A change of the active gait.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -153,6 +232,8 @@ pub struct SimHarness {
     mode: RunMode,
     speed: f64,
     accumulator_s: f64,
+    /// `(real s, simulated s)` of recent running updates, for [`Self::achieved_rate`].
+    rate_window: VecDeque<(f64, f64)>,
     holds_since_sample: usize,
     reset_beta: f64,
     beta_star: f64,
@@ -166,6 +247,9 @@ pub struct SimHarness {
     pushes_applied: usize,
     notice: Option<Notice>,
     gait_cache: Option<Gait>,
+    feasibility: Option<Feasibility>,
+    samples_since_feasibility: usize,
+    segment: u64,
 }
 
 impl SimHarness {
@@ -188,6 +272,7 @@ impl SimHarness {
             mode: RunMode::Running,
             speed: 1.0,
             accumulator_s: 0.0,
+            rate_window: VecDeque::new(),
             holds_since_sample: 0,
             reset_beta: beta,
             beta_star: beta,
@@ -201,8 +286,12 @@ impl SimHarness {
             pushes_applied: 0,
             notice: None,
             gait_cache: Some(gait),
+            feasibility: None,
+            samples_since_feasibility: 0,
+            segment: 0,
         };
         h.record_sample();
+        h.refresh_feasibility();
         Ok(h)
     }
 
@@ -237,6 +326,7 @@ impl SimHarness {
             self.note(format!("{}: {e}; using π0", kind.label()), true);
             let _ = self.rebuild_controller(ControllerKind::Pi0);
         }
+        self.refresh_feasibility();
     }
 
     pub fn value_model(&self) -> Option<&ValueModel> {
@@ -274,8 +364,24 @@ impl SimHarness {
         self.mode
     }
 
+    /// The requested real-time factor.
     pub fn speed(&self) -> f64 {
         self.speed
+    }
+
+    /// Simulated seconds per real second over the last [`RATE_WINDOW_S`] of running
+    /// updates; `None` while paused or before a quarter second has been measured. Below
+    /// [`Self::speed`] when frames are slower than [`MAX_FRAME_DT_S`] or the simulation
+    /// cannot keep up.
+    pub fn achieved_rate(&self) -> Option<f64> {
+        if self.mode != RunMode::Running || self.sim.fall.is_some() {
+            return None;
+        }
+        let (real, sim) = self
+            .rate_window
+            .iter()
+            .fold((0.0, 0.0), |(r, s), (dr, ds)| (r + dr, s + ds));
+        (real >= 0.25).then(|| sim / real)
     }
 
     pub fn controller_kind(&self) -> ControllerKind {
@@ -331,6 +437,51 @@ impl SimHarness {
         self.notice.as_ref()
     }
 
+    /// The last feasible-set snapshot (`None` without a value model).
+    pub fn feasibility(&self) -> Option<&Feasibility> {
+        self.feasibility.as_ref()
+    }
+
+    /// Computes the feasible set at the current state now (one batch of queries).
+    pub fn refresh_feasibility(&mut self) {
+        self.samples_since_feasibility = 0;
+        let Some(vm) = &self.value else {
+            self.feasibility = None;
+            return;
+        };
+        let x: [f64; 4] = self.sim.x.into();
+        let t = vm.horizon();
+        let (desired, active) = (self.beta_star, self.active_beta());
+        let mut queries: Vec<ValueQuery> = self
+            .betas
+            .iter()
+            .map(|&beta| ValueQuery { t, x, beta })
+            .collect();
+        queries.push(ValueQuery {
+            t,
+            x,
+            beta: desired,
+        });
+        queries.push(ValueQuery { t, x, beta: active });
+        let v = vm.function.values(&queries);
+        if v.len() != queries.len() {
+            self.feasibility = None;
+            return;
+        }
+        let margin = |k: usize| {
+            let m = v[k] - vm.delta(queries[k].beta);
+            if m.is_finite() { m } else { f64::INFINITY }
+        };
+        let n = self.betas.len();
+        self.feasibility = Some(Feasibility {
+            t: self.sim.t,
+            steps: self.sim.steps,
+            margins: (0..n).map(|k| (queries[k].beta, margin(k))).collect(),
+            desired: (desired, margin(n)),
+            active: (active, margin(n + 1)),
+        });
+    }
+
     /// The gait `β` (cached for the last β asked), for orbit overlays.
     pub fn gait(&mut self, beta: f64) -> Option<&Gait> {
         let stale = self.gait_cache.as_ref().is_none_or(|g| g.beta != beta);
@@ -357,6 +508,20 @@ impl SimHarness {
     /// simulated time (capped, see [`MAX_FRAME_DT_S`], [`MAX_HOLDS_PER_UPDATE`]).
     /// Returns the holds simulated.
     pub fn update(&mut self, real_dt_s: f64) -> usize {
+        self.update_within(real_dt_s, None)
+    }
+
+    /// [`Self::update`] with a CPU budget: `Some((ms, now_ms))` stops simulating once
+    /// `now_ms()` has advanced `ms` since the start, and keeps the holds not simulated in
+    /// the accumulator for the next frames (up to [`MAX_FRAME_DT_S`] × speed of them; the
+    /// rest is dropped). Slow machines then run in slow motion, and
+    /// [`Self::achieved_rate`] says how slow, instead of stretching every frame.
+    pub fn update_within(
+        &mut self,
+        real_dt_s: f64,
+        budget: Option<(f64, &dyn Fn() -> f64)>,
+    ) -> usize {
+        let started = budget.map(|(_, now)| now());
         let mut step_holds = 0;
         for action in std::mem::take(&mut self.queue) {
             if let Some(n) = self.apply(action) {
@@ -364,30 +529,54 @@ impl SimHarness {
             }
         }
         let hold = self.sim.cfg.hold_s;
-        let mut n = step_holds;
-        if self.mode == RunMode::Running {
-            let dt = if real_dt_s.is_finite() {
-                real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
-            } else {
-                0.0
-            };
-            self.accumulator_s += dt * self.speed;
-            let due = (self.accumulator_s / hold).floor().max(0.0) as usize;
-            if due > MAX_HOLDS_PER_UPDATE {
-                n += MAX_HOLDS_PER_UPDATE;
-                self.accumulator_s = 0.0;
-            } else {
-                n += due;
-                self.accumulator_s -= due as f64 * hold;
-            }
+        let real_dt_s = if real_dt_s.is_finite() {
+            real_dt_s.max(0.0)
+        } else {
+            0.0
+        };
+        let running = self.mode == RunMode::Running;
+        let mut due = 0;
+        if running {
+            self.accumulator_s += real_dt_s.min(MAX_FRAME_DT_S) * self.speed;
+            // Never more than one capped frame behind.
+            self.accumulator_s = self.accumulator_s.min(MAX_FRAME_DT_S * self.speed + hold);
+            due = (self.accumulator_s / hold).floor().max(0.0) as usize;
+            due = due.min(MAX_HOLDS_PER_UPDATE);
+            self.accumulator_s -= due as f64 * hold;
         }
-        for _ in 0..n {
+        let t0 = self.sim.t;
+        let mut done = 0;
+        for k in 0..step_holds + due {
             if self.sim.fall.is_some() {
                 break;
             }
+            // Single steps always run; the clock's holds stop when the budget is spent.
+            if k >= step_holds
+                && let (Some((ms, now)), Some(t_start)) = (budget, started)
+                && now() - t_start > ms
+            {
+                break;
+            }
             self.hold_step();
+            done += 1;
         }
-        n
+        if running {
+            let skipped = (step_holds + due).saturating_sub(done.max(step_holds));
+            self.accumulator_s = (self.accumulator_s + skipped as f64 * hold)
+                .min(MAX_FRAME_DT_S * self.speed + hold);
+            self.rate_window.push_back((real_dt_s, self.sim.t - t0));
+            let mut real: f64 = self.rate_window.iter().map(|(r, _)| r).sum();
+            while real > RATE_WINDOW_S
+                && let Some((r, _)) = self.rate_window.front().copied()
+                && real - r >= RATE_WINDOW_S
+            {
+                real -= r;
+                self.rate_window.pop_front();
+            }
+        } else {
+            self.rate_window.clear();
+        }
+        done
     }
 
     fn apply(&mut self, action: Action) -> Option<usize> {
@@ -413,8 +602,9 @@ impl SimHarness {
                 self.reset(beta);
             }
             Action::SetSpeed(s) => {
-                if s.is_finite() {
-                    self.speed = s.clamp(SPEED_RANGE.0, SPEED_RANGE.1);
+                if let Some(s) = clean_speed(s) {
+                    self.speed = s;
+                    self.rate_window.clear();
                 }
             }
             Action::SetDesiredBeta(b) => self.set_desired(b),
@@ -455,6 +645,14 @@ impl SimHarness {
         let (lo, hi) = self.library.range();
         self.beta_star = beta.clamp(lo, hi);
         self.controller.set_desired_beta(self.beta_star);
+        if self
+            .feasibility
+            .as_ref()
+            .is_some_and(|f| f.desired.0 != self.beta_star)
+        {
+            // β* moved: its margin at the snapshot's state, without waiting 50 ms.
+            self.refresh_feasibility();
+        }
     }
 
     fn rebuild_controller(&mut self, kind: ControllerKind) -> Result<(), String> {
@@ -492,6 +690,7 @@ impl SimHarness {
         );
         self.gait_cache = Some(gait);
         self.accumulator_s = 0.0;
+        self.rate_window.clear();
         self.holds_since_sample = 0;
         self.last_u = 0.0;
         self.history.clear();
@@ -521,6 +720,7 @@ impl SimHarness {
             }
         }
         self.record_sample();
+        self.refresh_feasibility();
     }
 
     /// The velocity jump of a push at the current state: `Δdq = D(q)⁻¹ J(q)ᵀ P`, with `J` the
@@ -551,6 +751,7 @@ impl SimHarness {
         }
         let ddq = self.push_velocity_jump(&spec);
         let before: [f64; 4] = self.sim.x.into();
+        self.segment += 1;
         self.sim.apply_velocity_jump(Vector2::new(ddq[0], ddq[1]));
         self.last_push = Some(PushRecord {
             t: self.sim.t,
@@ -561,6 +762,7 @@ impl SimHarness {
         });
         self.pushes_applied += 1;
         self.record_sample();
+        self.refresh_feasibility();
     }
 
     /// What the push would do, evaluated on the current state without changing anything.
@@ -614,6 +816,7 @@ impl SimHarness {
         let hold = self.sim.cfg.hold_s;
         let x_prev = self.sim.x;
         let strikes = control::advance(&mut self.sim, u, hold);
+        let mut struck = false;
         if !self.sim.x.iter().all(|v| v.is_finite()) {
             // Keep the last finite state on show; the fall (non_finite) says what happened.
             self.sim.x = x_prev;
@@ -628,6 +831,12 @@ impl SimHarness {
                 self.world.footprints.pop_front();
             }
             self.advance_scenario();
+            struck = true;
+            // Close the segment at the pre-impact state and open the next at the post-impact
+            // one, so the plots end and start their lines at the jump itself.
+            self.push_plain_sample(ev.t, ev.pre);
+            self.segment += 1;
+            self.push_plain_sample(ev.t, ev.post);
         }
         let after = self.active_beta();
         if after != before {
@@ -640,11 +849,20 @@ impl SimHarness {
                 self.switches.pop_front();
             }
         }
+        let pushes = self.pushes_applied;
         self.scenario_push();
         self.holds_since_sample += 1;
         if self.holds_since_sample >= SAMPLE_EVERY_HOLDS {
             self.holds_since_sample = 0;
             self.record_sample();
+            self.samples_since_feasibility += 1;
+        }
+        if struck
+            || after != before
+            || pushes != self.pushes_applied
+            || self.samples_since_feasibility >= FEASIBILITY_EVERY_SAMPLES
+        {
+            self.refresh_feasibility();
         }
     }
 
@@ -673,6 +891,7 @@ impl SimHarness {
             && self.sim.t_in_step >= PUSH_AT_T_IN_STEP_S
         {
             let before: [f64; 4] = self.sim.x.into();
+            self.segment += 1;
             self.sim
                 .apply_velocity_jump(Vector2::new(STRONG_PUSH_DDQ[0], STRONG_PUSH_DDQ[1]));
             self.last_push = Some(PushRecord {
@@ -727,6 +946,23 @@ impl SimHarness {
         Some((v[TTR_SAMPLES], ttr))
     }
 
+    /// A history sample of a state at a time, without value queries.
+    fn push_plain_sample(&mut self, t: f64, x: [f64; 4]) {
+        if !x.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        self.history.push_back(Sample {
+            t,
+            x,
+            u: self.last_u,
+            beta_active: self.active_beta(),
+            beta_star: self.beta_star,
+            value: None,
+            ttr: None,
+            segment: self.segment,
+        });
+    }
+
     fn record_sample(&mut self) {
         let x: [f64; 4] = self.sim.x.into();
         let beta = self.active_beta();
@@ -742,6 +978,7 @@ impl SimHarness {
             beta_star: self.beta_star,
             value,
             ttr,
+            segment: self.segment,
         });
         while self
             .history
