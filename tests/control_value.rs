@@ -239,8 +239,24 @@ fn gait_switching_follows_a_per_step_schedule_and_logs_switches() {
 
 #[test]
 fn scenario_bound_and_wilson_interval() {
-    assert_eq!(required_samples(0.05, 1e-6, 0), 593);
-    assert!(required_samples(0.05, 1e-6, 3) > 593);
+    // The exact binomial tail: the smallest N whose tail is below conf, and never more
+    // than the explicit bound (2/ε)(ln(1/conf) + 1 + k).
+    use gaitreach::control::calibration::binomial_tail;
+    for k in [0, 3, 20, 40] {
+        let n = required_samples(0.05, 1e-6, k);
+        assert!(binomial_tail(n, k, 0.05) <= 1e-6, "k {k}: N {n}");
+        assert!(
+            binomial_tail(n - 1, k, 0.05) > 1e-6,
+            "k {k}: N {n} is not the smallest"
+        );
+        let explicit = ((2.0 / 0.05) * ((1e6f64).ln() + 1.0 + k as f64)).ceil() as usize;
+        assert!(n <= explicit, "k {k}: {n} > {explicit}");
+    }
+    // k = 0: (1 - ε)^N ≤ conf, N = ⌈ln conf / ln(1 - ε)⌉ = 270.
+    assert_eq!(required_samples(0.05, 1e-6, 0), 270);
+    assert!(required_samples(0.05, 1e-6, 3) > 270);
+    // The tail against a direct sum for a small case: P(Bin(10, 0.5) ≤ 2) = 56/1024.
+    assert!((binomial_tail(10, 2, 0.5) - 56.0 / 1024.0).abs() < 1e-12);
     let [lo, hi] = wilson(95, 100, Z_95);
     assert!(
         (lo - 0.888).abs() < 0.002 && (hi - 0.978).abs() < 0.002,

@@ -38,6 +38,10 @@ pub struct Args {
     /// states is not certified.
     #[arg(long, default_value_t = 20_000_000)]
     max_draws: usize,
+    /// The first round's level δ (≤ 0), fixed before any sample is drawn; 0 is the
+    /// procedure as published, a lower start skips rounds whose δ would be lowered anyway.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    start_delta: f64,
     /// Fresh samples for the final empirical check (0: none).
     #[arg(long, default_value_t = 300)]
     verify: usize,
@@ -69,6 +73,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.max_draws == 0 {
         return Err(super::usage("--max-draws must be positive"));
     }
+    if !(a.start_delta <= 0.0 && a.start_delta.is_finite()) {
+        return Err(super::usage(format!(
+            "--start-delta must be ≤ 0 (a level inside the raw BRT), got {}",
+            a.start_delta
+        )));
+    }
     let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
     let lib = super::simulate::load_library(None)?;
     let betas = match (a.beta, a.all) {
@@ -94,6 +104,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
         seed: a.seed,
         max_draws: a.max_draws,
+        start_delta: a.start_delta,
     };
     let mut calib = match std::fs::read_to_string(&a.out) {
         Ok(text) if a.beta.is_some() => Calibration::from_json(&text).with_context(|| {

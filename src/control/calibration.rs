@@ -7,9 +7,13 @@
 //! under OSP for the horizon `T`, and count a violation when it does not reach
 //! `L(β) = {l ≤ 0}` (or falls). With more than `k` violations, lower δ below the
 //! `(k+1)`-th smallest violating value and repeat with fresh samples (at most `M` rounds).
-//! With at most `k` violations among `N ≥ (2/ε)(ln(1/conf) + 1 + k)` samples (the
-//! scenario bound with one decision variable and `k` discarded scenarios), the violating
-//! fraction of `{V ≤ δ}` is at most `ε` with confidence `1 − conf`.
+//! With at most `k` violations among `N` samples, where `N` is the smallest with
+//! `Σ_{i ≤ k} C(N, i) ε^i (1 − ε)^(N − i) ≤ conf` (the scenario bound with one decision
+//! variable and `k` discarded scenarios, Campi & Garatti 2011, exact binomial tail; the
+//! explicit `(2/ε)(ln(1/conf) + 1 + k)` of earlier versions is a looser sufficient
+//! condition), the violating fraction of `{V ≤ δ}` is at most `ε` with confidence
+//! `1 − conf`. The first round's level is `δ = 0` unless a lower start is given (a level
+//! schedule fixed before sampling keeps the bound).
 //!
 //! Sampling: round 1 (δ = 0) draws uniformly over the whole test domain. The sets at
 //! δ < 0 are nested in the earlier ones and thin (a few states per 10⁵ draws), so each
@@ -138,9 +142,40 @@ pub enum CalibrationError {
     Invalid { index: usize, what: String },
 }
 
-/// Samples the scenario bound asks for: `⌈(2/ε)(ln(1/conf) + 1 + k)⌉`.
+/// `P(Binomial(n, ε) ≤ k)`, in logs (stable for the n and k used here).
+pub fn binomial_tail(n: usize, k: usize, eps: f64) -> f64 {
+    let (le, l1) = (eps.ln(), (1.0 - eps).ln());
+    // ln C(n, i) built up term by term.
+    let mut ln_c = 0.0;
+    let mut sum = 0.0;
+    for i in 0..=k.min(n) {
+        if i > 0 {
+            ln_c += ((n - i + 1) as f64).ln() - (i as f64).ln();
+        }
+        sum += (ln_c + i as f64 * le + (n - i) as f64 * l1).exp();
+    }
+    sum
+}
+
+/// Samples the scenario bound asks for: the smallest `N` with
+/// `P(Binomial(N, ε) ≤ k) ≤ conf` (see the module docs). It never exceeds the explicit
+/// bound `⌈(2/ε)(ln(1/conf) + 1 + k)⌉`, which is returned if the search would go past it.
 pub fn required_samples(eps: f64, conf: f64, outliers: usize) -> usize {
-    ((2.0 / eps) * ((1.0 / conf).ln() + 1.0 + outliers as f64)).ceil() as usize
+    let explicit = ((2.0 / eps) * ((1.0 / conf).ln() + 1.0 + outliers as f64)).ceil() as usize;
+    // The tail falls monotonically in N: bisect on [k + 1, explicit].
+    let (mut lo, mut hi) = (outliers + 1, explicit.max(outliers + 1));
+    if binomial_tail(hi, outliers, eps) > conf {
+        return explicit;
+    }
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if binomial_tail(mid, outliers, eps) <= conf {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    hi
 }
 
 /// The normal quantile of a two-sided 95 % interval.
@@ -233,7 +268,9 @@ impl Calibration {
 }
 
 #[cfg(not(target_arch = "wasm32"))]
-pub use native::{CalibrateConfig, calibrate_gait, reaches_target, scenario_levels};
+pub use native::{
+    CalibrateConfig, calibrate_gait, reaches_target, scenario_levels, scenario_levels_from,
+};
 
 #[cfg(not(target_arch = "wasm32"))]
 mod native {
@@ -262,6 +299,8 @@ mod native {
         pub seed: u64,
         /// Give up a round after this many uniform draws.
         pub max_draws: usize,
+        /// The first round's level (≤ 0; 0 is the procedure as published).
+        pub start_delta: f64,
     }
 
     /// Whether OSP on gait β steers `x0` into `L(β)` within `horizon` s without falling.
@@ -338,6 +377,27 @@ mod native {
     /// samples with their values `≤ δ` and the number of draws it took; `judge` says
     /// whether a sample succeeded. Returns `(δ, certified, rounds, verification)`.
     pub fn scenario_levels<S: Sync>(
+        draw: impl FnMut(f64, usize) -> (Vec<(S, f64)>, usize),
+        judge: impl Fn(&S) -> bool + Sync,
+        samples: usize,
+        outliers: usize,
+        max_rounds: usize,
+        verify_samples: usize,
+    ) -> (f64, bool, Vec<Round>, Option<Verification>) {
+        scenario_levels_from(
+            0.0,
+            draw,
+            judge,
+            samples,
+            outliers,
+            max_rounds,
+            verify_samples,
+        )
+    }
+
+    /// [`scenario_levels`] with the first round at `start ≤ 0` instead of 0.
+    pub fn scenario_levels_from<S: Sync>(
+        start: f64,
         mut draw: impl FnMut(f64, usize) -> (Vec<(S, f64)>, usize),
         judge: impl Fn(&S) -> bool + Sync,
         samples: usize,
@@ -345,7 +405,7 @@ mod native {
         max_rounds: usize,
         verify_samples: usize,
     ) -> (f64, bool, Vec<Round>, Option<Verification>) {
-        let mut delta = 0.0;
+        let mut delta = start.min(0.0);
         let mut rounds = Vec::new();
         let mut certified = false;
         for _ in 0..max_rounds.max(1) {
@@ -401,7 +461,8 @@ mod native {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ beta.to_bits());
         let mut proposal: Option<Proposal> = None;
         let mut seen: Vec<([f64; 4], f64)> = Vec::new();
-        let (delta, certified, rounds, verification) = scenario_levels(
+        let (delta, certified, rounds, verification) = scenario_levels_from(
+            cfg.start_delta,
             |delta, n| {
                 let below: Vec<[f64; 4]> = seen
                     .iter()
