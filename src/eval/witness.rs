@@ -147,6 +147,23 @@ impl<'a> Problem<'a> {
         })
     }
 
+    /// Plan `seq` (segments of `segment_s` from t = 0) as a controller on this walker.
+    pub fn plan_controller<'s>(
+        &'s self,
+        par: Parameterisation,
+        seq: &'s [f64],
+        segment_s: f64,
+    ) -> PlanController<'s> {
+        PlanController {
+            par,
+            seq,
+            segment_s,
+            t0: 0.0,
+            u_max: self.params.torque_limit_nm,
+            pi0: &self.pi0,
+        }
+    }
+
     /// The same walker and gait with another goal.
     pub fn with_goal(&self, goal: Goal) -> Self {
         Self {
@@ -181,14 +198,7 @@ fn rollout_cost(
     segment_s: f64,
     x0: &[f64; 4],
 ) -> (f64, Option<f64>) {
-    let mut ctrl = PlanController {
-        par,
-        seq,
-        segment_s,
-        t0: 0.0,
-        u_max: p.params.torque_limit_nm,
-        pi0: &p.pi0,
-    };
+    let mut ctrl = p.plan_controller(par, seq, segment_s);
     match p.goal {
         Goal::Reach { horizon } => reach_run(p, &mut ctrl, x0, horizon),
         Goal::Success(spec) => {
@@ -592,14 +602,7 @@ pub fn trace(
     x0: &[f64; 4],
     duration: f64,
 ) -> Trace {
-    let mut ctrl = PlanController {
-        par,
-        seq,
-        segment_s,
-        t0: 0.0,
-        u_max: p.params.torque_limit_nm,
-        pi0: &p.pi0,
-    };
+    let mut ctrl = p.plan_controller(par, seq, segment_s);
     let hold = p.cfg.hold_s;
     let mut sim = crate::walker::Sim::new(p.params, p.cfg, crate::walker::State::from(*x0));
     let mut out = Trace {
