@@ -616,7 +616,7 @@ pub fn trace(
     }
     out.xs.push(*x0);
     out.l.push(p.index.value(x0));
-    let mut pi0 = p.pi0.clone();
+    let mut pi0 = p.pi0;
     let mut entered = out.l[0] <= 0.0;
     let n = (duration / hold).round() as usize;
     for _ in 0..n {
