@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -17,9 +19,7 @@ use gaitreach::reach::learned::train::{
 const TINY: &str = include_str!("../configs/tiny.toml");
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gaitreach-ft-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    common::fresh_tmp(&format!("ft-{name}"))
 }
 
 /// Trains `text` into `run` and exports it to `to`.
