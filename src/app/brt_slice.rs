@@ -85,8 +85,9 @@ impl Default for BrtSlicePanel {
     }
 }
 
-/// Colour of a value: green shades inside (V <= 0), red shades outside, by `|V| / scale`.
-fn colour(v: f64, scale: f64) -> Color32 {
+/// Colour of a value: green shades inside (V <= 0), red shades outside, by `|V| / scale`
+/// (the slice and the feasibility strip share it).
+pub fn colour(v: f64, scale: f64) -> Color32 {
     if !v.is_finite() {
         return Color32::from_gray(60);
     }

@@ -157,16 +157,7 @@ pub fn reason(h: &SimHarness) -> (Tone, String) {
 
 /// Colour of a margin: green shades where feasible (≤ 0), red shades where not.
 pub fn margin_colour(m: f64) -> Color32 {
-    if !m.is_finite() {
-        return Color32::from_gray(70);
-    }
-    let s = (m.abs() / MARGIN_SCALE).clamp(0.0, 1.0) as f32;
-    let lerp = |a: u8, b: u8| (a as f32 + (b as f32 - a as f32) * s) as u8;
-    if m <= 0.0 {
-        Color32::from_rgb(lerp(90, 30), lerp(170, 200), lerp(100, 70))
-    } else {
-        Color32::from_rgb(lerp(150, 220), lerp(70, 40), lerp(60, 35))
-    }
+    super::brt_slice::colour(m, MARGIN_SCALE)
 }
 
 /// Draws `margins` (β order) as cells across `strip`, with β* (white bar) and the active β
