@@ -620,20 +620,19 @@ pub fn trace(
     let mut entered = out.l[0] <= 0.0;
     let n = (duration / hold).round() as usize;
     for _ in 0..n {
-        let obs = Observation::of(&sim);
+        // The one closed-loop step: the torque clamped to the limit, strikes numbered.
         let u = if entered {
-            pi0.control(&obs)
+            crate::control::command(&sim, &mut pi0)
         } else {
-            ctrl.control(&obs)
+            crate::control::command(&sim, &mut ctrl)
         };
-        let before = sim.steps;
-        let events = sim.advance(u, hold);
         let mut l = f64::INFINITY;
-        for (i, ev) in events.iter().enumerate() {
-            let post = crate::walker::State::from(ev.post);
-            ctrl.on_impact(&post, before + i + 1);
-            pi0.on_impact(&post, before + i + 1);
-            l = l.min(p.index.value(&ev.pre)).min(p.index.value(&ev.post));
+        for strike in crate::control::advance(&mut sim, u, hold) {
+            strike.notify(&mut ctrl);
+            strike.notify(&mut pi0);
+            l = l
+                .min(p.index.value(&strike.event.pre))
+                .min(p.index.value(&strike.event.post));
         }
         if sim.fall.is_some() {
             // The path stops at the last full hold before the fall.

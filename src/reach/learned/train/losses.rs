@@ -86,18 +86,21 @@ impl Samples {
     /// Appends miss rows (`V ≥ 0`); call after [`Samples::push_witness`].
     pub fn push_misses(&mut self, rows: super::witness::WitRows) {
         self.n_miss += rows.xs.len();
-        self.xs.extend(rows.xs);
-        self.betas.extend(rows.betas);
-        self.ts.extend(rows.ts);
+        self.push_inputs(rows);
     }
 
     /// Appends witness-hinge rows; call after [`Samples::push_supervised`].
-    pub fn push_witness(&mut self, rows: super::witness::WitRows) {
+    pub fn push_witness(&mut self, mut rows: super::witness::WitRows) {
         self.n_wit += rows.xs.len();
+        self.wit_bound.append(&mut rows.bounds);
+        self.push_inputs(rows);
+    }
+
+    /// The network inputs of appended rows (their bounds are the caller's).
+    fn push_inputs(&mut self, rows: super::witness::WitRows) {
         self.xs.extend(rows.xs);
         self.betas.extend(rows.betas);
         self.ts.extend(rows.ts);
-        self.wit_bound.extend(rows.bounds);
     }
 }
 

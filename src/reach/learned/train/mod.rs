@@ -189,6 +189,8 @@ fn load_init(cfg: &TrainConfig, arch: &ValueArch) -> Result<Vec<SineNet>> {
     }
     let bin = meta_path.with_extension("bin");
     let weights = std::fs::read(&bin).map_err(TrainError::io("reading", &bin))?;
+    // The same integrity check as every other asset load: the bin value.json hashes.
+    meta.verify_weights(&weights)?;
     Ok(chain_from_record(arch, &weights)?.nets)
 }
 
