@@ -297,7 +297,11 @@ impl Live {
                 self.harness.update(dt);
             }
             None => {
-                let dt = ui.input(|i| i.stable_dt as f64);
+                // The real time since the last frame: `stable_dt` is egui's *predicted* dt
+                // whenever the last frame asked for no immediate repaint, so slow frames
+                // would read as 1/60 s and the achieved rate would claim too much. The
+                // harness caps a frame's catch-up at `MAX_FRAME_DT_S`.
+                let dt = ui.input(|i| i.unstable_dt as f64);
                 let now: &dyn Fn() -> f64 = &brt_slice::now_ms;
                 self.harness
                     .update_within(dt, Some((harness::SIM_FRAME_MS, now)));
