@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use gaitreach::control::calibration::{Z_95, required_samples, scenario_levels, wilson};
-use gaitreach::control::osp::{control_set, osp_choose, time_to_reach};
+use gaitreach::control::osp::{control_set, osp_choose};
 use gaitreach::control::{
     Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, feasible_gaits,
     select_gait,
@@ -48,7 +48,7 @@ fn bisection_finds_the_time_to_reach() {
     };
     for &a in &[0.0, 0.05, 0.3, 0.9999, 1.2, -0.1] {
         let x = [a, 0.0, 0.0, 0.0];
-        let t = time_to_reach(&vf, &x, 0.1, 1e-4);
+        let t = vf.time_to_reach(&x, 0.1, 1e-4);
         let expected = (a / 2.0).clamp(0.0, 0.5);
         assert!(
             (t - expected).abs() <= 1e-4 + 1e-12,

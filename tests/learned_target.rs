@@ -29,9 +29,13 @@ fn cache_equals_target_family() {
         let (a, ga) = fam.value_grad(&x, beta).expect("family");
         let (b, gb) = cache.value_grad(&x, beta).expect("cache");
         assert!((a - b).abs() <= 1e-12, "l differs: {a} vs {b}");
+        // The value alone goes through the gait's index: the same minimum.
+        let c = cache.value(&x, beta).expect("indexed");
+        assert!((a - c).abs() <= 1e-12, "indexed l differs: {a} vs {c}");
         for j in 0..4 {
             assert!((ga[j] - gb[j]).abs() <= 1e-9, "gradient differs at {x:?}");
         }
     }
     assert!(cache.value_grad(&[0.0; 4], hi + 0.1).is_err());
+    assert!(cache.value(&[0.0; 4], hi + 0.1).is_err());
 }

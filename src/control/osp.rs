@@ -187,27 +187,6 @@ pub struct OspDecision {
     pub objective: f64,
 }
 
-/// Smallest `t ∈ [0, T]` with `V(t, x; β) ≤ 0` by bisection (`T` if none).
-pub fn time_to_reach(vf: &dyn ValueFunction, x: &[f64; 4], beta: f64, tol_s: f64) -> f64 {
-    let horizon = vf.horizon();
-    if vf.value(horizon, x, beta) > 0.0 {
-        return horizon;
-    }
-    if vf.value(0.0, x, beta) <= 0.0 {
-        return 0.0;
-    }
-    let (mut lo, mut hi) = (0.0, horizon);
-    while hi - lo > tol_s.max(1e-9) {
-        let mid = 0.5 * (lo + hi);
-        if vf.value(mid, x, beta) <= 0.0 {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    hi
-}
-
 /// The evenly spaced control set.
 pub fn control_set(u_max: f64, n: usize) -> Vec<f64> {
     let n = n.max(2);
@@ -450,7 +429,7 @@ impl Osp {
     /// Makes a fresh decision at this instant (regardless of the period).
     pub fn decide(&mut self, obs: &Observation) -> OspDecision {
         let x: [f64; 4] = obs.x.into();
-        let l = self.targets.value(&x, self.beta).unwrap_or(f64::INFINITY);
+        let l = self.index.value(&x);
         let u_pi0 = self.pi0.torque(&obs.x);
         let vf = self.vf.as_ref();
         let horizon = vf.horizon();
@@ -469,7 +448,7 @@ impl Osp {
             d.ttr = if value_at_horizon > 0.0 {
                 horizon
             } else {
-                time_to_reach(vf, &x, self.beta, self.cfg.ttr_tol_s)
+                vf.time_to_reach(&x, self.beta, self.cfg.ttr_tol_s)
             };
             let choice = if self.cfg.lookahead == 0 {
                 osp_choose(

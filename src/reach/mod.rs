@@ -41,4 +41,36 @@ pub trait ValueFunction {
             .copied()
             .unwrap_or(f64::INFINITY)
     }
+    /// The time to reach: the smallest `t ∈ [0, T]` with `V(t, x; β) ≤ 0`, by bisection to
+    /// `tol_s` ([`first_time_inside`]); `T` if `V(T, x; β) > 0`. Implementations may cache
+    /// what does not depend on `t` (the learned chain's anchors), with the same result.
+    fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol_s: f64) -> f64 {
+        first_time_inside(|t| self.value(t, x, beta), self.horizon(), tol_s)
+    }
+}
+
+/// Smallest `t ∈ [0, T]` with `v(t) ≤ 0` for a non-increasing `v`, by bisection to `tol_s`
+/// (at least 1e-9 s): `T` if `v(T) > 0`, `0` if `v(0) ≤ 0`; non-finite values count as
+/// outside. The one time-to-reach rule of the controllers, the app and the CLI.
+pub fn first_time_inside(v: impl Fn(f64) -> f64, horizon: f64, tol_s: f64) -> f64 {
+    let inside = |t: f64| {
+        let x = v(t);
+        x.is_finite() && x <= 0.0
+    };
+    if !inside(horizon) {
+        return horizon;
+    }
+    if inside(0.0) {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0, horizon);
+    while hi - lo > tol_s.max(1e-9) {
+        let mid = 0.5 * (lo + hi);
+        if inside(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
 }

@@ -22,11 +22,18 @@ pub struct TargetIndex {
 
 impl TargetIndex {
     pub fn new(target: &Target<'_>, weights: [f64; 4], radius: f64) -> Self {
-        let samples: Vec<[f64; 4]> = (0..target.len())
-            .map(|k| {
-                let s = target.sample(k);
-                std::array::from_fn(|r| weights[r] * s[r])
-            })
+        Self::from_samples((0..target.len()).map(|k| target.sample(k)), weights, radius)
+    }
+
+    /// From the orbit samples of a target (in state coordinates).
+    pub fn from_samples(
+        orbit: impl IntoIterator<Item = [f64; 4]>,
+        weights: [f64; 4],
+        radius: f64,
+    ) -> Self {
+        let samples: Vec<[f64; 4]> = orbit
+            .into_iter()
+            .map(|s| std::array::from_fn(|r| weights[r] * s[r]))
             .collect();
         let boxes = samples
             .chunks(RUN)

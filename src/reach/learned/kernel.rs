@@ -29,18 +29,48 @@ impl NetF32 {
         }
     }
 
+    /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], else
+    /// [`dot`] row by row; both perform the same IEEE operations in the same order per
+    /// row (no FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
     fn forward_in(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU supports AVX (checked just above).
+            return unsafe { self.forward_avx(z, a, b) };
+        }
+        self.forward_body(z, a, b, |w_t, h, out| {
+            for (o, y) in out.iter_mut().enumerate() {
+                *y = dot(&w_t[o * h.len()..(o + 1) * h.len()], h);
+            }
+        })
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn forward_avx(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
+        self.forward_body(z, a, b, |w_t, h, out| dots_avx(w_t, h, out))
+    }
+
+    /// `dots(w_t, h, out)` sets `out[o]` to the dot of row `o` of `w_t` (rows of
+    /// `h.len()`) with `h`.
+    #[inline(always)]
+    fn forward_body(
+        &self,
+        z: &[f32; 6],
+        a: &mut [f32],
+        b: &mut [f32],
+        dots: impl Fn(&[f32], &[f32], &mut [f32]),
+    ) -> f32 {
         let (mut a, mut b) = (a, b);
         a[..6].copy_from_slice(z);
         let mut n = 6;
         for l in &self.layers {
             // Pre-activations first, then one pass of sines the compiler can vectorise.
-            for (o, out) in b.iter_mut().enumerate().take(l.n_out) {
-                let row = &l.w_t[o * l.n_in..(o + 1) * l.n_in];
-                *out = self.w0 * (dot(row, &a[..n]) + l.b[o]);
-            }
-            for v in b[..l.n_out].iter_mut() {
-                *v = sin_f32(*v);
+            let out = &mut b[..l.n_out];
+            debug_assert_eq!(n, l.n_in);
+            dots(&l.w_t, &a[..l.n_in], out);
+            for (v, bias) in out.iter_mut().zip(&l.b) {
+                *v = sin_f32(self.w0 * (*v + bias));
             }
             n = l.n_out;
             std::mem::swap(&mut a, &mut b);
@@ -96,7 +126,7 @@ const STACK_WIDTH: usize = 256;
 /// to `[-π/2, π/2]`, then the odd Taylor polynomial to `x¹¹` (truncation < 6e-8 there).
 /// Absolute error ≤ 1e-6 for `|x| ≤ 1000` (tested against f64), where f32 `sin` itself is
 /// only as good as the rounding of `x`.
-#[inline]
+#[inline(always)]
 pub fn sin_f32(x: f32) -> f32 {
     const INV_TAU: f32 = 0.159_154_94;
     // 2π split so that k·TAU_HI is exact for |k| < 2^11.
@@ -124,7 +154,88 @@ pub fn sin_f32(x: f32) -> f32 {
     r + r * r2 * p
 }
 
+/// [`dot`] with the eight accumulators in one AVX register: the same products, sums and
+/// final combination, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
 #[inline]
+fn dot_avx(a: &[f32], b: &[f32]) -> f32 {
+    use std::arch::x86_64::{_mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps};
+    let n = a.len().min(b.len());
+    let chunks = n / 8;
+    let mut acc = _mm256_setzero_ps();
+    for c in 0..chunks {
+        // SAFETY: 8 * c + 8 <= n, within both slices.
+        let (va, vb) = unsafe {
+            (
+                _mm256_loadu_ps(a.as_ptr().add(8 * c)),
+                _mm256_loadu_ps(b.as_ptr().add(8 * c)),
+            )
+        };
+        acc = _mm256_add_ps(acc, _mm256_mul_ps(va, vb));
+    }
+    finish_avx(acc, a, b, 8 * chunks)
+}
+
+/// Every row's [`dot_avx`] (rows of `h.len()` in `w_t`), four rows at a time: four
+/// independent accumulator chains share each load of `h`. Per row the operations are
+/// [`dot`]'s, in its order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps,
+    };
+    let n = h.len();
+    let chunks = n / 8;
+    let rows = out.len().min(w_t.len() / n.max(1));
+    let mut o = 0;
+    while o + 4 <= rows {
+        let mut acc: [__m256; 4] = [_mm256_setzero_ps(); 4];
+        for c in 0..chunks {
+            // SAFETY: 8 * c + 8 <= n, within `h` and within each of the four rows.
+            unsafe {
+                let vh = _mm256_loadu_ps(h.as_ptr().add(8 * c));
+                for (r, acc) in acc.iter_mut().enumerate() {
+                    let vw = _mm256_loadu_ps(w_t.as_ptr().add((o + r) * n + 8 * c));
+                    *acc = _mm256_add_ps(*acc, _mm256_mul_ps(vw, vh));
+                }
+            }
+        }
+        for (r, acc) in acc.iter().enumerate() {
+            let row = &w_t[(o + r) * n..(o + r + 1) * n];
+            out[o + r] = finish_avx(*acc, row, h, 8 * chunks);
+        }
+        o += 4;
+    }
+    for (k, y) in out.iter_mut().enumerate().take(rows).skip(o) {
+        *y = dot_avx(&w_t[k * n..(k + 1) * n], h);
+    }
+}
+
+/// The end of [`dot`] from its eight accumulators in one register: the pairwise
+/// combination, then the tail from element `from` on.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn finish_avx(acc: std::arch::x86_64::__m256, a: &[f32], b: &[f32], from: usize) -> f32 {
+    use std::arch::x86_64::{
+        _mm_add_ps, _mm_storeu_ps, _mm256_castps256_ps128, _mm256_extractf128_ps,
+    };
+    // [acc0 + acc4, acc1 + acc5, acc2 + acc6, acc3 + acc7], as in `dot`.
+    let pairs = _mm_add_ps(_mm256_castps256_ps128(acc), _mm256_extractf128_ps(acc, 1));
+    let mut p = [0f32; 4];
+    // SAFETY: `p` holds four f32.
+    unsafe { _mm_storeu_ps(p.as_mut_ptr(), pairs) };
+    let mut s = (p[0] + p[1]) + (p[2] + p[3]);
+    for i in from..a.len().min(b.len()) {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     // Eight accumulators let the compiler vectorise (two 4-lane chains); the order is
     // fixed, so results are deterministic on every target.
@@ -145,6 +256,45 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::sin_f32;
+
+    /// The AVX dot is the portable one, bit for bit, for every length (the tails too) and
+    /// for values of mixed sign and magnitude, where the summation order shows.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx_dot_is_bit_identical_to_the_portable_dot() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return; // nothing to compare on this CPU: only the portable path runs
+        }
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let m = (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+            m * 10f32.powi((state % 7) as i32 - 3)
+        };
+        for n in 0..=131 {
+            let a: Vec<f32> = (0..n).map(|_| next()).collect();
+            let b: Vec<f32> = (0..n).map(|_| next()).collect();
+            // SAFETY: AVX is available (checked above).
+            let fast = unsafe { super::dot_avx(&a, &b) };
+            assert_eq!(fast.to_bits(), super::dot(&a, &b).to_bits(), "length {n}");
+        }
+        // Whole layers, four rows at a time plus the remainder rows.
+        for rows in 0..=9 {
+            for n in [1, 6, 8, 13, 64, 67] {
+                let w: Vec<f32> = (0..rows * n).map(|_| next()).collect();
+                let h: Vec<f32> = (0..n).map(|_| next()).collect();
+                let mut out = vec![f32::NAN; rows];
+                // SAFETY: AVX is available (checked above).
+                unsafe { super::dots_avx(&w, &h, &mut out) };
+                for (o, y) in out.iter().enumerate() {
+                    let want = super::dot(&w[o * n..(o + 1) * n], &h);
+                    assert_eq!(y.to_bits(), want.to_bits(), "{rows} rows of {n}, row {o}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn fast_sine_matches_f64_sine() {

@@ -156,18 +156,33 @@ impl LearnedValue {
     }
 
     fn raw_value(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<f64> {
-        let l = self.target.value(x, beta).ok()?;
+        let k = self.meta.arch.interval_of(t);
+        Some(self.chain(x, beta, k)?.value(t))
+    }
+
+    /// The chain at `(x, β)` with the anchors of sub-intervals `0..=k` computed: every
+    /// later `V(t)` with `t` in those sub-intervals costs one network pass. `None` when β
+    /// is outside the library range.
+    fn chain(&self, x: &[f64; 4], beta: f64, k: usize) -> Option<Chain<'_>> {
         let arch = &self.meta.arch;
-        let k = arch.interval_of(t);
+        let l = self.target.value(x, beta).ok()?;
+        let k = k.min(self.nets.len().saturating_sub(1));
+        // anchors[j] = V(t_j) = l + Σ_{i<j} c_i(t_{i+1}) NN_i(t_{i+1}), summed in order.
+        let mut anchors = Vec::with_capacity(k + 1);
+        anchors.push(l);
         let mut v = l;
         for j in 0..k {
             let tj = arch.interval_start(j + 1);
             let y = self.nets[j].forward(&arch.normalise(j, tj, x, beta));
             v += arch.coeff(j, tj).0 * y as f64;
+            anchors.push(v);
         }
-        let t = t.clamp(0.0, arch.horizon);
-        let y = self.nets[k].forward(&arch.normalise(k, t, x, beta));
-        Some(v + arch.coeff(k, t).0 * y as f64)
+        Some(Chain {
+            value: self,
+            x: *x,
+            beta,
+            anchors,
+        })
     }
 
     /// `V`, `∂V/∂t` and `∇ₓV` at one point (exact derivatives of the chain, f32 inside);
@@ -205,26 +220,38 @@ impl LearnedValue {
         })
     }
 
-    /// Smallest `t ∈ [0, T]` with `V(t, x; β) ≤ 0` (bisection on the non-increasing `V`),
-    /// `None` if `V(T) > 0` or β is out of range. `tol` is the time resolution (s).
+    /// Smallest `t ∈ [0, T]` with `V(t, x; β) ≤ 0` (bisection on the non-increasing `V`,
+    /// [`crate::reach::first_time_inside`]), `None` if `V(T) > 0` or β is out of range.
+    /// `tol` is the time resolution (s).
     pub fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol: f64) -> Option<f64> {
+        let chain = self.chain(x, beta, usize::MAX)?;
         let horizon = self.meta.arch.horizon;
-        if self.try_value(horizon, x, beta)? > 0.0 {
-            return None;
-        }
-        if self.try_value(0.0, x, beta)? <= 0.0 {
-            return Some(0.0);
-        }
-        let (mut lo, mut hi) = (0.0, horizon);
-        while hi - lo > tol.max(1e-9) {
-            let mid = 0.5 * (lo + hi);
-            if self.try_value(mid, x, beta)? <= 0.0 {
-                hi = mid;
-            } else {
-                lo = mid;
-            }
-        }
-        Some(hi)
+        let v_end = chain.value(horizon);
+        (v_end.is_finite() && v_end <= 0.0)
+            .then(|| crate::reach::first_time_inside(|t| chain.value(t), horizon, tol))
+    }
+}
+
+/// The learned chain at one `(x, β)` with its anchors cached ([`LearnedValue::chain`]).
+struct Chain<'a> {
+    value: &'a LearnedValue,
+    x: [f64; 4],
+    beta: f64,
+    /// `V(t_j)` for the computed sub-intervals `j`.
+    anchors: Vec<f64>,
+}
+
+impl Chain<'_> {
+    /// `V(t)`: the anchor of `t`'s sub-interval plus that network's term (the same sums in
+    /// the same order as a fresh evaluation, so the same bits). `t` must lie in a computed
+    /// sub-interval; later ones read the last computed anchor's network (never happens
+    /// for chains built to `interval_of(t)` or to the end).
+    fn value(&self, t: f64) -> f64 {
+        let arch = &self.value.meta.arch;
+        let k = arch.interval_of(t).min(self.anchors.len() - 1);
+        let t = t.clamp(0.0, arch.horizon);
+        let y = self.value.nets[k].forward(&arch.normalise(k, t, &self.x, self.beta));
+        self.anchors[k] + arch.coeff(k, t).0 * y as f64
     }
 }
 
@@ -241,7 +268,21 @@ impl ValueFunction for LearnedValue {
     fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
         queries
             .iter()
-            .map(|q| self.try_value(q.t, &q.x, q.beta).unwrap_or(f64::INFINITY))
+            .map(|q| self.value(q.t, &q.x, q.beta))
             .collect()
+    }
+
+    fn value(&self, t: f64, x: &[f64; 4], beta: f64) -> f64 {
+        self.try_value(t, x, beta).unwrap_or(f64::INFINITY)
+    }
+
+    /// One chain per call: `l` and the anchors once, then one network pass per bisection
+    /// step (the same values as fresh evaluations).
+    fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol_s: f64) -> f64 {
+        let horizon = self.meta.arch.horizon;
+        match self.chain(x, beta, usize::MAX) {
+            Some(chain) => crate::reach::first_time_inside(|t| chain.value(t), horizon, tol_s),
+            None => horizon,
+        }
     }
 }

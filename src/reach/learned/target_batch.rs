@@ -8,6 +8,10 @@ use std::collections::HashMap;
 use std::sync::{Arc, RwLock};
 
 use crate::gait::{Library, LibraryError};
+use crate::reach::TargetIndex;
+
+/// Gaits whose [`TargetIndex`] a [`TargetCache`] keeps (the cache starts over beyond it).
+const MAX_INDICES: usize = 256;
 
 /// Structure-of-arrays orbit pair: blended sample `k` is `a[r][k] + w (b[r][k] - a[r][k])`.
 #[derive(Debug)]
@@ -25,6 +29,8 @@ pub struct TargetCache {
     /// Whether every library orbit has strictly decreasing `q1` (enables the pruned walk).
     sorted: bool,
     cache: RwLock<HashMap<(usize, usize, usize), Arc<Blend>>>,
+    /// Per gait (β's bits): the exact index over the same blended samples, for `l` alone.
+    indices: RwLock<HashMap<u64, Arc<TargetIndex>>>,
 }
 
 impl Clone for TargetCache {
@@ -42,6 +48,7 @@ impl TargetCache {
             radius,
             sorted,
             cache: RwLock::new(HashMap::new()),
+            indices: RwLock::new(HashMap::new()),
         }
     }
 
@@ -140,7 +147,32 @@ impl TargetCache {
         (d - self.radius, g)
     }
 
+    /// `l(x; β)` through the gait's [`TargetIndex`] (built on first use): the same samples
+    /// and the exact minimum over them, without the gradient's walk, which prunes little
+    /// far from the orbit. Equal to [`value_grad`](Self::value_grad)'s value up to the
+    /// rounding of the weighting (tested to 1e-12).
     pub fn value(&self, x: &[f64; 4], beta: f64) -> Result<f64, LibraryError> {
-        Ok(self.value_grad(x, beta)?.0)
+        Ok(self.index(beta)?.value(x))
+    }
+
+    fn index(&self, beta: f64) -> Result<Arc<TargetIndex>, LibraryError> {
+        let key = beta.to_bits();
+        if let Ok(c) = self.indices.read()
+            && let Some(ix) = c.get(&key)
+        {
+            return Ok(ix.clone());
+        }
+        let (i, j, w) = self.lib.bracket(beta)?;
+        let n = self.lib.orbit_len(i, j, w);
+        let bl = self.blend(i, j, n);
+        let orbit = (0..n).map(|k| std::array::from_fn(|r| bl.a[r][k] + w * bl.d[r][k]));
+        let ix = Arc::new(TargetIndex::from_samples(orbit, self.weights, self.radius));
+        if let Ok(mut c) = self.indices.write() {
+            if c.len() >= MAX_INDICES {
+                c.clear();
+            }
+            c.insert(key, ix.clone());
+        }
+        Ok(ix)
     }
 }
