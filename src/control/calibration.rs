@@ -284,9 +284,9 @@ mod native {
         Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, Z_95, wilson,
     };
     use crate::control::osp::{Osp, OspConfig, SharedValue};
-    use crate::control::step_hold;
-    use crate::reach::TargetFamily;
-    use crate::walker::{Sim, State};
+    use crate::control::shooting::{Start, reach_run};
+    use crate::reach::{TargetFamily, TargetIndex};
+    use crate::walker::State;
 
     /// Settings of one gait's calibration.
     #[derive(Clone, Copy, Debug)]
@@ -303,7 +303,9 @@ mod native {
         pub start_delta: f64,
     }
 
-    /// Whether OSP on gait β steers `x0` into `L(β)` within `horizon` s without falling.
+    /// Whether OSP on gait β steers `x0` into `L(β)` within `horizon` s without falling:
+    /// checked at every hold instant and on both sides of every foot strike (the audit's
+    /// criterion, [`reach_run`]), from a fresh step at `t = 0`.
     pub fn reaches_target(
         vf: &SharedValue,
         targets: &Arc<TargetFamily>,
@@ -318,15 +320,19 @@ mod native {
         let Ok(target) = targets.at(beta) else {
             return false;
         };
+        let index = TargetIndex::new(&target, targets.weights, targets.radius);
         let lib = targets.library();
-        let mut sim = Sim::new(lib.params(), lib.sim_config(), x0);
-        while sim.fall.is_none() && sim.t <= horizon + 1e-12 {
-            if target.value(&sim.x.into()) <= 0.0 {
-                return true;
-            }
-            step_hold(&mut sim, &mut ctrl);
-        }
-        false
+        let (params, cfg) = (lib.params(), lib.sim_config());
+        let start = Start {
+            params: &params,
+            cfg: &cfg,
+            x: x0.into(),
+            t: 0.0,
+            t_in_step: 0.0,
+        };
+        reach_run(start, &index, targets.weights, &mut ctrl, horizon)
+            .1
+            .is_some()
     }
 
     /// Draws `n` states of the test domain with `V(T, x; β) ≤ δ` (swing foot above the

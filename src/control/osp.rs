@@ -411,6 +411,12 @@ impl Osp {
         self.beta
     }
 
+    /// Whether the shooting law follows a plan whose simulated path enters the target of
+    /// the current gait within `T` (a witness, not the value's claim).
+    pub fn plan_enters(&self) -> bool {
+        self.plan.as_ref().is_some_and(|p| p.enters)
+    }
+
     /// Changes the gait (takes effect at the next control instant).
     pub fn set_beta(&mut self, beta: f64) -> Result<(), crate::gait::LibraryError> {
         if beta != self.beta {

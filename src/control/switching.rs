@@ -3,7 +3,9 @@
 //!
 //! When the check runs: at every foot strike (and at the first decision), and at any
 //! control instant where the active gait's BRT has been left
-//! (`V(T, x; β_active) > δ(β_active)`). Between strikes, a gait is only abandoned for one
+//! (`V(T, x; β_active) > δ(β_active)`). The desired gait is taken whenever it is
+//! feasible; otherwise the active gait is only left for a feasible one, and not while
+//! OSP's shooting plan on it is a simulated path into its target. Between strikes, a gait is only abandoned for one
 //! that is feasible and whose value is lower by `hysteresis`, and the desired gait is re-adopted only at
 //! strikes: at most one switch back per step, so no chattering at a BRT boundary.
 
@@ -240,6 +242,12 @@ impl GaitSwitching {
         self.infeasible = !sel.feasible;
         let active = self.osp.beta();
         let mut to = sel.beta;
+        // With β* infeasible, a switch is only worth it onto a feasible gait, and never
+        // away from a plan whose simulated path enters the active gait's target (that is
+        // a witness; the new gait's search would start over, later in the window).
+        if to != active && !sel.kept_desired && (!sel.feasible || self.osp.plan_enters()) {
+            to = active;
+        }
         if !at_strike && to != active {
             // Mid-step: only leave the active gait for a clearly better one.
             let active_margin = vf.value(vf.horizon(), &x, active) - self.calib.delta(active);
