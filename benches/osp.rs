@@ -36,6 +36,8 @@ fn main() {
         st.decisions
     );
 
+    value_queries(&vf, &lib);
+
     // The shooting law in closed loop: per-call cost from states the value calls inside
     // (where it searches), against the paper's one-step rule on the same states.
     shooting_cost(&lib, &vf, &targets);
@@ -46,6 +48,9 @@ fn main() {
         .nth(1)
         .and_then(|v| v.parse().ok())
         .unwrap_or(300);
+    if n == 0 {
+        return;
+    }
     let entries: Vec<ControllerEntry> = [0.001, 0.005, 0.010]
         .iter()
         .map(|&period| {
@@ -107,4 +112,54 @@ fn shooting_cost(lib: &Library, vf: &SharedValue, targets: &Arc<TargetFamily>) {
             st.states, st.mean_ms, st.calls, st.p99_ms, st.max_ms
         );
     }
+}
+
+/// Value queries against the reference evaluation kept for this bench
+/// (`LearnedValue::value_reference`: `l` by the gradient walk, fresh anchors, the portable
+/// kernel), and the chain's time to reach against a bisection of fresh queries; both in
+/// this run, medians of 5 repetitions.
+fn value_queries(vf: &SharedValue, lib: &Library) {
+    use gaitreach::reach::first_time_inside;
+    let lv = LearnedValue::embedded().unwrap();
+    let g = lib.gait(0.13).unwrap();
+    let xs: Vec<[f64; 4]> = (0..2000)
+        .map(|k| {
+            let s = g.orbit[k % g.orbit.len()];
+            let d = 0.1 * ((k % 7) as f64 - 3.0);
+            [s[0], s[1] + 0.5 * d, s[2] - d, s[3] + 2.0 * d]
+        })
+        .collect();
+    let time = |f: &dyn Fn(&[f64; 4]) -> f64| {
+        let mut reps: Vec<f64> = (0..5)
+            .map(|_| {
+                let t0 = Instant::now();
+                let s: f64 = xs.iter().map(f).sum();
+                std::hint::black_box(s);
+                t0.elapsed().as_secs_f64() * 1e6 / xs.len() as f64
+            })
+            .collect();
+        reps.sort_by(f64::total_cmp);
+        reps[2]
+    };
+    let h = vf.horizon();
+    let fast = time(&|x| vf.value(h, x, 0.13));
+    let reference = time(&|x| lv.value_reference(h, x, 0.13).unwrap_or(0.0));
+    println!(
+        "value query V(T, x; 0.13): {fast:.2} us (reference path {reference:.2} us: {:.2}x faster)",
+        reference / fast
+    );
+    let fast = time(&|x| vf.time_to_reach(x, 0.13, 1e-4));
+    let fresh = time(&|x| first_time_inside(|t| vf.value(t, x, 0.13), h, 1e-4));
+    let reference = time(&|x| {
+        first_time_inside(
+            |t| lv.value_reference(t, x, 0.13).unwrap_or(f64::INFINITY),
+            h,
+            1e-4,
+        )
+    });
+    println!(
+        "time to reach: {fast:.2} us (fresh queries {fresh:.2} us: {:.2}x; reference path {reference:.2} us: {:.2}x)",
+        fresh / fast,
+        reference / fast
+    );
 }

@@ -219,3 +219,55 @@ fn a_checkpoint_without_optimiser_state_is_refused_unless_asked() {
     assert_eq!(t.state.total_iterations, 3);
     let _ = std::fs::remove_dir_all(&run);
 }
+
+/// The query caches change no answer: values through the per-gait target index, the
+/// cached chain anchors and the dispatched (AVX) kernel equal the reference evaluation
+/// (gradient walk for `l`, fresh anchors, portable kernel) to 1e-12, and the chain's
+/// time to reach is the fresh bisection's, for states near the orbits and anywhere.
+#[test]
+fn cached_queries_equal_the_reference_evaluation() {
+    use gaitreach::reach::first_time_inside;
+    use rand::{Rng, SeedableRng};
+    let v = LearnedValue::embedded().expect("embedded value asset");
+    let lib = Library::embedded().expect("library");
+    let (lo, hi) = lib.range();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+    let mut inside = 0;
+    for i in 0..600 {
+        let beta = if i % 3 == 0 {
+            0.13
+        } else {
+            rng.random_range(lo..hi)
+        };
+        let g = lib.gait(beta.clamp(lo, hi)).expect("gait");
+        let s = g.orbit[rng.random_range(0..g.orbit.len())];
+        let spread = if i % 2 == 0 { 0.05 } else { 0.6 };
+        let x: [f64; 4] = std::array::from_fn(|j| s[j] + rng.random_range(-spread..spread));
+        for t in [0.0, 0.05, 0.125, 0.2, 0.3125, 0.5] {
+            let a = v.try_value(t, &x, beta).expect("value");
+            let b = v.value_reference(t, &x, beta).expect("reference");
+            assert!((a - b).abs() <= 1e-12, "V({t}, {x:?}; {beta}): {a} vs {b}");
+        }
+        let fast = ValueFunction::time_to_reach(&v, &x, beta, 1e-4);
+        let fresh = first_time_inside(|t| v.value(t, &x, beta), v.horizon(), 1e-4);
+        assert_eq!(
+            fast.to_bits(),
+            fresh.to_bits(),
+            "TTR at {x:?}: {fast} vs {fresh}"
+        );
+        let reference = first_time_inside(
+            |t| v.value_reference(t, &x, beta).unwrap_or(f64::INFINITY),
+            v.horizon(),
+            1e-4,
+        );
+        assert!(
+            (fast - reference).abs() <= 1e-4,
+            "TTR at {x:?}: {fast} vs {reference}"
+        );
+        inside += usize::from(fast < v.horizon());
+    }
+    assert!(
+        inside > 50,
+        "only {inside} states inside: the TTR check saw too few"
+    );
+}

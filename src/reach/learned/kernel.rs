@@ -29,6 +29,14 @@ impl NetF32 {
         }
     }
 
+    /// `NN(z)` on the portable path only (no AVX), whatever the CPU: the reference the
+    /// benches measure the dispatched [`forward`](Self::forward) against (same bits).
+    pub fn forward_portable(&self, z: &[f32; 6]) -> f32 {
+        let w = self.width().max(6);
+        let (mut a, mut b) = (vec![0f32; w], vec![0f32; w]);
+        self.forward_body(z, &mut a, &mut b, portable_dots)
+    }
+
     /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], else
     /// [`dot`] row by row; both perform the same IEEE operations in the same order per
     /// row (no FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
@@ -38,11 +46,7 @@ impl NetF32 {
             // SAFETY: the CPU supports AVX (checked just above).
             return unsafe { self.forward_avx(z, a, b) };
         }
-        self.forward_body(z, a, b, |w_t, h, out| {
-            for (o, y) in out.iter_mut().enumerate() {
-                *y = dot(&w_t[o * h.len()..(o + 1) * h.len()], h);
-            }
-        })
+        self.forward_body(z, a, b, portable_dots)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -152,6 +156,13 @@ pub fn sin_f32(x: f32) -> f32 {
     let p = p * r2 + 8.333_333e-3;
     let p = p * r2 - 0.166_666_67;
     r + r * r2 * p
+}
+
+/// Every row's [`dot`] (rows of `h.len()` in `w_t`).
+fn portable_dots(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+    for (o, y) in out.iter_mut().enumerate() {
+        *y = dot(&w_t[o * h.len()..(o + 1) * h.len()], h);
+    }
 }
 
 /// [`dot`] with the eight accumulators in one AVX register: the same products, sums and

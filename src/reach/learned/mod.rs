@@ -185,6 +185,25 @@ impl LearnedValue {
         })
     }
 
+    /// `V(t, x; β)` as it was computed before the query caches: `l` by the gradient's walk
+    /// over the orbit samples, every anchor afresh, the portable kernel. Kept as the
+    /// reference the benches measure [`try_value`](Self::try_value) against (equal to
+    /// 1e-12, tested).
+    pub fn value_reference(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<f64> {
+        let (l, _) = self.target.value_grad(x, beta).ok()?;
+        let arch = &self.meta.arch;
+        let k = arch.interval_of(t);
+        let mut v = l;
+        for j in 0..k {
+            let tj = arch.interval_start(j + 1);
+            let y = self.nets[j].forward_portable(&arch.normalise(j, tj, x, beta));
+            v += arch.coeff(j, tj).0 * y as f64;
+        }
+        let t = t.clamp(0.0, arch.horizon);
+        let y = self.nets[k].forward_portable(&arch.normalise(k, t, x, beta));
+        Some(v + arch.coeff(k, t).0 * y as f64).filter(|v| v.is_finite())
+    }
+
     /// `V`, `∂V/∂t` and `∇ₓV` at one point (exact derivatives of the chain, f32 inside);
     /// `None` when β is outside the library range or the value is not finite.
     pub fn grad(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<ValueGrad> {
