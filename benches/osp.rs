@@ -102,6 +102,10 @@ fn shooting_cost(lib: &Library, vf: &SharedValue, targets: &Arc<TargetFamily>) {
     for (name, cfg) in [
         ("one-step rule", OspConfig::paper()),
         ("shooting law", OspConfig::default()),
+        (
+            "shooting law spread over calls (the app's)",
+            OspConfig::interactive(),
+        ),
     ] {
         let make = || Osp::new(vf.clone(), targets.clone(), 0.13, cfg).ok();
         let st = closed_loop_probe(make, &inside, vf.horizon(), || {

@@ -95,7 +95,8 @@ pub fn osp_latency(n: u32) -> String {
     run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
 }
 
-/// Browser measurement of OSP's closed-loop cost (the shooting law, the default) from the
+/// Browser measurement of OSP's closed-loop cost (the shooting law as the app runs it,
+/// [`OspConfig::interactive`](gaitreach::control::OspConfig::interactive)) from the
 /// first `n` test-grid states inside BRT(0.13), the same probe as `cargo bench --bench osp`;
 /// called by the end-to-end test as `window.wasmBindings.shooting_latency(n)`; returns JSON
 /// `{states, calls, mean_ms, p99_ms, max_ms}` or `{error}`.
@@ -126,7 +127,7 @@ pub fn shooting_latency(n: u32) -> String {
                 vf.clone(),
                 targets.clone(),
                 gaitreach::paper::BETA,
-                OspConfig::default(),
+                OspConfig::interactive(),
             )
             .ok()
         };

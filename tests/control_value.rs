@@ -362,3 +362,32 @@ fn nearest_feasible_policy_approaches_the_desired_gait() {
         assert!(!s.feasible && s.beta == 0.145);
     }
 }
+
+/// The plan search spread over control calls (the app's law) still finds the plans: from
+/// test-grid states the shipped value calls inside BRT(0.13), it reaches the target within
+/// T about as often as the search that runs to its end in one call.
+#[test]
+fn a_search_spread_over_calls_still_reaches_the_target() {
+    use gaitreach::control::calibration::reaches_target;
+    use gaitreach::control::{OspConfig, SharedValue};
+    use gaitreach::eval::{Grid, GridSpec};
+    use gaitreach::reach::learned::LearnedValue;
+    let lib = lib();
+    let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
+    let targets = Arc::new(TargetFamily::new(lib.clone()));
+    let inside = Grid::new(GridSpec::paper(), &lib.params()).inside(vf.as_ref(), 0.13, 24);
+    assert_eq!(inside.len(), 24);
+    let reached = |cfg: OspConfig| {
+        inside
+            .iter()
+            .filter(|x| reaches_target(&vf, &targets, 0.13, cfg, State::from(**x), 0.5))
+            .count()
+    };
+    let whole = reached(OspConfig::default());
+    let spread = reached(OspConfig::interactive());
+    assert!(whole >= 12, "the whole search reached only {whole} of 24");
+    assert!(
+        spread + 3 >= whole,
+        "spread search {spread} of 24 against {whole} for the whole one"
+    );
+}

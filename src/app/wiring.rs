@@ -65,7 +65,7 @@ fn osp_for(s: &ControllerSetup<'_>, beta: f64) -> Result<Osp, String> {
         value.function.clone(),
         targets,
         beta.clamp(lo, hi),
-        OspConfig::default(),
+        OspConfig::interactive(),
     )
     .map_err(|e| e.to_string())
 }

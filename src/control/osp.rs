@@ -70,6 +70,12 @@ pub struct OspConfig {
     /// that enters is followed wherever it goes.
     #[serde(default)]
     pub shooting_below: f64,
+    /// Plans the shooting law's search tries per control call at most (0: a search runs
+    /// to its end in the call that starts it). A search cut short goes on at the next
+    /// calls, from the state then, while the one-step rule acts; the app sets this so
+    /// that no single hold costs more than a few plans.
+    #[serde(default)]
+    pub shooting_per_call: usize,
 }
 
 fn default_lookahead_segment_s() -> f64 {
@@ -104,11 +110,21 @@ impl Default for OspConfig {
             shooting_period_s: default_shooting_period_s(),
             shooting_segment_s: default_shooting_segment_s(),
             shooting_below: 0.0,
+            shooting_per_call: 0,
         }
     }
 }
 
 impl OspConfig {
+    /// The default law for a live view: the same, with the plan search spread over
+    /// control calls (8 plans a call), so that no frame waits for a whole search.
+    pub fn interactive() -> Self {
+        Self {
+            shooting_per_call: 8,
+            ..Self::default()
+        }
+    }
+
     /// The paper's one-step rule alone (no lookahead, no shooting).
     pub fn paper() -> Self {
         Self {
@@ -358,9 +374,24 @@ pub struct Osp {
     /// `l(·; β)` of the current gait, indexed (the shooting law's rollouts).
     index: TargetIndex,
     plan: Option<ShotPlan>,
+    /// A plan search cut short by `shooting_per_call`, to go on at the next call.
+    search: Option<Search>,
     /// Last time the shooting law looked at the state (s).
     shot_checked: f64,
     rng: Pcg64Mcg,
+}
+
+/// The best plan so far: `(cost, parameterisation, segments, start time)`.
+type Best = Option<(f64, Parameterisation, Vec<f64>, f64)>;
+
+/// A plan search in progress: the best plan so far and the tries left.
+#[derive(Clone, Debug)]
+struct Search {
+    best: Best,
+    /// Next try (its index picks the kind of perturbation).
+    next: usize,
+    tries: usize,
+    dims: usize,
 }
 
 /// The shooting law's current plan.
@@ -391,6 +422,7 @@ impl Osp {
         Ok(Self {
             index,
             plan: None,
+            search: None,
             shot_checked: f64::NEG_INFINITY,
             rng: Pcg64Mcg::seed_from_u64(0x05ee_d0f5_4007),
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
@@ -427,6 +459,7 @@ impl Osp {
             self.beta = beta;
             self.held = None;
             self.plan = None;
+            self.search = None;
             self.shot_checked = f64::NEG_INFINITY;
         }
         Ok(())
@@ -526,16 +559,9 @@ impl Osp {
     fn replan(&mut self, obs: &Observation) {
         let seg = self.cfg.shooting_segment_s;
         let dims = ((self.vf.horizon() / seg).ceil() as usize).max(1);
-        // The current plan as it is (its own start time), then π0.
-        type Best = Option<(f64, Parameterisation, Vec<f64>, f64)>;
-        let consider = |this: &Self, best: &mut Best, par, seq: Vec<f64>, t0: f64| {
-            let c = this.plan_cost(obs, par, &seq, t0);
-            if best.as_ref().is_none_or(|b| c < b.0) {
-                *best = Some((c, par, seq, t0));
-            }
-        };
         let mut best: Best = None;
         let had_plan = self.plan.as_ref().is_some_and(|p| p.enters);
+        // The current plan as it is (its own start time), then π0.
         if let Some(p) = &self.plan {
             // Long enough to cover the horizon from now.
             let mut seq = p.seq.clone();
@@ -547,7 +573,8 @@ impl Osp {
             if seq.len() < need {
                 seq.resize(need, fill);
             }
-            consider(self, &mut best, p.par, seq, p.t0);
+            let (par, t0) = (p.par, p.t0);
+            self.consider(obs, &mut best, par, seq, t0);
         }
         // Then π0, and without a plan to start from the constant torques too (the seeds of
         // the witness search).
@@ -557,18 +584,55 @@ impl Osp {
             if best.as_ref().is_some_and(|b| b.0 < 0.0) {
                 break;
             }
-            consider(self, &mut best, par, seq, obs.t);
+            self.consider(obs, &mut best, par, seq, obs.t);
         }
         let tries = if had_plan {
             self.cfg.shooting
         } else {
             self.cfg.shooting_first.max(self.cfg.shooting)
         };
-        for i in 0..tries {
-            if best.as_ref().is_some_and(|b| b.0 < 0.0) {
+        self.search = Some(Search {
+            best,
+            next: 0,
+            tries,
+            dims,
+        });
+        self.search_on(obs);
+    }
+
+    /// Evaluates one plan from `obs` and keeps it if it beats `best`.
+    fn consider(
+        &self,
+        obs: &Observation,
+        best: &mut Best,
+        par: Parameterisation,
+        seq: Vec<f64>,
+        t0: f64,
+    ) {
+        let c = self.plan_cost(obs, par, &seq, t0);
+        if best.as_ref().is_none_or(|b| c < b.0) {
+            *best = Some((c, par, seq, t0));
+        }
+    }
+
+    /// Goes on with the search in progress from `obs`, for `shooting_per_call` tries at
+    /// most (all that are left when 0); sets the plan when the search ends.
+    fn search_on(&mut self, obs: &Observation) {
+        let Some(mut search) = self.search.take() else {
+            return;
+        };
+        let u_max = self.params.torque_limit_nm;
+        let budget = match self.cfg.shooting_per_call {
+            0 => usize::MAX,
+            n => n,
+        };
+        let mut spent = 0;
+        while search.next < search.tries && spent < budget {
+            if search.best.as_ref().is_some_and(|b| b.0 < 0.0) {
                 break;
             }
-            let (par, seq, t0) = match (&best, i % 3) {
+            let i = search.next;
+            let (par, seq, t0) = match (&search.best, i % 3) {
                 // Around the best so far (same parameterisation and start).
                 (Some((_, par, base, t0)), 0 | 1) => {
                     let sd = if i % 3 == 0 {
@@ -585,25 +649,35 @@ impl Osp {
                 // Fresh: a residual on π0 or open-loop torques.
                 _ => {
                     if (i / 3) % 2 == 0 {
-                        let seq = (0..dims)
+                        let seq = (0..search.dims)
                             .map(|_| 0.5 * u_max * gaussian(&mut self.rng))
                             .collect();
                         (Parameterisation::Pi0Residual, seq, obs.t)
                     } else {
-                        let seq = (0..dims).map(|_| u_max * gaussian(&mut self.rng)).collect();
+                        let seq = (0..search.dims)
+                            .map(|_| u_max * gaussian(&mut self.rng))
+                            .collect();
                         (Parameterisation::OpenLoop, seq, obs.t)
                     }
                 }
             };
-            consider(self, &mut best, par, seq, t0);
+            self.consider(obs, &mut search.best, par, seq, t0);
+            search.next += 1;
+            spent += 1;
         }
-        self.plan = best.map(|(cost, par, seq, t0)| ShotPlan {
+        let done = search.next >= search.tries || search.best.as_ref().is_some_and(|b| b.0 < 0.0);
+        // The best so far is the plan (followed only if it enters); an unfinished search
+        // goes on at the next call.
+        self.plan = search.best.clone().map(|(cost, par, seq, t0)| ShotPlan {
             par,
             seq,
             t0,
             enters: cost < 0.0,
             cost,
         });
+        if !done {
+            self.search = Some(search);
+        }
     }
 
     /// The shooting law's torque, or `None` where the one-step rule (or π0) acts.
@@ -625,12 +699,18 @@ impl Osp {
             if v > self.cfg.shooting_below {
                 // Outside the value's claim: the one-step rule; try again next period.
                 self.plan = None;
+                self.search = None;
                 return None;
             }
             value_at_horizon = Some(v);
         }
         if due {
             self.replan(obs);
+            if !self.plan.as_ref().is_some_and(|p| p.enters) {
+                return None;
+            }
+        } else if self.search.is_some() {
+            self.search_on(obs);
             if !self.plan.as_ref().is_some_and(|p| p.enters) {
                 return None;
             }
