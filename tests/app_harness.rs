@@ -5,9 +5,8 @@
 
 use std::sync::Arc;
 
-use gaitreach::app::scenario::STRONG_PUSH_DDQ;
 use gaitreach::app::{
-    Action, ControllerKind, PushSpec, RunMode, Scenario, SimHarness, SyntheticValue, ValueModel,
+    Action, ControllerKind, PushSpec, RunMode, SimHarness, SyntheticValue, ValueModel,
 };
 use gaitreach::gait::Library;
 use gaitreach::walker::State;
@@ -126,41 +125,66 @@ fn pi0_walks_and_takes_the_desired_gait_at_a_strike() {
     assert!(h.world().stance_foot_x > 1.0, "it walks forward");
 }
 
+/// The app's preset buttons replay the evaluation's scenarios (the list the report was made
+/// from): under π0 the live harness walks or falls exactly as `eval::run_scenario` does
+/// with the report's `io` controller, at the same strike.
 #[test]
-fn the_strong_push_preset_fells_pi0_on_the_initial_gait() {
-    for beta1 in [0.096, 0.145] {
+fn the_app_presets_are_the_evaluations_scenarios_and_replay_as_it_does() {
+    let lib = Library::embedded().unwrap();
+    let presets = gaitreach::eval::presets(&lib);
+    let h = harness(0.13);
+    assert_eq!(h.scenarios(), presets.as_slice());
+    let labels: Vec<&str> = presets.iter().map(|s| s.label.as_str()).collect();
+    assert!(labels.iter().all(|l| !l.is_empty()), "{labels:?}");
+    let io = gaitreach::eval::builtin_controller("io", &lib).unwrap();
+    for (i, sc) in presets.iter().enumerate() {
+        let want =
+            gaitreach::eval::run_scenario(sc, &lib, lib.params(), lib.sim_config(), "io", &io.make)
+                .unwrap();
         let mut h = harness(0.13);
-        h.queue(Action::StartScenario(Scenario::StrongPush { beta1 }));
-        for _ in 0..200 {
-            h.update(0.05);
+        h.queue(Action::StartScenario(i));
+        h.update(0.0);
+        assert_eq!(h.desired_beta(), sc.beta_at(0), "{}", sc.name);
+        let mut holds = 0;
+        while h.scenario().is_some() && h.fall().is_none() && holds < 20_000 {
+            holds += h.update(0.001);
         }
-        let rec = h.last_push().expect("the preset pushes");
-        assert_eq!(rec.ddq, STRONG_PUSH_DDQ);
         assert!(
-            h.fall().is_some(),
-            "β1 = {beta1}: π0 should not survive the strong push"
+            h.scenario().is_none() || h.fall().is_some(),
+            "{}: ran out",
+            sc.name
         );
+        assert_eq!(h.fall(), want.fall, "{}", sc.name);
+        assert_eq!(h.sim().steps, want.steps, "{}", sc.name);
+        if want.fall.is_some() {
+            let t_end = *want.times.last().unwrap();
+            assert!(
+                (h.sim().t - t_end).abs() < 1e-9,
+                "{}: fell at {} vs {t_end}",
+                sc.name,
+                h.sim().t
+            );
+        }
+        let pushes: Vec<[f64; 2]> = sc.pushes.iter().map(|p| p.ddq).collect();
+        if want.push_times.is_empty() {
+            assert_eq!(h.pushes_applied(), 0, "{}", sc.name);
+        } else {
+            let rec = h.last_push().expect("the scenario pushed");
+            assert_eq!(Some(&rec.ddq), pushes.last(), "{}", sc.name);
+            assert!(rec.spec.is_none(), "a scripted jump, not a user's impulse");
+            assert!((rec.t - want.push_times[0]).abs() < 1e-9, "{}", sc.name);
+        }
     }
 }
 
 #[test]
-fn gait_sequence_presets_command_the_paper_sequences() {
-    let lib = Library::embedded().unwrap();
-    let betas = lib.betas();
-    let (lo, hi) = lib.range();
-    let inc: Vec<f64> = (0..4)
-        .filter_map(|k| Scenario::Increasing.desired_beta(k, &betas))
-        .collect();
-    assert_eq!(inc, betas[..4].to_vec());
-    assert_eq!(Scenario::Decreasing.desired_beta(0, &betas), Some(hi));
-    let mm: Vec<f64> = (0..8)
-        .filter_map(|k| Scenario::MinMaxEveryTwoSteps.desired_beta(k, &betas))
-        .collect();
-    assert_eq!(mm, vec![hi, hi, lo, lo, hi, hi, lo, lo]);
-    assert_eq!(
-        Scenario::StrongPush { beta1: 0.1485 }.start_beta((lo, hi)),
-        hi
-    );
+fn an_unknown_scenario_is_refused_with_a_notice() {
+    let mut h = harness(0.13);
+    let n = h.scenarios().len();
+    h.queue(Action::StartScenario(n));
+    h.update(0.0);
+    assert!(h.scenario().is_none());
+    assert!(h.notice().is_some_and(|n| n.is_error), "{:?}", h.notice());
 }
 
 #[test]
@@ -243,7 +267,8 @@ fn soak_of_random_actions_keeps_the_shown_state_finite() {
                 1 => ControllerKind::OspFixed,
                 _ => ControllerKind::OspSwitching,
             }),
-            9 => Action::StartScenario(Scenario::presets()[rng.random_range(0..5)].0),
+            // One past the end now and then: refused with a notice.
+            9 => Action::StartScenario(rng.random_range(0..=h.scenarios().len())),
             10 => Action::SetDesiredBeta(f64::NAN),
             _ => Action::Play,
         };
@@ -291,7 +316,7 @@ fn a_bad_weights_file_is_named_once_and_fall_reasons_read_as_words() {
         match gaitreach::app::assets::load_weights(Some(&loader), "random.bin", &[7u8; 4096], &lib)
         {
             Ok(_) => panic!("random bytes loaded as weights"),
-            Err(e) => e,
+            Err(e) => e.to_string(),
         };
     assert_eq!(err.matches("random.bin").count(), 1, "{err}");
     for f in [

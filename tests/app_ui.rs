@@ -96,16 +96,17 @@ fn a_drag_on_the_hip_applies_the_impulse_as_a_velocity_jump() {
     let live = h.state().live().unwrap();
     let rec = live.harness.last_push().expect("the drag pushed");
     assert_eq!(rec.x_before, <[f64; 4]>::from(x_before));
+    let spec = rec.spec.expect("a user's push has its impulse");
     // Grabbed at the hip; P = gain × drag in metres (screen y points down).
-    assert!(rec.spec.along_m == 0.0, "{:?}", rec.spec);
+    assert!(spec.along_m == 0.0, "{spec:?}");
     let gain = gaitreach::app::push::PUSH_GAIN_NS_PER_M;
     assert!(
-        (rec.spec.impulse_ns[0] - gain * drag.x as f64 / ppm).abs() < 1e-2,
+        (spec.impulse_ns[0] - gain * drag.x as f64 / ppm).abs() < 1e-2,
         "{:?} {ppm}",
         rec.spec
     );
     assert!(
-        (rec.spec.impulse_ns[1] + gain * drag.y as f64 / ppm).abs() < 1e-2,
+        (spec.impulse_ns[1] + gain * drag.y as f64 / ppm).abs() < 1e-2,
         "{:?}",
         rec.spec
     );
@@ -114,7 +115,7 @@ fn a_drag_on_the_hip_applies_the_impulse_as_a_velocity_jump() {
     let (q1, q2) = (x_before[0], x_before[1]);
     let l = p.leg_length_m;
     let jt_p = nalgebra::Vector2::new(
-        -l * q1.cos() * rec.spec.impulse_ns[0] - l * q1.sin() * rec.spec.impulse_ns[1],
+        -l * q1.cos() * spec.impulse_ns[0] - l * q1.sin() * spec.impulse_ns[1],
         0.0,
     );
     let ddq = p.inertia(q2).lu().solve(&jt_p).unwrap();
@@ -242,7 +243,7 @@ fn the_scenario_buttons_hold_still_when_notices_and_refusals_appear() {
     h.run_steps(3);
     assert!(h.state().live().unwrap().harness.notice().is_some());
     assert_eq!(rects(&h), before, "a notice moved the buttons");
-    h.get_by_role_and_label(Role::Button, "strong push at β1 = 0.096")
+    h.get_by_role_and_label(Role::Button, "push at β = 0.096")
         .click();
     for _ in 0..6 {
         h.run_steps(50);

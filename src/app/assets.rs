@@ -5,6 +5,7 @@
 
 use std::sync::Arc;
 
+use super::error::{StartError, WeightsError};
 use super::harness::SimHarness;
 use super::plugins::{ValueModel, WeightLoader};
 use super::synthetic::SyntheticValue;
@@ -16,12 +17,12 @@ use crate::reach::learned::asset::check_plausible;
 pub const MAX_WEIGHTS_BYTES: usize = 64 * 1024 * 1024;
 
 /// Builds the live state from the embedded assets and the configuration.
-pub fn load_live(config: &AppConfig) -> Result<Live, String> {
-    let library = Library::embedded().map_err(|e| format!("embedded gait library: {e}"))?;
+pub fn load_live(config: &AppConfig) -> Result<Live, StartError> {
+    let library = Library::embedded().map_err(StartError::Library)?;
     let library = Arc::new(library);
     let (lo, hi) = library.range();
     let beta = config.start_beta.clamp(lo, hi);
-    let mut harness = SimHarness::new(library, beta)?;
+    let mut harness = SimHarness::new(library, beta).map_err(StartError::Start)?;
     for (kind, factory) in &config.controllers {
         harness.register_controller(*kind, factory.clone());
     }
@@ -59,30 +60,34 @@ pub fn load_weights(
     name: &str,
     bytes: &[u8],
     library: &Library,
-) -> Result<ValueModel, String> {
+) -> Result<ValueModel, WeightsError> {
     let Some(loader) = loader else {
-        return Err("this build has no weight loader yet".into());
+        return Err(WeightsError::NoLoader);
     };
+    let name = name.to_string();
     if bytes.is_empty() {
-        return Err(format!("{name}: the file is empty"));
+        return Err(WeightsError::Empty { name });
     }
     if bytes.len() > MAX_WEIGHTS_BYTES {
-        return Err(format!(
-            "{name}: {} bytes is more than the {} MB limit",
-            bytes.len(),
-            MAX_WEIGHTS_BYTES >> 20
-        ));
+        return Err(WeightsError::TooLarge {
+            name,
+            size: bytes.len(),
+            limit_mb: MAX_WEIGHTS_BYTES >> 20,
+        });
     }
-    let model = loader(name, bytes).map_err(|e| format!("{name}: {e}"))?;
-    let t = model.function.horizon();
-    if !(t.is_finite() && t > 0.0) {
-        return Err(format!(
-            "{name}: the model's horizon {t} is not a positive number"
-        ));
+    let model = match loader(&name, bytes) {
+        Ok(m) => m,
+        Err(source) => return Err(WeightsError::Refused { name, source }),
+    };
+    let horizon = model.function.horizon();
+    if !(horizon.is_finite() && horizon > 0.0) {
+        return Err(WeightsError::Horizon { name, horizon });
     }
     // Right shapes and hash are not enough: the model must also behave like a value
     // function of this library (finite, ≤ 0 on the gaits' orbits, > 0 far away).
-    check_plausible(model.function.as_ref(), library).map_err(|e| format!("{name}: {e}"))?;
+    if let Err(source) = check_plausible(model.function.as_ref(), library) {
+        return Err(WeightsError::Implausible { name, source });
+    }
     Ok(model)
 }
 
@@ -162,7 +167,7 @@ impl WeightsUi {
         if ui.button("Load weights…").clicked()
             && let Err(e) = super::web::pick_file(self.pending.clone())
         {
-            self.message = Some((false, e));
+            self.message = Some((false, e.to_string()));
         }
         if let Some((ok, msg)) = &self.message {
             let c = if *ok {

@@ -6,7 +6,6 @@ use egui::Key;
 use super::Layout;
 use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness, speed_step};
 use super::plugins::ControllerKind;
-use super::scenario::Scenario;
 
 /// The theme menu's words.
 fn theme_label(t: egui::ThemePreference) -> &'static str {
@@ -193,11 +192,17 @@ impl ControlsPanel {
 
         ui.separator();
         ui.heading("Scenarios (paper)");
-        for (s, label) in Scenario::presets() {
-            let running = h.scenario().map(|r| r.scenario) == Some(s);
-            if ui.add(egui::Button::selectable(running, label)).clicked() {
-                h.queue(Action::StartScenario(s));
+        // The evaluation's scenarios, the ones the report shows.
+        let running = h.scenario().map(|r| r.index);
+        let mut start = None;
+        for (i, sc) in h.scenarios().iter().enumerate() {
+            let button = egui::Button::selectable(running == Some(i), sc.label.as_str());
+            if ui.add(button).on_hover_text(&sc.description).clicked() {
+                start = Some(i);
             }
+        }
+        if let Some(i) = start {
+            h.queue(Action::StartScenario(i));
         }
         if h.scenario().is_some() && ui.button("Stop scenario").clicked() {
             h.queue(Action::StopScenario);

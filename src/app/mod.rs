@@ -7,12 +7,12 @@
 pub mod assets;
 pub mod brt_slice;
 pub mod controls;
+pub mod error;
 pub mod feasibility;
 pub mod harness;
 pub mod phase;
 pub mod plugins;
 pub mod push;
-pub mod scenario;
 pub mod slice;
 pub mod synthetic;
 pub mod walker_view;
@@ -22,12 +22,12 @@ pub mod wiring;
 
 use std::collections::VecDeque;
 
+pub use error::{ControllerError, EmbeddedError, LoaderError, StartError, WeightsError};
 pub use harness::{Action, PushPreview, PushRecord, PushSpec, RunMode, Sample, SimHarness};
 pub use plugins::{
-    Calibration, ControllerFactory, ControllerKind, ControllerSetup, LiveController, Pi0Live,
-    SharedValue, SwitchDecision, ValueModel, WeightLoader,
+    ControllerFactory, ControllerKind, ControllerSetup, LiveController, Pi0Live, SharedValue,
+    SwitchDecision, ValueModel, WeightLoader,
 };
-pub use scenario::Scenario;
 pub use synthetic::SyntheticValue;
 
 /// The gait the app starts on (the paper's evaluation gait).
@@ -96,11 +96,11 @@ pub struct FrameProfile {
 }
 
 /// Median and 95th percentile of `xs`.
-pub fn p50_p95(xs: &VecDeque<f64>) -> Option<(f64, f64)> {
-    if xs.is_empty() {
+pub fn p50_p95(xs: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    let mut v: Vec<f64> = xs.into_iter().collect();
+    if v.is_empty() {
         return None;
     }
-    let mut v: Vec<f64> = xs.iter().copied().collect();
     v.sort_by(f64::total_cmp);
     let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
     Some((at(0.5), at(0.95)))
@@ -178,13 +178,7 @@ impl GaitreachApp {
 
     /// Median and 95th percentile of the recorded frame CPU times (ms).
     pub fn cpu_time_stats_ms(&self) -> Option<(f64, f64)> {
-        if self.cpu_times_s.is_empty() {
-            return None;
-        }
-        let mut v: Vec<f64> = self.cpu_times_s.iter().map(|s| *s as f64 * 1e3).collect();
-        v.sort_by(f64::total_cmp);
-        let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-        Some((at(0.5), at(0.95)))
+        p50_p95(self.cpu_times_s.iter().map(|s| *s as f64 * 1e3))
     }
 
     /// Draws one frame into `ui` (the whole window).
@@ -197,7 +191,7 @@ impl GaitreachApp {
                 if *frames >= 2 {
                     self.stage = match assets::load_live(&self.config) {
                         Ok(live) => Stage::Ready(Box::new(live)),
-                        Err(e) => Stage::Failed(e),
+                        Err(e) => Stage::Failed(e.to_string()),
                     };
                 }
                 ui.ctx().request_repaint();

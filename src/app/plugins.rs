@@ -7,16 +7,11 @@
 
 use std::sync::Arc;
 
-use crate::control::{Controller, IoLin, Observation};
+use super::error::{ControllerError, LoaderError};
+pub use crate::control::SharedValue;
+use crate::control::{Calibration, Controller, IoLin, Observation};
 use crate::gait::Library;
-use crate::reach::ValueFunction;
 use crate::walker::State;
-
-/// A value function the app can share between its panels and controllers.
-pub type SharedValue = Arc<dyn ValueFunction + Send + Sync>;
-
-/// The calibrated level `δ(β)`: the BRT used for decisions is `{V(T, x; β) <= δ(β)}`.
-pub type Calibration = Arc<dyn Fn(f64) -> f64 + Send + Sync>;
 
 /// A loaded value model: the function, its calibration and a label for the UI.
 #[derive(Clone)]
@@ -24,7 +19,8 @@ pub struct ValueModel {
     /// Shown in the UI ("embedded", a file name, "synthetic …").
     pub name: String,
     pub function: SharedValue,
-    /// `δ(β)`; `None` means δ = 0 (the uncalibrated zero level set).
+    /// The calibrated level `δ(β)` (the BRT used for decisions is `{V(T, x; β) ≤ δ(β)}`),
+    /// the same file the gait-switching controller is given; `None` means δ = 0.
     pub calibration: Option<Calibration>,
 }
 
@@ -37,14 +33,14 @@ impl ValueModel {
         }
     }
 
-    pub fn with_calibration(mut self, delta: Calibration) -> Self {
-        self.calibration = Some(delta);
+    pub fn with_calibration(mut self, calibration: Calibration) -> Self {
+        self.calibration = Some(calibration);
         self
     }
 
     /// `δ(β)` (0 without a calibration; a non-finite calibration reads as 0).
     pub fn delta(&self, beta: f64) -> f64 {
-        let d = self.calibration.as_ref().map_or(0.0, |c| c(beta));
+        let d = self.calibration.as_ref().map_or(0.0, |c| c.delta(beta));
         if d.is_finite() { d } else { 0.0 }
     }
 
@@ -67,7 +63,7 @@ impl std::fmt::Debug for ValueModel {
 /// Turns the bytes of a weights file into a value model, or says why not. Registered by the
 /// lead (the learned-value loader); the app calls it on "Load weights…" and keeps the
 /// running model when it fails.
-pub type WeightLoader = Arc<dyn Fn(&str, &[u8]) -> Result<ValueModel, String> + Send + Sync>;
+pub type WeightLoader = Arc<dyn Fn(&str, &[u8]) -> Result<ValueModel, LoaderError> + Send + Sync>;
 
 /// The controller selector, in order of preference for the default.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -130,10 +126,9 @@ pub struct SwitchDecision {
     pub none_feasible: bool,
 }
 
-/// A controller the app can drive live: the library's [`Controller`] plus a desired gait.
+/// A controller the app can drive live: the library's [`Controller`] (β* reaches it
+/// through [`Controller::set_desired`]) plus what the panels show of its decisions.
 pub trait LiveController: Controller {
-    /// The user (or a scenario) asks for gait β*.
-    fn set_desired_beta(&mut self, beta: f64);
     /// The last gait-switching decision, for controllers that make them.
     fn last_decision(&self) -> Option<SwitchDecision> {
         None
@@ -141,8 +136,9 @@ pub trait LiveController: Controller {
 }
 
 /// Builds a controller for the app, or says why it cannot (shown to the user).
-pub type ControllerFactory =
-    Arc<dyn Fn(&ControllerSetup<'_>) -> Result<Box<dyn LiveController>, String> + Send + Sync>;
+pub type ControllerFactory = Arc<
+    dyn Fn(&ControllerSetup<'_>) -> Result<Box<dyn LiveController>, ControllerError> + Send + Sync,
+>;
 
 /// π0 live: IO linearisation of the gait β; a new β* takes effect at the next foot strike,
 /// with no feasibility check (the baseline).
@@ -154,8 +150,8 @@ pub struct Pi0Live {
 }
 
 impl Pi0Live {
-    pub fn new(library: Arc<Library>, beta: f64) -> Result<Self, String> {
-        let gait = library.gait(beta).map_err(|e| e.to_string())?;
+    pub fn new(library: Arc<Library>, beta: f64) -> Result<Self, ControllerError> {
+        let gait = library.gait(beta)?;
         let io = IoLin::new(library.params(), gait.vc, library.gains());
         Ok(Self {
             library,
@@ -169,7 +165,7 @@ impl Pi0Live {
     pub fn factory() -> ControllerFactory {
         Arc::new(|s: &ControllerSetup<'_>| {
             let mut c = Pi0Live::new(s.library.clone(), s.beta)?;
-            c.set_desired_beta(s.beta_star);
+            c.set_desired(s.beta_star);
             Ok(Box::new(c) as Box<dyn LiveController>)
         })
     }
@@ -193,16 +189,18 @@ impl Controller for Pi0Live {
         Some(self.active)
     }
 
+    /// β* is taken at the next foot strike, without a check.
+    fn set_desired(&mut self, beta: f64) -> bool {
+        let (lo, hi) = self.library.range();
+        if beta.is_finite() {
+            self.pending = beta.clamp(lo, hi);
+        }
+        true
+    }
+
     fn name(&self) -> &'static str {
         "pi0"
     }
 }
 
-impl LiveController for Pi0Live {
-    fn set_desired_beta(&mut self, beta: f64) {
-        let (lo, hi) = self.library.range();
-        if beta.is_finite() {
-            self.pending = beta.clamp(lo, hi);
-        }
-    }
-}
+impl LiveController for Pi0Live {}

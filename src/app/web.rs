@@ -10,7 +10,25 @@ use wasm_bindgen::prelude::Closure;
 use super::{AppConfig, GaitreachApp};
 
 /// A file the browser is reading: `(name, bytes or error)` once done.
-pub type FileSlot = Rc<RefCell<Option<(String, Result<Vec<u8>, String>)>>>;
+pub type FileSlot = Rc<RefCell<Option<(String, Result<Vec<u8>, WebError>)>>>;
+
+/// What the page could not do. JavaScript errors carry their debug text: a `JsValue` is not
+/// a Rust error.
+#[derive(Debug, thiserror::Error)]
+pub enum WebError {
+    #[error("the page has no document")]
+    NoDocument,
+    #[error("the page has no #gaitreach_canvas")]
+    NoCanvas,
+    #[error("#gaitreach_canvas is not a canvas")]
+    NotACanvas,
+    #[error("eframe could not start on the canvas: {0}")]
+    Eframe(String),
+    #[error("cannot create a file input: {0}")]
+    FileInput(String),
+    #[error("cannot read the file: {0}")]
+    ReadFile(String),
+}
 
 fn document() -> Option<web_sys::Document> {
     web_sys::window()?.document()
@@ -72,18 +90,18 @@ pub fn start(mut config: AppConfig) {
     wasm_bindgen_futures::spawn_local(async move {
         if let Err(e) = run(config).await {
             web_sys::console::error_1(&format!("gaitreach failed to start: {e}").into());
-            show_error(&e);
+            show_error(&e.to_string());
         }
     });
 }
 
-async fn run(config: AppConfig) -> Result<(), String> {
-    let doc = document().ok_or("no document")?;
+async fn run(config: AppConfig) -> Result<(), WebError> {
+    let doc = document().ok_or(WebError::NoDocument)?;
     let canvas = doc
         .get_element_by_id("gaitreach_canvas")
-        .ok_or("the page has no #gaitreach_canvas")?
+        .ok_or(WebError::NoCanvas)?
         .dyn_into::<web_sys::HtmlCanvasElement>()
-        .map_err(|_| "#gaitreach_canvas is not a canvas")?;
+        .map_err(|_| WebError::NotACanvas)?;
     eframe::WebRunner::new()
         .start(
             canvas,
@@ -91,7 +109,7 @@ async fn run(config: AppConfig) -> Result<(), String> {
             Box::new(move |_cc| Ok(Box::new(GaitreachApp::new(config)))),
         )
         .await
-        .map_err(|e| format!("{e:?}"))
+        .map_err(|e| WebError::Eframe(format!("{e:?}")))
 }
 
 /// Writes the status line `#status` (JSON) every frame; removes the loading note.
@@ -145,9 +163,9 @@ pub fn report_status(app: &GaitreachApp) {
         "reason": super::feasibility::reason(h).1,
         "slice": slice,
         "profile": {
-            "sim_ms": super::p50_p95(&live.profile.sim_ms),
-            "slice_ms": super::p50_p95(&live.profile.slice_ms),
-            "show_ms": super::p50_p95(&live.profile.show_ms),
+            "sim_ms": super::p50_p95(live.profile.sim_ms.iter().copied()),
+            "slice_ms": super::p50_p95(live.profile.slice_ms.iter().copied()),
+            "show_ms": super::p50_p95(live.profile.show_ms.iter().copied()),
         },
         "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
     });
@@ -157,13 +175,13 @@ pub fn report_status(app: &GaitreachApp) {
 }
 
 /// Opens the browser's file chooser; the bytes land in `slot` when read.
-pub fn pick_file(slot: FileSlot) -> Result<(), String> {
-    let doc = document().ok_or("no document")?;
+pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
+    let doc = document().ok_or(WebError::NoDocument)?;
     let input = doc
         .create_element("input")
-        .map_err(|e| format!("{e:?}"))?
+        .map_err(|e| WebError::FileInput(format!("{e:?}")))?
         .dyn_into::<web_sys::HtmlInputElement>()
-        .map_err(|_| "cannot create a file input")?;
+        .map_err(|e| WebError::FileInput(format!("{e:?}")))?;
     input.set_type("file");
     let inp = input.clone();
     let on_change = Closure::once_into_js(move || {
@@ -176,7 +194,7 @@ pub fn pick_file(slot: FileSlot) -> Result<(), String> {
             let result = wasm_bindgen_futures::JsFuture::from(promise)
                 .await
                 .map(|buf| js_sys::Uint8Array::new(&buf).to_vec())
-                .map_err(|e| format!("cannot read the file: {e:?}"));
+                .map_err(|e| WebError::ReadFile(format!("{e:?}")));
             *slot.borrow_mut() = Some((name, result));
         });
     });

@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use super::error::{ControllerError, EmbeddedError, LoaderError};
 use super::plugins::{
     ControllerFactory, ControllerKind, ControllerSetup, LiveController, SwitchDecision, ValueModel,
     WeightLoader,
@@ -16,11 +17,11 @@ use crate::reach::learned::LearnedValue;
 use crate::walker::State;
 
 /// The embedded learned value with the embedded calibration δ(β).
-pub fn embedded_value_model() -> Result<ValueModel, String> {
-    let lv = LearnedValue::embedded().map_err(|e| format!("embedded value asset: {e}"))?;
+pub fn embedded_value_model() -> Result<ValueModel, EmbeddedError> {
+    let lv = LearnedValue::embedded().map_err(EmbeddedError::Value)?;
     crate::reach::learned::asset::check_plausible(&lv, lv.target().library())
-        .map_err(|e| format!("embedded value asset: {e}"))?;
-    let calib = Calibration::embedded().map_err(|e| format!("embedded calibration: {e}"))?;
+        .map_err(EmbeddedError::Value)?;
+    let calib = Calibration::embedded().map_err(EmbeddedError::Calibration)?;
     Ok(with_calibration("embedded", lv, calib))
 }
 
@@ -30,7 +31,7 @@ fn with_calibration(name: &str, lv: LearnedValue, calib: Calibration) -> ValueMo
     } else {
         name.to_string()
     };
-    ValueModel::new(name, Arc::new(lv)).with_calibration(Arc::new(move |b| calib.delta(b)))
+    ValueModel::new(name, Arc::new(lv)).with_calibration(calib)
 }
 
 /// "Load weights…": a `value.bin` (burn record bytes) that the embedded `value.json`
@@ -40,25 +41,17 @@ fn with_calibration(name: &str, lv: LearnedValue, calib: Calibration) -> ValueMo
 pub fn weight_loader() -> WeightLoader {
     Arc::new(|name: &str, bytes: &[u8]| {
         if bytes.first() == Some(&b'{') {
-            return Err(
-                "this is a JSON file: choose the weights file (value.bin) exported \
-                        beside it by `gaitreach export`"
-                    .to_string(),
-            );
+            return Err(LoaderError::Json);
         }
         // `load_weights` names the file in its messages; the loader gives the reason only.
-        let lv = LearnedValue::from_bytes(crate::reach::learned::EMBEDDED_VALUE_JSON, bytes)
-            .map_err(|e| e.to_string())?;
-        let calib = Calibration::embedded()
-            .unwrap_or_else(|_| Calibration::uncalibrated(crate::paper::HORIZON_S));
+        let lv = LearnedValue::from_bytes(crate::reach::learned::EMBEDDED_VALUE_JSON, bytes)?;
+        let calib = Calibration::embedded().map_err(LoaderError::Calibration)?;
         Ok(with_calibration(name, lv, calib))
     })
 }
 
-fn osp_for(s: &ControllerSetup<'_>, beta: f64) -> Result<Osp, String> {
-    let value = s
-        .value
-        .ok_or("OSP needs a value function: load weights first")?;
+fn osp_for(s: &ControllerSetup<'_>, beta: f64) -> Result<Osp, ControllerError> {
+    let value = s.value.ok_or(ControllerError::NoValueFunction)?;
     let targets = Arc::new(TargetFamily::new((**s.library).clone()));
     let (lo, hi) = s.library.range();
     Osp::new(
@@ -67,7 +60,7 @@ fn osp_for(s: &ControllerSetup<'_>, beta: f64) -> Result<Osp, String> {
         beta.clamp(lo, hi),
         OspConfig::default(),
     )
-    .map_err(|e| e.to_string())
+    .map_err(ControllerError::Gait)
 }
 
 /// OSP on a fixed gait; a new β* is adopted at the next foot strike.
@@ -93,18 +86,19 @@ impl Controller for OspLive {
     fn decision(&self) -> Option<OspDecision> {
         Some(self.osp.last)
     }
+    /// β* is taken at the next foot strike, without a check.
+    fn set_desired(&mut self, beta: f64) -> bool {
+        if beta.is_finite() {
+            self.pending = beta;
+        }
+        true
+    }
     fn name(&self) -> &'static str {
         "osp"
     }
 }
 
-impl LiveController for OspLive {
-    fn set_desired_beta(&mut self, beta: f64) {
-        if beta.is_finite() {
-            self.pending = beta;
-        }
-    }
-}
+impl LiveController for OspLive {}
 
 /// OSP with gait switching (Algorithm 1) and the model's δ(β).
 struct SwitchLive {
@@ -130,17 +124,15 @@ impl Controller for SwitchLive {
     fn no_feasible_gait(&self) -> bool {
         self.sw.infeasible
     }
+    fn set_desired(&mut self, beta: f64) -> bool {
+        beta.is_finite() && self.sw.set_desired(beta)
+    }
     fn name(&self) -> &'static str {
         "osp-switch"
     }
 }
 
 impl LiveController for SwitchLive {
-    fn set_desired_beta(&mut self, beta: f64) {
-        if beta.is_finite() {
-            self.sw.desired = Desired::Fixed(beta);
-        }
-    }
     fn last_decision(&self) -> Option<SwitchDecision> {
         let d = self.sw.last_decision();
         let desired = self.sw.beta_star();
@@ -159,15 +151,12 @@ impl LiveController for SwitchLive {
 fn switching_factory(policy: SwitchPolicy) -> ControllerFactory {
     Arc::new(move |s: &ControllerSetup<'_>| {
         let osp = osp_for(s, s.beta)?;
-        // The app's model carries δ as a function of the embedded calibration file; the
-        // controller takes the file form itself.
-        let horizon = osp.vf.horizon();
-        let calib = match s.value.and_then(|v| v.calibration.as_ref()) {
-            Some(_) => {
-                Calibration::embedded().unwrap_or_else(|_| Calibration::uncalibrated(horizon))
-            }
-            None => Calibration::uncalibrated(horizon),
-        };
+        // The model's own calibration, the one the feasibility strip shows; without one,
+        // δ = 0.
+        let calib = s
+            .value
+            .and_then(|v| v.calibration.clone())
+            .unwrap_or_else(|| Calibration::uncalibrated(osp.vf.horizon()));
         let mut sw = GaitSwitching::new(osp, Desired::Fixed(s.beta_star), calib);
         sw.policy = policy;
         Ok(Box::new(SwitchLive { sw }) as Box<dyn LiveController>)

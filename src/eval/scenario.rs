@@ -1,5 +1,6 @@
 //! The paper's experiments (Figs. 6–7) as named, replayable scenarios: a commanded gait
-//! per step and pushes given by step and time into the step. The controller comes from a
+//! per step and pushes given by step and time into the step. [`presets`] is the one list:
+//! the evaluation runs it and the app's preset buttons replay it. The controller comes from a
 //! [`Factory`]: it is rebuilt with the commanded β whenever the command changes at a foot
 //! strike (a gait-switching controller receives the *commanded* β and reports the gait it
 //! actually tracks through `active_beta`).
@@ -20,10 +21,20 @@ pub struct PushAt {
     pub ddq: [f64; 2],
 }
 
+impl PushAt {
+    /// Whether it is due at `t_in_step` seconds into step `step` (0 = the first).
+    pub fn is_due(&self, step: usize, t_in_step: f64) -> bool {
+        self.step == step && t_in_step >= self.t_in_step - 1e-12
+    }
+}
+
 /// A replayable experiment.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Scenario {
     pub name: String,
+    /// A few words for a button (the app's presets); not part of the report's data.
+    #[serde(skip)]
+    pub label: String,
     pub description: String,
     /// Commanded β for step k (the last value holds afterwards).
     pub beta_cmd: Vec<f64>,
@@ -58,25 +69,30 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
     let minmax: Vec<f64> = (0..n)
         .map(|k| if (k / 2) % 2 == 0 { hi } else { lo })
         .collect();
-    let push = |beta: f64, after: Option<f64>, ddq: [f64; 2], name: &str, what: &str| Scenario {
-        name: name.into(),
-        description: what.into(),
-        beta_cmd: match after {
-            None => vec![beta],
-            Some(b) => vec![beta, beta, beta, beta, b],
-        },
-        x0: None,
-        pushes: vec![PushAt {
-            step: 3,
-            t_in_step: 0.1,
-            ddq,
-        }],
-        steps: 10,
-    };
+    let push =
+        |beta: f64, after: Option<f64>, ddq: [f64; 2], name: &str, label: String, what: &str| {
+            Scenario {
+                name: name.into(),
+                label,
+                description: what.into(),
+                beta_cmd: match after {
+                    None => vec![beta],
+                    Some(b) => vec![beta, beta, beta, beta, b],
+                },
+                x0: None,
+                pushes: vec![PushAt {
+                    step: 3,
+                    t_in_step: 0.1,
+                    ddq,
+                }],
+                steps: 10,
+            }
+        };
     let b2 = hi.min(0.1485);
     vec![
         Scenario {
             name: "seq_increasing".into(),
+            label: "β increasing".into(),
             description: format!("β commanded from {lo:.3} up to {hi:.3} in {n} steps (Fig. 6a)"),
             beta_cmd: ramp,
             x0: None,
@@ -85,6 +101,7 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
         },
         Scenario {
             name: "seq_decreasing".into(),
+            label: "β decreasing".into(),
             description: format!("β commanded from {hi:.3} down to {lo:.3} in {n} steps (Fig. 6b)"),
             beta_cmd: down,
             x0: None,
@@ -93,6 +110,7 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
         },
         Scenario {
             name: "seq_minmax".into(),
+            label: "β min/max every 2 steps".into(),
             description: format!(
                 "β commanded between {hi:.3} and {lo:.3}, switching every two steps (Fig. 6c)"
             ),
@@ -106,6 +124,7 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
             None,
             PUSH_0096,
             "push_0096",
+            "push at β = 0.096".into(),
             "tracking β = 0.096, a push Δdq = (-0.5, -1.0) rad/s 0.1 s into step 3, no gait switch (Fig. 7)",
         ),
         push(
@@ -113,6 +132,7 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
             Some(crate::paper::BETA),
             PUSH_0096,
             "push_0096_switch",
+            "push at β = 0.096, then command 0.13".into(),
             "the same push; the command switches to β = 0.13 at the next strike (a scripted switch: π0 of 0.096 falls, π0 of any β >= 0.127 recovers)",
         ),
         push(
@@ -120,6 +140,7 @@ pub fn presets(lib: &Library) -> Vec<Scenario> {
             None,
             PUSH_0145,
             "push_0145",
+            format!("push at β = {b2:.3} (paper: 0.1485)"),
             "tracking β = 0.145 (the paper's 0.1485 is outside our library), a push Δdq = (-0.5, 1.0) rad/s 0.1 s into step 3, no gait switch (Fig. 7)",
         ),
     ]
@@ -176,7 +197,7 @@ pub fn run_scenario(
     let t_max = sc.steps as f64 * cfg.max_step_s + 1.0;
     while sim.fall.is_none() && sim.steps < sc.steps && sim.t < t_max {
         for (p, done) in sc.pushes.iter().zip(pushed.iter_mut()) {
-            if !*done && p.step == sim.steps && sim.t_in_step >= p.t_in_step - 1e-12 {
+            if !*done && p.is_due(sim.steps, sim.t_in_step) {
                 sim.apply_velocity_jump(nalgebra::Vector2::new(p.ddq[0], p.ddq[1]));
                 out.push_times.push(sim.t);
                 *done = true;

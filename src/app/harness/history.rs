@@ -1,0 +1,148 @@
+//! What the plots and the walker view read: the sampled history (broken into segments at
+//! every jump of the state), the robot's place in the world, and the gait changes.
+
+use std::collections::VecDeque;
+
+use super::SimHarness;
+
+/// History kept for plots (s of simulated time).
+pub const HISTORY_S: f64 = 6.0;
+/// A history sample every this many holds.
+pub const SAMPLE_EVERY_HOLDS: usize = 10;
+/// Footprints kept for drawing.
+const FOOTPRINTS: usize = 40;
+/// Hip trail samples kept for drawing.
+const HIP_TRAIL: usize = 300;
+/// Gait changes kept.
+const GAIT_CHANGES: usize = 32;
+
+/// One history sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    pub x: [f64; 4],
+    pub u: f64,
+    pub beta_active: f64,
+    pub beta_star: f64,
+    /// `V(T, x; β_active)`.
+    pub value: Option<f64>,
+    /// Time to reach at `β_active`, as OSP computes it: the least `t ∈ [0, T]` with
+    /// `V(t, x; β) ≤ 0` (see [`SimHarness::value_and_ttr`]).
+    pub ttr: Option<f64>,
+    /// Changes at every jump of the state (foot strike, push): plots break their lines
+    /// between samples of different segments.
+    pub segment: u64,
+}
+
+/// A change of the active gait, as the app saw it between two holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GaitChange {
+    pub t: f64,
+    pub from: f64,
+    pub to: f64,
+}
+
+/// Where the robot is in the world (for drawing): stance foot, footprints, hip trail.
+#[derive(Clone, Debug, Default)]
+pub struct World {
+    /// World x of the stance foot (m).
+    pub stance_foot_x: f64,
+    /// World x of past foot strikes, newest last.
+    pub footprints: VecDeque<f64>,
+    /// World hip positions `(x, y)` over the last seconds, newest last.
+    pub hip_trail: VecDeque<[f64; 2]>,
+}
+
+impl SimHarness {
+    pub fn history(&self) -> &VecDeque<Sample> {
+        &self.history
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The recent changes of the active gait, oldest first.
+    pub fn switches(&self) -> &VecDeque<GaitChange> {
+        &self.switches
+    }
+
+    /// World position of the hip (m), stance foot at `world().stance_foot_x`.
+    pub fn hip_in_world(&self) -> [f64; 2] {
+        let h = self.sim.params.hip_position(self.sim.x[0]);
+        [self.world.stance_foot_x + h[0], h[1]]
+    }
+
+    /// A foot strike whose pre-impact state is `pre`: the swing foot becomes the stance foot.
+    pub(super) fn record_footprint(&mut self, pre: &[f64; 4]) {
+        let swing = self.sim.params.swing_foot_position(pre[0], pre[1]);
+        self.world.stance_foot_x += swing[0];
+        self.world.footprints.push_back(self.world.stance_foot_x);
+        while self.world.footprints.len() > FOOTPRINTS {
+            self.world.footprints.pop_front();
+        }
+    }
+
+    pub(super) fn record_gait_change(&mut self, from: f64, to: f64) {
+        self.switches.push_back(GaitChange {
+            t: self.sim.t,
+            from,
+            to,
+        });
+        while self.switches.len() > GAIT_CHANGES {
+            self.switches.pop_front();
+        }
+    }
+
+    /// A history sample of a state at a time, without value queries.
+    pub(super) fn push_plain_sample(&mut self, t: f64, x: [f64; 4]) {
+        if !x.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        self.history.push_back(Sample {
+            t,
+            x,
+            u: self.last_u,
+            beta_active: self.active_beta(),
+            beta_star: self.beta_star,
+            value: None,
+            ttr: None,
+            segment: self.segment,
+        });
+    }
+
+    /// A history sample of the current state with its value and time to reach; drops what
+    /// is older than [`HISTORY_S`] and extends the hip trail.
+    pub(super) fn record_sample(&mut self) {
+        let x: [f64; 4] = self.sim.x.into();
+        let beta = self.active_beta();
+        let (value, ttr) = match self.value_and_ttr(&x, beta) {
+            Some((v, t)) => (Some(v), t),
+            None => (None, None),
+        };
+        self.history.push_back(Sample {
+            t: self.sim.t,
+            x,
+            u: self.last_u,
+            beta_active: beta,
+            beta_star: self.beta_star,
+            value,
+            ttr,
+            segment: self.segment,
+        });
+        while self
+            .history
+            .front()
+            .is_some_and(|s| s.t < self.sim.t - HISTORY_S)
+        {
+            self.history.pop_front();
+        }
+        let hip = self.hip_in_world();
+        if hip.iter().all(|v| v.is_finite()) {
+            self.world.hip_trail.push_back(hip);
+            while self.world.hip_trail.len() > HIP_TRAIL {
+                self.world.hip_trail.pop_front();
+            }
+        }
+    }
+}

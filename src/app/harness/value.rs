@@ -1,0 +1,97 @@
+//! What the value model says about the live state: the feasible gait set snapshot (the
+//! margins gait switching decides on) and `V(T)` with the controller's time to reach.
+
+use super::SimHarness;
+use crate::control::OspConfig;
+use crate::control::osp::time_to_reach;
+use crate::control::switching::values_at_horizon;
+
+/// History samples between two feasibility snapshots while walking (50 ms).
+pub const FEASIBILITY_EVERY_SAMPLES: usize = 5;
+
+/// The feasible gait set at one state: every library gait's calibrated margin
+/// `V(T, x; β) − δ(β)` (feasible where ≤ 0), refreshed at every foot strike (where gait
+/// switching decides), after a push or reset, and every [`FEASIBILITY_EVERY_SAMPLES`]
+/// history samples in between.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Feasibility {
+    pub t: f64,
+    /// Foot strikes so far when it was taken.
+    pub steps: usize,
+    /// `(β, V(T, x; β) − δ(β))` over the library gaits, in β order.
+    pub margins: Vec<(f64, f64)>,
+    /// β* and its margin.
+    pub desired: (f64, f64),
+    /// The active β and its margin.
+    pub active: (f64, f64),
+}
+
+impl Feasibility {
+    /// The feasible gaits.
+    pub fn feasible(&self) -> impl Iterator<Item = f64> + '_ {
+        self.margins
+            .iter()
+            .filter(|(_, m)| *m <= 0.0)
+            .map(|(b, _)| *b)
+    }
+
+    /// The feasible gait nearest β*, if any.
+    pub fn nearest_feasible(&self) -> Option<f64> {
+        let b = self.desired.0;
+        self.feasible()
+            .min_by(|x, y| (x - b).abs().total_cmp(&(y - b).abs()))
+    }
+}
+
+impl SimHarness {
+    /// The last feasible-set snapshot (`None` without a value model).
+    pub fn feasibility(&self) -> Option<&Feasibility> {
+        self.feasibility.as_ref()
+    }
+
+    /// Computes the feasible set at the current state now: the margins of the library gaits
+    /// (the candidates of gait switching), β* and the active gait, in one batch.
+    pub fn refresh_feasibility(&mut self) {
+        self.samples_since_feasibility = 0;
+        let Some(vm) = &self.value else {
+            self.feasibility = None;
+            return;
+        };
+        let x: [f64; 4] = self.sim.x.into();
+        let (desired, active) = (self.beta_star, self.active_beta());
+        let mut betas = self.betas.clone();
+        betas.extend([desired, active]);
+        let v = values_at_horizon(vm.function.as_ref(), &x, &betas);
+        if v.len() != betas.len() {
+            self.feasibility = None;
+            return;
+        }
+        let margin = |k: usize| {
+            let m = v[k] - vm.delta(betas[k]);
+            if m.is_finite() { m } else { f64::INFINITY }
+        };
+        let n = self.betas.len();
+        self.feasibility = Some(Feasibility {
+            t: self.sim.t,
+            steps: self.sim.steps,
+            margins: (0..n).map(|k| (betas[k], margin(k))).collect(),
+            desired: (desired, margin(n)),
+            active: (active, margin(n + 1)),
+        });
+    }
+
+    /// `V(T, x; β)` and the time to reach at `β` as OSP computes it (the least
+    /// `t ∈ [0, T]` with `V(t, x; β) ≤ 0`, to OSP's tolerance; `None` when `V(T) > 0`).
+    /// The level is 0, the controller's, not the calibrated δ.
+    pub fn value_and_ttr(&self, x: &[f64; 4], beta: f64) -> Option<(f64, Option<f64>)> {
+        let vm = self.value.as_ref()?;
+        let vf = vm.function.as_ref();
+        let v_horizon = vf.value(vf.horizon(), x, beta);
+        if !v_horizon.is_finite() {
+            return None;
+        }
+        let ttr =
+            (v_horizon <= 0.0).then(|| time_to_reach(vf, x, beta, OspConfig::default().ttr_tol_s));
+        Some((v_horizon, ttr))
+    }
+}
