@@ -74,9 +74,11 @@ impl Controller for OspLive {
         self.osp.control(obs)
     }
     fn on_impact(&mut self, post: &State, step: usize) {
-        if self.pending != self.osp.beta() {
-            // In range by construction; an error leaves the gait as it is.
-            let _ = self.osp.set_beta(self.pending);
+        if self.pending != self.osp.beta()
+            && let Err(e) = self.osp.set_beta(self.pending)
+        {
+            // The harness clamps β* to the library, so this is not expected; the gait stays.
+            log::warn!("OSP keeps β = {}: {e}", self.osp.beta());
         }
         self.osp.on_impact(post, step);
     }

@@ -35,7 +35,7 @@ pub enum CheckArg {
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Gait β (rad).
-    #[arg(long, default_value_t = 0.13)]
+    #[arg(long, default_value_t = gaitreach::paper::BETA)]
     beta: f64,
     /// Learned value asset (value.json with value.bin beside it; default: the embedded one).
     #[arg(long, conflicts_with = "grid")]

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use gaitreach::gait::optimise::{OBJECTIVE, OptimiseConfig, build_library};
-use gaitreach::gait::{Library, Provenance};
+use gaitreach::gait::{GaitProvenance, Library};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(clap::Args, Debug)]
@@ -44,7 +44,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let provenance = Provenance {
+    let provenance = GaitProvenance {
         command: super::command_line(),
         commit: super::git_commit(),
         objective: format!("{OBJECTIVE} (w_dy = {}, w_reg = {})", a.w_dy, a.w_reg),

@@ -16,7 +16,7 @@ use serde_json::json;
 use super::parse;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ControllerKind {
+pub enum SimController {
     /// No torque.
     None,
     /// A constant torque (`--torque`).
@@ -32,7 +32,7 @@ pub enum ControllerKind {
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[arg(long, value_enum, default_value = "io")]
-    controller: ControllerKind,
+    controller: SimController,
     /// Torque for `--controller constant` (N m).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     torque: f64,
@@ -123,13 +123,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (None, None) => return Err(super::usage("--coeffs needs --x0")),
     };
     let mut ctrl: Box<dyn Controller> = match a.controller {
-        ControllerKind::None => Box::new(ConstantTorque(0.0)),
-        ControllerKind::Constant => Box::new(ConstantTorque(
-            a.torque
-                .clamp(-params.torque_limit_nm, params.torque_limit_nm),
-        )),
-        ControllerKind::Io => Box::new(IoLin::new(params, vc, lib.gains())),
-        ControllerKind::Osp | ControllerKind::OspSwitch => {
+        SimController::None => Box::new(ConstantTorque(0.0)),
+        // `rollout` clamps every torque to the limit (control::command).
+        SimController::Constant => Box::new(ConstantTorque(a.torque)),
+        SimController::Io => Box::new(IoLin::new(params, vc, lib.gains())),
+        SimController::Osp | SimController::OspSwitch => {
             if a.coeffs.is_some() {
                 return Err(super::usage(
                     "--coeffs works with none, constant and io only",
@@ -150,7 +148,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .map_err(|e| super::usage(e.to_string()))?;
             let osp = Osp::new(vf.clone(), targets, a.beta, osp_cfg)
                 .map_err(|e| super::usage(e.to_string()))?;
-            if a.controller == ControllerKind::Osp {
+            if a.controller == SimController::Osp {
                 Box::new(osp)
             } else {
                 let desired = match &a.beta_schedule {

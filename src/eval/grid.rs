@@ -37,7 +37,8 @@ impl GridSpec {
     }
 }
 
-fn linspace((lo, hi, n): (f64, f64, usize), k: usize) -> f64 {
+/// Value `k` of an axis `(lo, hi, n)` (end points included; its middle for `n = 1`).
+pub(super) fn linspace((lo, hi, n): (f64, f64, usize), k: usize) -> f64 {
     if n <= 1 {
         0.5 * (lo + hi)
     } else {

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::suite::{ControllerResult, SuiteResult};
 use super::svg::{CellMap, PALETTE, Panel, Series, panels_row};
-use super::{Rate, Scenario, ScenarioRun};
+use super::{GridSpec, Rate, Scenario, ScenarioRun};
 
 /// The hit map of one controller: success fraction per (q1, q2) cell.
 pub fn hit_map(res: &SuiteResult, c: &ControllerResult) -> CellMap {
@@ -172,7 +172,7 @@ pub fn write_report(
         "paper": {"brt_coverage_percent": PAPER_BRT, "osp_success_percent": PAPER_OSP,
                   "io_and_nmpc": "about 10 points below OSP"},
         "grid": {
-            "definition": "(q1,q2) 12 x 22 regular over [-0.3,0.3] x [-1,1] (end points included); at each, (dq1,dq2) 5 x 5 regular over [-1,1] x [-2.5,2.5]",
+            "definition": grid_definition(&res.options.grid),
             "total": res.grid_total, "filtered_out_swing_foot_below_ground": res.grid_filtered_out,
             "valid": res.grid_valid, "evaluated": res.evaluated },
         "success_definition": SUCCESS_TEXT,
@@ -208,6 +208,54 @@ pub fn write_report(
     Ok(())
 }
 
+/// The grid in one line of plain text, for `results.json`.
+fn grid_definition(g: &GridSpec) -> String {
+    format!(
+        "(q1,q2) {} x {} regular over [{},{}] x [{},{}] (end points included); at each, \
+         (dq1,dq2) {} x {} regular over [{},{}] x [{},{}]",
+        g.q1.2,
+        g.q2.2,
+        g.q1.0,
+        g.q1.1,
+        g.q2.0,
+        g.q2.1,
+        g.dq1.2,
+        g.dq2.2,
+        g.dq1.0,
+        g.dq1.1,
+        g.dq2.0,
+        g.dq2.1
+    )
+}
+
+/// The grid as the report's prose states it, up to the state count.
+fn grid_prose(g: &GridSpec) -> String {
+    let values = |axis: (f64, f64, usize)| {
+        (0..axis.2)
+            .map(|k| format!("{}", super::grid::linspace(axis, k)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "(q1, q2) on a regular {} × {} grid over [{:.1}, {:.1}] × [{:.1}, {:.1}] (end points \
+         included), and at each point the {} × {} combinations of dq1 ∈ {{{}}}, dq2 ∈ {{{}}}: \
+         {} · {} · {}",
+        g.q1.2,
+        g.q2.2,
+        g.q1.0,
+        g.q1.1,
+        g.q2.0,
+        g.q2.1,
+        g.dq1.2,
+        g.dq2.2,
+        values(g.dq1),
+        values(g.dq2),
+        g.q1.2,
+        g.q2.2,
+        g.dq1.2 * g.dq2.2
+    )
+}
+
 pub const SUCCESS_TEXT: &str = "From x0 at t = 0 (a fresh step) the controller runs under the 1 ms zero-order hold. Entry: l(x; beta) <= 0 (exact target, beta = the controller's active gait, else 0.13) at a hold instant before the second foot strike or at the post-impact state of strike 1 or 2, with no fall before. Confirmation: from the entry instant pi0 of that gait takes over and the walker must complete 3 more foot strikes without a fall. Success = entry and confirmation.";
 
 fn report_md(
@@ -232,7 +280,8 @@ fn report_md(
     let _ = writeln!(s, "## Test grid\n");
     let _ = writeln!(
         s,
-        "(q1, q2) on a regular 12 × 22 grid over [-0.3, 0.3] × [-1.0, 1.0] (end points included), and at each point the 5 × 5 combinations of dq1 ∈ {{-1, -0.5, 0, 0.5, 1}}, dq2 ∈ {{-2.5, -1.25, 0, 1.25, 2.5}}: 12 · 22 · 25 = {} states. {} have the swing foot below the ground and are removed: **{} states remain**{}.\n",
+        "{} = {} states. {} have the swing foot below the ground and are removed: **{} states remain**{}.\n",
+        grid_prose(&res.options.grid),
         res.grid_total,
         res.grid_filtered_out,
         res.grid_valid,
@@ -266,7 +315,8 @@ fn report_md(
     };
     let _ = writeln!(
         s,
-        "| BRT coverage V(T, x; 0.13) ≤ 0 | {PAPER_BRT} % | {brt} |"
+        "| BRT coverage V(T, x; {}) ≤ 0 | {PAPER_BRT} % | {brt} |",
+        res.options.spec.beta
     );
     let paper_of = |name: &str| match name {
         "osp" => format!("{PAPER_OSP} % (the paper's one-step rule)"),
@@ -421,4 +471,24 @@ fn report_md(
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The grid's text comes from the grid itself; for the paper's grid it reads as the
+    /// committed report does.
+    #[test]
+    fn the_paper_grid_reads_as_the_committed_report() {
+        let g = GridSpec::paper();
+        assert_eq!(
+            grid_definition(&g),
+            "(q1,q2) 12 x 22 regular over [-0.3,0.3] x [-1,1] (end points included); at each, (dq1,dq2) 5 x 5 regular over [-1,1] x [-2.5,2.5]"
+        );
+        assert_eq!(
+            grid_prose(&g),
+            "(q1, q2) on a regular 12 × 22 grid over [-0.3, 0.3] × [-1.0, 1.0] (end points included), and at each point the 5 × 5 combinations of dq1 ∈ {-1, -0.5, 0, 0.5, 1}, dq2 ∈ {-2.5, -1.25, 0, 1.25, 2.5}: 12 · 22 · 25"
+        );
+    }
 }

@@ -16,7 +16,7 @@ pub const EMBEDDED_GAITS: &str = include_str!("../../assets/gaits.json");
 
 /// How the library was made.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct Provenance {
+pub struct GaitProvenance {
     pub command: String,
     pub commit: String,
     pub objective: String,
@@ -55,7 +55,7 @@ pub struct GaitRecord {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct GaitFile {
     pub schema: u32,
-    pub generator: Provenance,
+    pub generator: GaitProvenance,
     pub params: Params,
     pub sim: SimConfig,
     pub gains: IoGains,

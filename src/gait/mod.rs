@@ -11,6 +11,6 @@ mod pi0;
 
 pub use constraint::{OutputDerivatives, VirtualConstraint};
 pub use library::{
-    EMBEDDED_GAITS, GAITS_SCHEMA, Gait, GaitFile, GaitRecord, Library, LibraryError, Provenance,
+    EMBEDDED_GAITS, GAITS_SCHEMA, Gait, GaitFile, GaitProvenance, GaitRecord, Library, LibraryError,
 };
 pub use pi0::{Clf, IoGains, IoLin, OuterLaw};

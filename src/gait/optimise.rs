@@ -18,7 +18,7 @@ use argmin::core::{CostFunction, Error as ArgminError, Executor};
 use argmin::solver::neldermead::NelderMead;
 
 use super::VirtualConstraint;
-use super::library::{GAITS_SCHEMA, GaitFile, GaitRecord, Provenance};
+use super::library::{GAITS_SCHEMA, GaitFile, GaitProvenance, GaitRecord};
 use super::orbit::{PeriodicOrbit, solve_periodic_orbit, spectral_radius};
 use super::{IoGains, IoLin};
 use crate::walker::{Params, SimConfig};
@@ -239,7 +239,7 @@ pub fn to_record(beta: f64, coeffs: [f64; 4], e: &Evaluated) -> GaitRecord {
 /// chains run in parallel. `progress` is called once per finished gait.
 pub fn build_library(
     cfg: &OptimiseConfig,
-    provenance: Provenance,
+    provenance: GaitProvenance,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<GaitFile, OptimiseError> {
     if cfg.count < 2 || cfg.beta_min >= cfg.beta_max || !cfg.beta_min.is_finite() {
