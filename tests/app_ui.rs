@@ -230,7 +230,7 @@ fn the_scenario_buttons_hold_still_when_notices_and_refusals_appear() {
             .map(|label| h.get_by_role_and_label(Role::Button, label).rect())
     };
     let before = rects(&h);
-    // A notice (an unavailable controller), a far β* and a scenario with a strong push: the
+    // A notice (an unavailable controller), a far β* and a scenario with a push: the
     // note above the list changes its text, the list stays put.
     {
         let live = h.state_mut().live_mut().unwrap();

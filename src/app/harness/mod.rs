@@ -2,10 +2,10 @@
 //! histories the plots read, and the actions the UI queues. No egui here: the panels only
 //! read this and push [`Action`]s, which are applied at the start of the next update.
 //!
-//! By job: this file holds the state, the actions and the controller; [`clock`] the
-//! real-time factor and the frame budget; `hold` the one closed-loop hold; [`history`] the
-//! samples, the world and the gait changes; [`pushes`] pushes and their preview; [`value`]
-//! the feasible set and the time to reach; [`scenario`] the evaluation's presets replayed.
+//! By job: this file holds the state, the actions and the controller; `clock` the
+//! real-time factor and the frame budget; `hold` the one closed-loop hold; `history` the
+//! samples, the world and the gait changes; `pushes` pushes and their preview; `value` the
+//! feasible set and the time to reach; `scenario` the evaluation's presets replayed.
 
 mod clock;
 mod history;
