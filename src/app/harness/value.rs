@@ -3,7 +3,6 @@
 
 use super::SimHarness;
 use crate::control::OspConfig;
-use crate::control::osp::time_to_reach;
 use crate::control::switching::values_at_horizon;
 
 /// History samples between two feasibility snapshots while walking (50 ms).
@@ -91,7 +90,7 @@ impl SimHarness {
             return None;
         }
         let ttr =
-            (v_horizon <= 0.0).then(|| time_to_reach(vf, x, beta, OspConfig::default().ttr_tol_s));
+            (v_horizon <= 0.0).then(|| vf.time_to_reach(x, beta, OspConfig::default().ttr_tol_s));
         Some((v_horizon, ttr))
     }
 }
