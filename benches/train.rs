@@ -1,10 +1,13 @@
 //! Training benchmark (a bench binary, not a timed test): the exact target `l(x; β)` with
 //! gradient in batches on one core, the CPU side of one training batch, and samples per
 //! second of one full training step (all losses, one backward, one Adam step) for widths
-//! 64/128/256/512 on the backend this build uses (`flex`, or `--features ndarray`).
+//! 64/128/256/512 on a burn backend (`flex` by default).
 //!
 //! `cargo bench --bench train` · `cargo bench --bench train --features ndarray`
-//! Optional argument: a comma-separated list of widths.
+//! `cargo bench --bench train --features wgpu -- 64,512 --backend wgpu --batch 32768 --only-step`
+//! Optional arguments: a comma-separated list of widths; `--backend NAME` (flex, ndarray,
+//! wgpu); `--batch N` PDE rows per step (default 2048, reset pairs a quarter of it);
+//! `--only-step` skips the target, batch-build and inference figures.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -16,7 +19,7 @@ use gaitreach::gait::Library;
 use gaitreach::reach::ValueFunction;
 use gaitreach::reach::learned::target_batch::TargetCache;
 use gaitreach::reach::learned::train::{
-    TrainConfig, Trainer, backend_name, base_device, build_batch, draw_samples,
+    Backend, TrainConfig, Trainer, base_device, build_batch, draw_samples,
 };
 use gaitreach::reach::learned::{LearnedValue, OutputForm};
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TARGET_RADIUS, TARGET_WEIGHTS, TargetFamily};
@@ -31,25 +34,49 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn config(width: usize, form: OutputForm) -> TrainConfig {
+fn config(width: usize, form: OutputForm, batch: usize) -> TrainConfig {
     TrainConfig::from_toml(&format!(
         "name = \"bench\"\nseed = 3\nwidth = {width}\nlayers = 3\nform = \"{}\"\nscale = 10.0\n\
-         batch = 2048\nreset_batch = 512\niterations = 1000000\nlr = 1e-4\nlog_every = 1000000\n\
+         batch = {batch}\nreset_batch = {}\niterations = 1000000\nlr = 1e-4\nlog_every = 1000000\n\
          checkpoint_every = 1000000\n",
         match form {
             OutputForm::DeepReach => "deep_reach",
             OutputForm::ExactBoundary => "exact_boundary",
-        }
+        },
+        batch / 4
     ))
     .expect("bench config")
 }
 
+/// The value after `--name` (`--name V` or `--name=V`).
+fn flag(args: &[String], name: &str) -> Option<String> {
+    let eq = format!("{name}=");
+    args.iter().enumerate().find_map(|(i, a)| {
+        a.strip_prefix(&eq)
+            .map(str::to_string)
+            .or_else(|| (a == name).then(|| args.get(i + 1).cloned()).flatten())
+    })
+}
+
 fn main() {
-    let widths: Vec<usize> = std::env::args()
-        .nth(1)
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let widths: Vec<usize> = args
+        .first()
         .filter(|a| !a.starts_with('-'))
         .map(|a| a.split(',').filter_map(|w| w.parse().ok()).collect())
         .unwrap_or_else(|| vec![64, 128, 256, 512]);
+    let backend: Backend = flag(&args, "--backend")
+        .map(|b| b.parse().expect("--backend"))
+        .unwrap_or_else(Backend::build_default);
+    let batch: usize = flag(&args, "--batch")
+        .map(|b| b.parse().expect("--batch N"))
+        .unwrap_or(2048);
+    let only_step = args.iter().any(|a| a == "--only-step");
+    let lib = Library::embedded().expect("embedded gait library");
+    if only_step {
+        steps(&lib, &widths, backend, batch);
+        return;
+    }
     let lib = Library::embedded().expect("embedded gait library");
     let fam = TargetFamily::new(lib.clone());
     let (blo, bhi) = lib.range();
@@ -91,7 +118,7 @@ fn main() {
 
     // 2. The CPU side of one batch (sampling, l, impacts, f0/g; sub-interval 0).
     let params = lib.params();
-    let cfg = config(64, OutputForm::ExactBoundary);
+    let cfg = config(64, OutputForm::ExactBoundary, 2048);
     let arch = cfg.arch(lib.range());
     let dev = base_device();
     let runs: Vec<f64> = (0..5)
@@ -141,19 +168,25 @@ fn main() {
         );
     }
 
-    // 4. One full training step.
+    steps(&lib, &widths, backend, batch);
+}
+
+/// 4. One full training step per width and form, on `backend`.
+fn steps(lib: &Library, widths: &[usize], backend: Backend, batch: usize) {
     println!();
-    println!("| backend | form | width | step (ms) | samples/s |");
-    println!("|---|---|---|---|---|");
+    println!("| backend | form | width | batch rows | step (ms) | samples/s |");
+    println!("|---|---|---|---|---|---|");
     let stop = AtomicBool::new(false);
     for form in [OutputForm::ExactBoundary, OutputForm::DeepReach] {
-        for &w in &widths {
+        for &w in widths {
             let dir =
                 std::env::temp_dir().join(format!("gaitreach-bench-{w}-{}", std::process::id()));
-            let cfg = config(w, form);
-            let mut tr = Trainer::new(cfg.clone(), "", &dir, lib.clone()).expect("trainer");
+            let cfg = config(w, form, batch);
+            let mut tr =
+                Trainer::new_on(cfg.clone(), "", &dir, lib.clone(), backend).expect("trainer");
             let _ = &stop;
-            for _ in 0..2 {
+            // Warm-up: wgpu compiles (and autotunes) its kernels on the first steps.
+            for _ in 0..3 {
                 tr.step();
             }
             let reps = if w >= 256 { 4 } else { 8 };
@@ -167,8 +200,8 @@ fn main() {
             let t = median(times);
             let rows = (cfg.batch + 2 * cfg.reset_batch) as f64;
             println!(
-                "| {} | {:?} | {w} | {:.1} | {:.0} |",
-                backend_name(),
+                "| {} | {:?} | {w} | {rows} | {:.1} | {:.0} |",
+                tr.backend_description(),
                 form,
                 t * 1e3,
                 rows / t

@@ -113,3 +113,40 @@ fn brt_refuses_a_state_outside_the_value_domain() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["value_horizon"].as_f64().is_some_and(f64::is_finite));
 }
+
+#[test]
+fn train_refuses_unknown_and_missing_backends_with_exit_2() {
+    let mut cases = vec![
+        (vec!["--backend", "tpu"], "unknown backend"),
+        (vec!["--backend", "cuda"], "cuda"),
+    ];
+    if !cfg!(feature = "wgpu") {
+        cases.push((vec!["--backend", "wgpu"], "--features wgpu"));
+    }
+    if !cfg!(feature = "ndarray") {
+        cases.push((vec!["--backend", "ndarray"], "--features ndarray"));
+    }
+    for (extra, says) in cases {
+        let out_dir = std::env::temp_dir().join(format!(
+            "gaitreach-cli-backend-{}-{}",
+            extra[1],
+            std::process::id()
+        ));
+        let out_arg = out_dir.display().to_string();
+        let mut args = vec![
+            "train",
+            "--config",
+            "configs/tiny.toml",
+            "--out",
+            &out_arg,
+            "--quiet",
+        ];
+        args.extend(extra.iter().copied());
+        let out = gaitreach(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(!out_dir.exists(), "{args:?} left a run directory behind");
+    }
+}

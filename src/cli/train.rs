@@ -6,7 +6,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use gaitreach::gait::Library;
-use gaitreach::reach::learned::train::{MissingOptimiser, TrainConfig, TrainOutcome, Trainer};
+use gaitreach::reach::learned::train::{
+    Backend, MissingOptimiser, TrainConfig, TrainOutcome, Trainer,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(clap::Args, Debug)]
@@ -27,9 +29,36 @@ pub struct Args {
     /// No progress bar (log lines on stderr every `log_every` iterations instead).
     #[arg(long)]
     quiet: bool,
+    /// burn backend to train on: flex or ndarray (CPU), wgpu (GPU; build with `--features
+    /// wgpu`). Default: flex (ndarray in an `ndarray` build). A run resumes on any backend.
+    #[arg(long, value_name = "flex|ndarray|wgpu|cuda")]
+    backend: Option<Backend>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let backend = a.backend.unwrap_or_else(Backend::build_default);
+    if !backend.compiled_in() {
+        // Not compiled in (or not offered): say so before touching the run directory.
+        let why = backend
+            .device()
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        return Err(super::usage(format!(
+            "--backend {backend}: {why} (this build has: {})",
+            Backend::available()
+                .iter()
+                .map(|b| b.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    // burn loads an optimiser record on its default device (a GPU in a build with `wgpu`)
+    // before Adam's moments follow their parameters to the training device; naming the
+    // chosen backend as that default keeps a CPU run off the GPU.
+    // SAFETY: no other thread exists yet in this process (clap parsing and the dispatch to
+    // this subcommand spawn none; the Ctrl-C handler and rayon start below).
+    unsafe { std::env::set_var("BURN_DEVICE", backend.name()) };
     let lib = Library::embedded()?;
     let mut trainer = match (&a.resume, &a.config) {
         (Some(dir), _) => {
@@ -38,7 +67,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             } else {
                 MissingOptimiser::Refuse
             };
-            let t = Trainer::resume_with(dir, lib, missing)
+            let t = Trainer::resume_on(dir, lib, missing, backend)
                 .with_context(|| format!("resuming {}", dir.display()))?;
             if t.fresh_optimiser {
                 eprintln!(
@@ -62,7 +91,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 super::command_line(),
                 super::git_commit()
             );
-            Trainer::new(cfg, &text, &out, lib)?
+            Trainer::new_on(cfg, &text, &out, lib, backend)?
         }
         (None, None) => return Err(super::usage("give --config FILE or --resume DIR")),
     };
@@ -72,6 +101,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
             .context("installing the Ctrl-C/SIGTERM handler")?;
     }
+    eprintln!("training on {}", trainer.backend_description());
     let cfg = trainer.state.config.clone();
     let total = cfg.iterations * cfg.intervals as u64;
     let bar = if a.quiet {

@@ -8,7 +8,7 @@ use burn::module::Module;
 use burn::optim::AdamConfig;
 
 use super::{
-    Result, TrainError, TrainState, Trainer, base_device, load_init, load_supervision, load_witness,
+    Backend, Result, TrainError, TrainState, Trainer, load_init, load_supervision, load_witness,
 };
 use crate::gait::Library;
 use crate::reach::learned::asset::{chain_from_record, chain_to_bytes};
@@ -46,12 +46,29 @@ impl Trainer {
 
     /// [`Trainer::resume`], with what to do when the checkpoint has no `optim.bin`.
     pub fn resume_with(dir: &Path, lib: Library, missing: MissingOptimiser) -> Result<Self> {
+        Self::resume_on(dir, lib, missing, Backend::build_default())
+    }
+
+    /// [`Trainer::resume_with`] on `backend`, whichever backend wrote the checkpoint: the
+    /// chain and Adam's state are burnpack records (plain f32 data, no device), loaded on the
+    /// CPU and moved to the backend's device (Adam's moments follow their parameters at the
+    /// next step).
+    pub fn resume_on(
+        dir: &Path,
+        lib: Library,
+        missing: MissingOptimiser,
+        backend: Backend,
+    ) -> Result<Self> {
+        let plain = backend.device()?;
         let ck = checkpoint_dir(dir)?;
         let state_path = ck.join("state.json");
         let text =
             std::fs::read_to_string(&state_path).map_err(TrainError::io("reading", &state_path))?;
-        let state: TrainState =
+        let mut state: TrainState =
             serde_json::from_str(&text).map_err(TrainError::json("checkpoint state.json"))?;
+        if state.backends.last() != Some(&backend) {
+            state.backends.push(backend);
+        }
         let (lo, hi) = lib.range();
         if (state.arch.beta_range.0 - lo).abs() > 1e-9
             || (state.arch.beta_range.1 - hi).abs() > 1e-9
@@ -64,8 +81,12 @@ impl Trainer {
         let mut arch_n = state.arch.clone();
         arch_n.intervals = n_nets;
         let chain = chain_from_record(&arch_n, &weights)?;
-        let device = base_device().autodiff();
-        let mut nets = chain.nets;
+        let device = plain.clone().autodiff();
+        let mut nets: Vec<SineNet> = chain
+            .nets
+            .into_iter()
+            .map(|n| n.to_device(&plain))
+            .collect();
         let (frozen, current) = if state.finished() {
             let cur = nets.pop().ok_or(TrainError::EmptyChain)?;
             nets.push(cur.clone());
@@ -74,10 +95,6 @@ impl Trainer {
             let cur = nets.pop().ok_or(TrainError::EmptyChain)?;
             (nets, cur)
         };
-        let frozen: Vec<SineNet> = frozen
-            .into_iter()
-            .map(|n| n.to_device(&base_device()))
-            .collect();
         // `train` enables autodiff with gradient tracking (a plain `to_device` would not).
         let current = current.set_require_grad(true).train();
         let mut optim = AdamConfig::new().init();
@@ -122,7 +139,7 @@ impl Trainer {
         }
         let sup = load_supervision(&state.config, &state.arch)?;
         let wit = load_witness(&state.config, &state.arch)?;
-        let init_nets = load_init(&state.config, &state.arch)?;
+        let init_nets = load_init(&state.config, &state.arch, &plain)?;
         Ok(Self {
             state,
             fresh_optimiser,
@@ -134,6 +151,8 @@ impl Trainer {
             sup,
             wit,
             init_nets,
+            backend,
+            plain,
             device,
             out: dir.to_path_buf(),
         })

@@ -11,6 +11,8 @@ use crate::reach::learned::AssetError;
 pub enum TrainError {
     #[error("invalid training config: {0}")]
     Config(#[from] super::ConfigError),
+    #[error("training backend: {0}")]
+    Backend(#[from] super::BackendError),
     #[error("{what} {}: {source}", path.display())]
     Io {
         what: &'static str,

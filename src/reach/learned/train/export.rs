@@ -13,6 +13,7 @@ use crate::reach::learned::quality::{Quality, quality};
 use crate::reach::learned::target_batch::TargetCache;
 use crate::reach::learned::{AssetMeta, LearnedValue, Provenance};
 use crate::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
+use burn::prelude::Device;
 
 /// What [`export_run`] wrote.
 pub struct Exported {
@@ -41,6 +42,8 @@ pub fn export_run(
         &target,
         &lib.params(),
         0xe7a1,
+        // chain_from_record's device.
+        &Device::flex(),
     );
     let config_text = std::fs::read_to_string(run.join("config.toml")).unwrap_or_default();
     let header = |key: &str| {
@@ -61,7 +64,7 @@ pub fn export_run(
             config: config_text.clone(),
             iterations: state.total_iterations,
             wall_s: state.wall_s,
-            backend: backend_name().to_string(),
+            backend: trained_on(&state.backends),
             final_losses: residuals,
             quality: serde_json::Value::Null,
             note: note.to_string(),
@@ -91,4 +94,18 @@ pub fn export_run(
         quality: q,
         value,
     })
+}
+
+/// The provenance's backend: the backends that trained the run, joined by `+` in order
+/// (`flex+wgpu` for a run resumed on a GPU); checkpoints from before backends were recorded
+/// name this build's default, as they always did.
+fn trained_on(backends: &[super::Backend]) -> String {
+    if backends.is_empty() {
+        return backend_name().to_string();
+    }
+    backends
+        .iter()
+        .map(|b| b.name())
+        .collect::<Vec<_>>()
+        .join("+")
 }

@@ -1,7 +1,10 @@
 //! Native training of the Seq2seq value chain: an explicit loop (sample → loss → one
 //! backward → Adam step) per sub-interval, time curriculum, atomic resumable checkpoints
 //! (weights, optimiser state, seeded RNG state, schedule position) and a JSONL loss log.
+//! The same code runs on every burn backend ([`Backend`]); checkpoints are burnpack
+//! records, so a run started on one backend resumes on another.
 
+mod backend;
 mod checkpoint;
 mod config;
 mod error;
@@ -10,6 +13,7 @@ pub mod losses;
 pub mod supervised;
 pub mod witness;
 
+pub use backend::{Backend, BackendError};
 pub use checkpoint::{MissingOptimiser, checkpoint_dir, load_finished};
 pub use config::{ConfigError, TrainConfig};
 pub use error::TrainError;
@@ -43,25 +47,17 @@ use crate::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
 use crate::walker::Params;
 use checkpoint::atomic_write;
 
-/// The training device (plain; autodiff is layered on it): `flex`, or burn's ndarray with
-/// the `ndarray` cargo feature.
+/// The plain device of this build's default backend ([`Backend::build_default`]: `flex`, or
+/// burn's ndarray with the `ndarray` cargo feature); a CPU backend, so it always opens.
 pub fn base_device() -> Device {
-    #[cfg(feature = "ndarray")]
-    {
-        Device::ndarray()
-    }
-    #[cfg(not(feature = "ndarray"))]
-    {
-        Device::flex()
-    }
+    Backend::build_default()
+        .device()
+        .unwrap_or_else(|_| Device::flex())
 }
 
+/// The name of [`Backend::build_default`].
 pub fn backend_name() -> &'static str {
-    if cfg!(feature = "ndarray") {
-        "ndarray"
-    } else {
-        "flex"
-    }
+    Backend::build_default().name()
 }
 
 /// Where a run stands: saved in `checkpoint/state.json`.
@@ -92,6 +88,10 @@ pub struct TrainState {
     pub last_anchor: f64,
     #[serde(default)]
     pub last_miss: f64,
+    /// The backends that trained this run, in order (one entry per change of backend);
+    /// empty in checkpoints written before backends were recorded.
+    #[serde(default)]
+    pub backends: Vec<Backend>,
 }
 
 impl TrainState {
@@ -140,6 +140,9 @@ pub struct Trainer {
     /// The `init` value's networks (plain device), one per sub-interval; empty without it.
     init_nets: Vec<SineNet>,
     params: Params,
+    backend: Backend,
+    /// The backend's plain device (frozen networks, anchors) and its autodiff device.
+    plain: Device,
     device: Device,
     out: PathBuf,
 }
@@ -172,8 +175,8 @@ fn load_witness(cfg: &TrainConfig, arch: &ValueArch) -> Result<Option<WitnessBou
 }
 
 /// The networks of the `init` value (`value.json` with `value.bin` beside it), checked
-/// against the run's architecture.
-fn load_init(cfg: &TrainConfig, arch: &ValueArch) -> Result<Vec<SineNet>> {
+/// against the run's architecture, on `device`.
+fn load_init(cfg: &TrainConfig, arch: &ValueArch, device: &Device) -> Result<Vec<SineNet>> {
     let Some(meta_path) = &cfg.init else {
         return Ok(Vec::new());
     };
@@ -191,10 +194,12 @@ fn load_init(cfg: &TrainConfig, arch: &ValueArch) -> Result<Vec<SineNet>> {
     let weights = std::fs::read(&bin).map_err(TrainError::io("reading", &bin))?;
     // The same integrity check as every other asset load: the bin value.json hashes.
     meta.verify_weights(&weights)?;
-    Ok(chain_from_record(arch, &weights)?.nets)
+    let nets = chain_from_record(arch, &weights)?.nets;
+    Ok(nets.into_iter().map(|n| n.to_device(device)).collect())
 }
 
-/// Sub-interval `k`'s starting network: the `init` value's, or a fresh one.
+/// Sub-interval `k`'s starting network on the autodiff `device`: the `init` value's (held on
+/// that device's plain side), or a fresh one.
 fn start_net(cfg: &TrainConfig, init: &[SineNet], k: usize, device: &Device) -> SineNet {
     match init.get(k) {
         // `train` enables autodiff with gradient tracking (a plain `to_device` would not).
@@ -214,14 +219,27 @@ fn new_net(cfg: &TrainConfig, k: usize, device: &Device) -> SineNet {
 }
 
 impl Trainer {
-    /// A fresh run writing into `out`.
+    /// A fresh run writing into `out`, on this build's default backend.
     pub fn new(cfg: TrainConfig, config_text: &str, out: &Path, lib: Library) -> Result<Self> {
+        Self::new_on(cfg, config_text, out, lib, Backend::build_default())
+    }
+
+    /// A fresh run writing into `out`, trained on `backend`.
+    pub fn new_on(
+        cfg: TrainConfig,
+        config_text: &str,
+        out: &Path,
+        lib: Library,
+        backend: Backend,
+    ) -> Result<Self> {
         cfg.validate()?;
+        // Before anything is written: an unusable backend leaves no half-made run behind.
+        let plain = backend.device()?;
         std::fs::create_dir_all(out).map_err(TrainError::io("creating", out))?;
         atomic_write(&out.join("config.toml"), config_text.as_bytes())?;
-        let device = base_device().autodiff();
+        let device = plain.clone().autodiff();
         let arch = cfg.arch(lib.range());
-        let init_nets = load_init(&cfg, &arch)?;
+        let init_nets = load_init(&cfg, &arch, &plain)?;
         let current = start_net(&cfg, &init_nets, 0, &device);
         let state = TrainState {
             rng: Pcg64::seed_from_u64(cfg.seed ^ 0x005e_ed0f_7a11),
@@ -237,6 +255,7 @@ impl Trainer {
             last_wit: 0.0,
             last_anchor: 0.0,
             last_miss: 0.0,
+            backends: vec![backend],
         };
         let sup = load_supervision(&state.config, &state.arch)?;
         let wit = load_witness(&state.config, &state.arch)?;
@@ -252,9 +271,21 @@ impl Trainer {
             sup,
             wit,
             init_nets,
+            backend,
+            plain,
             device,
             out: out.to_path_buf(),
         })
+    }
+
+    /// The backend this trainer runs on.
+    pub fn backend(&self) -> Backend {
+        self.backend
+    }
+
+    /// The backend and, for a GPU, the adapter it opened (for logs and reports).
+    pub fn backend_description(&self) -> String {
+        self.backend.describe(&self.plain)
     }
 
     /// The chain so far (frozen networks and the current one) on the plain device.
@@ -377,16 +408,14 @@ impl Trainer {
             &self.target,
             &self.params,
             &self.frozen,
-            &base_device(),
+            &self.plain,
         );
         if cfg.lambda_anchor > 0.0
             && let Some(init) = self.init_nets.get(k)
         {
             let p = b.n_pde;
-            let z = Tensor::<2>::from_data(
-                TensorData::new(b.z[..p * 6].to_vec(), [p, 6]),
-                &base_device(),
-            );
+            let z =
+                Tensor::<2>::from_data(TensorData::new(b.z[..p * 6].to_vec(), [p, 6]), &self.plain);
             b.y_init = init
                 .forward(z, self.state.arch.w0)
                 .into_data()
@@ -441,6 +470,7 @@ impl Trainer {
             "tau": self.tau(),
             "samples_per_s": samples_per_s,
             "wall_s": self.state.wall_s,
+            "backend": self.backend.name(),
         });
         let path = self.out.join("losses.jsonl");
         std::fs::OpenOptions::new()
@@ -544,6 +574,7 @@ impl Trainer {
             &self.target,
             &self.params,
             seed,
+            &self.plain,
         )
     }
 }
@@ -558,7 +589,7 @@ fn scalar(t: Tensor<1>) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// Loss residuals of a chain on fresh samples (plain device, no autodiff).
+/// Loss residuals of a chain on fresh samples, on the plain `device` the nets are on.
 pub fn evaluate_residuals(
     nets: &[SineNet],
     arch: &ValueArch,
@@ -566,8 +597,8 @@ pub fn evaluate_residuals(
     target: &TargetCache,
     params: &Params,
     seed: u64,
+    device: &Device,
 ) -> BTreeMap<String, f64> {
-    let device = base_device();
     let mut rng = Pcg64::seed_from_u64(seed);
     let mut out = BTreeMap::new();
     let names = ["h1", "h2", "h3", "h4"];
@@ -597,8 +628,8 @@ pub fn evaluate_residuals(
             cfg.eval_samples,
             cfg.eval_samples / 4,
         );
-        let b = build_batch(&s, k, arch, target, params, &nets[..k], &device);
-        let t = loss_terms(&nets[k], &b, arch, &w, &device);
+        let b = build_batch(&s, k, arch, target, params, &nets[..k], device);
+        let t = loss_terms(&nets[k], &b, arch, &w, device);
         let v = [t.h1, t.h2, t.h3, t.h4].map(scalar);
         for (i, name) in names.iter().enumerate() {
             out.insert(format!("{name}_k{k}"), v[i]);
