@@ -28,17 +28,16 @@ const TINY: &str = include_str!("../configs/tiny.toml");
 
 /// Relative tolerance on each loss term, per iteration. The two backends run the same f32
 /// graph with other kernels: another summation order in the matmuls and means (relative
-/// error ~ sqrt(n)·2^-24 ≈ 1e-6 for n ≤ 256) and another sin/cos (Rust's libm on flex,
-/// the Vulkan driver's on wgpu, ~1e-6 absolute on arguments w0·s of magnitude ≲ 100). The
-/// input-derivative sweep multiplies by w0 = 30 per layer, so h1's relative error can be
-/// ~1e-5 at the first step; Adam then feeds the differences back through 20 updates of
-/// lr = 1e-4. 2e-3 is 40x the largest difference measured here (lavapipe, see the README)
-/// and still 10x smaller than one step's change of the losses, so a wrong kernel, a wrong
-/// device move or another batch fails it.
-const LOSS_RTOL: f64 = 2e-3;
-/// Absolute tolerance on V(t, x; β) of the exported chains (value units, |V| ≲ 10): the
-/// measured difference was below 1e-4; one step of training moves V by more than 1e-2.
-const VALUE_ATOL: f64 = 2e-3;
+/// error ~ sqrt(n)·2^-24 ≈ 1e-6 for n ≤ 256) and another sin/cos (Rust's libm on flex, the
+/// driver's on wgpu, ~1e-7 relative). The input-derivative sweep multiplies by w0 = 30 per
+/// layer, and Adam feeds differences back through 20 updates. Measured on lavapipe
+/// (llvmpipe, LLVM 15): the first iteration identical, all 20 within 2.2e-7. 1e-4 leaves
+/// room for a real GPU's faster sine and still lies far below what one training step
+/// changes (asserted below), so a wrong kernel, device move or batch fails it.
+const LOSS_RTOL: f64 = 1e-4;
+/// Absolute tolerance on V(t, x; β) of the exported chains (value units, |V| ≲ 10): measured
+/// 2.8e-8 on lavapipe (resumed runs 2.7e-8); f32 rounding of V is ~1e-6.
+const VALUE_ATOL: f64 = 1e-5;
 
 fn wgpu_or_fail() {
     if let Err(e) = Backend::Wgpu.device() {
