@@ -25,6 +25,19 @@ pub enum ControllerError {
     NoValueFunction,
     #[error(transparent)]
     Gait(#[from] LibraryError),
+    #[error(transparent)]
+    Build(crate::control::BuildError),
+}
+
+impl From<crate::control::BuildError> for ControllerError {
+    fn from(e: crate::control::BuildError) -> Self {
+        use crate::control::BuildError as B;
+        match e {
+            B::NoValueFunction(_) => Self::NoValueFunction,
+            B::Gait(g) => Self::Gait(g),
+            e => Self::Build(e),
+        }
+    }
 }
 
 /// Why the embedded value model cannot be used (the app then runs π0 only).

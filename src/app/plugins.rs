@@ -9,7 +9,8 @@ use std::sync::Arc;
 
 use super::error::{ControllerError, LoaderError};
 pub use crate::control::SharedValue;
-use crate::control::{Calibration, Controller, IoLin, Observation};
+use crate::control::registry::{self, Setup};
+use crate::control::{Calibration, Controller, ControllerSpec, IoLin, Observation};
 use crate::gait::Library;
 use crate::walker::State;
 
@@ -92,13 +93,24 @@ impl ControllerKind {
         ControllerKind::Pi0,
     ];
 
-    pub fn label(self) -> &'static str {
+    /// Its name in the controller registry.
+    pub fn name(self) -> &'static str {
         match self {
-            ControllerKind::OspSwitching => "OSP + gait switching (paper's rule)",
-            ControllerKind::OspSwitchingNearest => "OSP + gait switching (nearest feasible to β*)",
-            ControllerKind::OspFixed => "OSP, β* at the next strike (no check)",
-            ControllerKind::Pi0 => "π0 (IO linearisation)",
+            ControllerKind::OspSwitching => "osp-switch",
+            ControllerKind::OspSwitchingNearest => "osp-switch-nearest",
+            ControllerKind::OspFixed => "osp",
+            ControllerKind::Pi0 => "io",
         }
+    }
+
+    /// Its entry in the controller registry (the app builds through it).
+    pub fn spec(self) -> Result<&'static ControllerSpec, ControllerError> {
+        Ok(registry::require(self.name())?)
+    }
+
+    /// The registry's label.
+    pub fn label(self) -> &'static str {
+        self.spec().map_or(self.name(), |s| s.label)
     }
 }
 
@@ -151,8 +163,9 @@ pub struct Pi0Live {
 
 impl Pi0Live {
     pub fn new(library: Arc<Library>, beta: f64) -> Result<Self, ControllerError> {
-        let gait = library.gait(beta)?;
-        let io = IoLin::new(library.params(), gait.vc, library.gains());
+        // Not clamped: a β outside the library is refused here, as before.
+        library.gait(beta)?;
+        let io = registry::io(&Setup::new(library.clone(), beta))?;
         Ok(Self {
             library,
             io,
@@ -178,9 +191,9 @@ impl Controller for Pi0Live {
 
     fn on_impact(&mut self, _post: &State, _step: usize) {
         if self.pending != self.active
-            && let Ok(g) = self.library.gait(self.pending)
+            && let Ok(io) = registry::io(&Setup::new(self.library.clone(), self.pending))
         {
-            self.io = IoLin::new(self.library.params(), g.vc, self.library.gains());
+            self.io = io;
             self.active = self.pending;
         }
     }

@@ -8,11 +8,11 @@ use super::plugins::{
     ControllerFactory, ControllerKind, ControllerSetup, LiveController, SwitchDecision, ValueModel,
     WeightLoader,
 };
+use crate::control::registry::Setup;
 use crate::control::{
     Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, OspDecision,
-    SwitchEvent, SwitchPolicy,
+    SwitchEvent,
 };
-use crate::reach::TargetFamily;
 use crate::reach::learned::LearnedValue;
 use crate::walker::State;
 
@@ -50,17 +50,22 @@ pub fn weight_loader() -> WeightLoader {
     })
 }
 
-fn osp_for(s: &ControllerSetup<'_>, beta: f64) -> Result<Osp, ControllerError> {
+/// The registry's setup for a live controller: the library, gait β, the model's value
+/// function and calibration (without one, δ = 0: the model is labelled uncalibrated), and
+/// the app's OSP settings, [`OspConfig::interactive`].
+fn setup_for(s: &ControllerSetup<'_>) -> Result<Setup, ControllerError> {
     let value = s.value.ok_or(ControllerError::NoValueFunction)?;
-    let targets = Arc::new(TargetFamily::new((**s.library).clone()));
-    let (lo, hi) = s.library.range();
-    Osp::new(
-        value.function.clone(),
-        targets,
-        beta.clamp(lo, hi),
-        OspConfig::interactive(),
-    )
-    .map_err(ControllerError::Gait)
+    let mut setup = Setup::new(s.library.clone(), s.beta);
+    setup.value = Some(value.function.clone());
+    setup.calibration = Some(
+        value
+            .calibration
+            .clone()
+            .unwrap_or_else(|| Calibration::uncalibrated(value.function.horizon())),
+    );
+    setup.desired = Some(Desired::Fixed(s.beta_star));
+    setup.osp = Some(OspConfig::interactive());
+    Ok(setup)
 }
 
 /// OSP on a fixed gait; a new β* is adopted at the next foot strike.
@@ -149,18 +154,10 @@ impl LiveController for SwitchLive {
     }
 }
 
-/// OSP + switching under a selection policy.
-fn switching_factory(policy: SwitchPolicy) -> ControllerFactory {
+/// OSP + switching, as the registry's `kind` builds it.
+fn switching_factory(kind: ControllerKind) -> ControllerFactory {
     Arc::new(move |s: &ControllerSetup<'_>| {
-        let osp = osp_for(s, s.beta)?;
-        // The model's own calibration, the one the feasibility strip shows; without one,
-        // δ = 0.
-        let calib = s
-            .value
-            .and_then(|v| v.calibration.clone())
-            .unwrap_or_else(|| Calibration::uncalibrated(osp.vf.horizon()));
-        let mut sw = GaitSwitching::new(osp, Desired::Fixed(s.beta_star), calib);
-        sw.policy = policy;
+        let sw = kind.spec()?.switching(&setup_for(s)?)?;
         Ok(Box::new(SwitchLive { sw }) as Box<dyn LiveController>)
     })
 }
@@ -168,7 +165,7 @@ fn switching_factory(policy: SwitchPolicy) -> ControllerFactory {
 /// The factories for OSP + switching (both policies) and OSP on a fixed gait.
 pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
     let fixed: ControllerFactory = Arc::new(|s: &ControllerSetup<'_>| {
-        let osp = osp_for(s, s.beta)?;
+        let osp = ControllerKind::OspFixed.spec()?.osp(&setup_for(s)?)?;
         Ok(Box::new(OspLive {
             osp,
             pending: s.beta_star,
@@ -177,11 +174,11 @@ pub fn controller_factories() -> Vec<(ControllerKind, ControllerFactory)> {
     vec![
         (
             ControllerKind::OspSwitching,
-            switching_factory(SwitchPolicy::SmallestMargin),
+            switching_factory(ControllerKind::OspSwitching),
         ),
         (
             ControllerKind::OspSwitchingNearest,
-            switching_factory(SwitchPolicy::NearestFeasible),
+            switching_factory(ControllerKind::OspSwitchingNearest),
         ),
         (ControllerKind::OspFixed, fixed),
     ]

@@ -35,7 +35,8 @@ pub struct Args {
     /// Seed of the subsample.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Comma-separated controllers (known: io, nmpc).
+    /// Comma-separated names from the controller registry (`control::registry::SPECS`; the
+    /// OSP ones need a value function).
     #[arg(
         long,
         value_delimiter = ',',
@@ -162,8 +163,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         match e {
             Some(e) => entries.push(e),
             None => {
+                let names = |value: bool| {
+                    gaitreach::control::SPECS
+                        .iter()
+                        .filter(|s| s.needs_value() == value)
+                        .map(|s| s.name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
                 return Err(super::usage(format!(
-                    "unknown controller `{name}` (known: io, nmpc; osp, osp-paper, osp-switch, osp-switch-paper, osp-switch-nearest with a value function)"
+                    "unknown controller `{name}` (known: {}; {} with a value function)",
+                    names(false),
+                    names(true)
                 )));
             }
         }

@@ -4,35 +4,31 @@ use std::path::PathBuf;
 
 use std::sync::Arc;
 
+use gaitreach::control::registry::{self, Law, Setup};
 use gaitreach::control::{
-    ConstantTorque, Controller, Desired, GaitSwitching, IoLin, Observation, Osp, OspConfig,
-    OspDecision, Push, RolloutOptions, SwitchEvent, SwitchPolicy, rollout,
+    Controller, Desired, Observation, OspDecision, Push, RolloutOptions, SPECS, SwitchEvent,
+    SwitchPolicy, rollout,
 };
 use gaitreach::gait::{Library, VirtualConstraint};
-use gaitreach::reach::TargetFamily;
 use gaitreach::walker::{Sim, State};
 use serde_json::json;
 
 use super::parse;
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SimController {
-    /// No torque.
-    None,
-    /// A constant torque (`--torque`).
-    Constant,
-    /// π0: IO linearisation with the CLF min-norm law.
-    Io,
-    /// One-step predictive control on the learned value function, fixed gait `--beta`.
-    Osp,
-    /// OSP with gait switching (Algorithm 1); `--beta` or `--beta-schedule` is β*.
-    OspSwitch,
+/// The registry's controllers, with their labels as help.
+fn controller_names() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(
+        SPECS
+            .iter()
+            .map(|s| clap::builder::PossibleValue::new(s.name).help(s.label)),
+    )
 }
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    #[arg(long, value_enum, default_value = "io")]
-    controller: SimController,
+    /// A controller of the registry (`control::registry::SPECS`).
+    #[arg(long, default_value = "io", value_parser = controller_names())]
+    controller: String,
     /// Torque for `--controller constant` (N m).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     torque: f64,
@@ -60,16 +56,17 @@ pub struct Args {
     /// Desired gait per walking step b1,b2,... (osp-switch; the last one repeats).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     beta_schedule: Option<Vec<f64>>,
-    /// OSP control period (s).
-    #[arg(long, default_value_t = OspConfig::default().period_s)]
-    period: f64,
-    /// OSP's shooting law: plans tried per replanning (0: the paper's one-step rule alone).
-    #[arg(long, default_value_t = OspConfig::default().shooting)]
-    shooting: usize,
-    /// osp-switch: the gait taken when β* is infeasible (the paper's smallest margin, or the
-    /// feasible gait nearest β*).
-    #[arg(long, value_enum, default_value = "smallest-margin")]
-    switch_policy: SwitchPolicy,
+    /// OSP control period (s; default: the controller's own, the paper's 0.01).
+    #[arg(long)]
+    period: Option<f64>,
+    /// OSP's shooting law: plans tried per replanning (0: the paper's one-step rule alone;
+    /// default: the controller's own, 4, or 0 for the `-paper` variants).
+    #[arg(long)]
+    shooting: Option<usize>,
+    /// Gait switching: the gait taken when β* is infeasible (the paper's smallest margin, or
+    /// the feasible gait nearest β*; default: the controller's own).
+    #[arg(long, value_enum)]
+    switch_policy: Option<SwitchPolicy>,
     #[command(flatten)]
     assets: super::value::AssetArgs,
 }
@@ -122,52 +119,54 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (None, Some(x)) => x,
         (None, None) => return Err(super::usage("--coeffs needs --x0")),
     };
-    let mut ctrl: Box<dyn Controller> = match a.controller {
-        SimController::None => Box::new(ConstantTorque(0.0)),
-        // `rollout` clamps every torque to the limit (control::command).
-        SimController::Constant => Box::new(ConstantTorque(a.torque)),
-        SimController::Io => Box::new(IoLin::new(params, vc, lib.gains())),
-        SimController::Osp | SimController::OspSwitch => {
-            if a.coeffs.is_some() {
-                return Err(super::usage(
-                    "--coeffs works with none, constant and io only",
-                ));
-            }
-            if !(a.period > 0.0 && a.period <= 0.05) {
-                return Err(super::usage("--period must lie in (0, 0.05] s"));
-            }
-            let (vf, _) = super::value::load_value(a.assets.value.as_ref())?;
-            let targets = Arc::new(TargetFamily::new(lib.clone()));
-            let osp_cfg = OspConfig {
-                period_s: a.period,
-                shooting: a.shooting,
-                ..Default::default()
-            };
-            osp_cfg
-                .validate()
-                .map_err(|e| super::usage(e.to_string()))?;
-            let osp = Osp::new(vf.clone(), targets, a.beta, osp_cfg)
-                .map_err(|e| super::usage(e.to_string()))?;
-            if a.controller == SimController::Osp {
-                Box::new(osp)
-            } else {
-                let desired = match &a.beta_schedule {
-                    Some(v) => {
-                        for &b in v {
-                            lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
-                        }
-                        Desired::PerStep(v.clone())
-                    }
-                    None => Desired::Fixed(a.beta),
-                };
-                let calib =
-                    super::value::load_calibration(a.assets.calibration.as_ref(), vf.horizon())?;
-                let mut s = GaitSwitching::new(osp, desired, calib);
-                s.policy = a.switch_policy;
-                Box::new(s)
-            }
+    let spec = registry::require(&a.controller).map_err(|e| super::usage(e.to_string()))?;
+    let mut setup = Setup::new(Arc::new(lib.clone()), a.beta);
+    // `rollout` clamps every torque to the limit (control::command).
+    setup.torque = a.torque;
+    if a.coeffs.is_some() {
+        setup.constraint = Some(vc);
+    }
+    if spec.needs_value() {
+        if a.coeffs.is_some() {
+            return Err(super::usage(
+                "--coeffs works with none, constant and io only",
+            ));
         }
-    };
+        if let Some(p) = a.period
+            && !(p > 0.0 && p <= 0.05)
+        {
+            return Err(super::usage("--period must lie in (0, 0.05] s"));
+        }
+        let (vf, _) = super::value::load_value(a.assets.value.as_ref())?;
+        let mut osp_cfg = spec.osp_config().unwrap_or_default();
+        if let Some(p) = a.period {
+            osp_cfg.period_s = p;
+        }
+        if let Some(n) = a.shooting {
+            osp_cfg.shooting = n;
+        }
+        osp_cfg
+            .validate()
+            .map_err(|e| super::usage(e.to_string()))?;
+        setup.osp = Some(osp_cfg);
+        if matches!(spec.law, Law::Switch { .. }) {
+            if let Some(v) = &a.beta_schedule {
+                for &b in v {
+                    lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
+                }
+                setup.desired = Some(Desired::PerStep(v.clone()));
+            }
+            setup.calibration = Some(super::value::load_calibration(
+                a.assets.calibration.as_ref(),
+                vf.horizon(),
+            )?);
+            setup.policy = a.switch_policy;
+        }
+        setup.value = Some(vf);
+    }
+    let mut ctrl = spec
+        .build(&setup)
+        .map_err(|e| super::usage(e.to_string()))?;
     let mut sim = Sim::new(params, cfg, x0);
     let mut decisions: Vec<OspDecision> = Vec::new();
     let run = {
@@ -205,12 +204,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         println!(
             "controller {}, β {:.4}, x0 [{:.4}, {:.4}, {:.4}, {:.4}]",
-            format!("{:?}", a.controller).to_lowercase(),
-            a.beta,
-            x0[0],
-            x0[1],
-            x0[2],
-            x0[3]
+            spec.name, a.beta, x0[0], x0[1], x0[2], x0[3]
         );
         for ev in &run.impacts {
             println!(

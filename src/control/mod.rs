@@ -7,6 +7,7 @@ mod closed_loop;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
 pub mod osp;
+pub mod registry;
 pub mod shooting;
 pub mod switching;
 
@@ -17,6 +18,7 @@ pub use closed_loop::{Strike, advance, command, step_hold};
 #[cfg(not(target_arch = "wasm32"))]
 pub use nmpc::{Nmpc, NmpcConfig, NmpcLog, NmpcStats};
 pub use osp::{Osp, OspConfig, OspConfigError, OspDecision, SharedValue};
+pub use registry::{BuildError, ControllerSpec, SPECS};
 pub use switching::{
     Desired, GaitSwitching, Selection, SwitchEvent, SwitchPolicy, feasible_gaits, select_gait,
     select_gait_with,

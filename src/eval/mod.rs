@@ -42,4 +42,4 @@ use crate::control::Controller;
 /// Builds the controller that stabilises (or is commanded) gait β; a gait the library
 /// cannot give is an error, never a silent stand-in controller.
 pub type Factory =
-    Arc<dyn Fn(f64) -> Result<Box<dyn Controller>, crate::gait::LibraryError> + Send + Sync>;
+    Arc<dyn Fn(f64) -> Result<Box<dyn Controller>, crate::control::BuildError> + Send + Sync>;

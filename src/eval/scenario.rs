@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::Factory;
 use crate::control::Controller;
-use crate::gait::{Library, LibraryError};
+use crate::gait::Library;
 use crate::walker::{Fall, Params, Sim, SimConfig, State};
 
 /// A velocity jump during step `step` (0 = the first), `t_in_step` seconds after its
@@ -180,7 +180,7 @@ pub fn run_scenario(
     cfg: SimConfig,
     name: &str,
     factory: &Factory,
-) -> Result<ScenarioRun, LibraryError> {
+) -> Result<ScenarioRun, crate::control::BuildError> {
     let x0 = match sc.x0 {
         Some(x) => State::from(x),
         None => lib.gait(sc.beta_at(0))?.fixed_point,

@@ -15,7 +15,7 @@ use super::{
     run_scenario,
 };
 use crate::control::{NmpcConfig, NmpcStats};
-use crate::gait::{Library, LibraryError};
+use crate::gait::Library;
 use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
 
 /// Why a suite cannot run.
@@ -26,7 +26,7 @@ pub enum SuiteError {
         name: String,
         beta: f64,
         #[source]
-        source: LibraryError,
+        source: crate::control::BuildError,
     },
 }
 
