@@ -90,3 +90,78 @@ fn torque_is_saturated() {
     assert!(ctrl.torque_unsaturated(&x).abs() > 4.0);
     assert!(ctrl.torque(&x).abs() <= 4.0);
 }
+
+/// π0 and RK4's first stage share one evaluation of the dynamics (the observation carries
+/// it, the simulator reuses it): every torque and state of a closed loop is the same bits
+/// as with the terms recomputed at each use, through strikes and a push.
+#[test]
+fn shared_dynamics_terms_change_no_bit() {
+    use gaitreach::control::{Controller, Observation, Push, RolloutOptions, rollout};
+    use gaitreach::walker::{Sim, flow, flow_from, rk4, rk4_from};
+
+    /// π0 fed observations without the dynamics terms, so it computes its own.
+    struct Recompute(IoLin);
+    impl Controller for Recompute {
+        fn control(&mut self, obs: &Observation) -> f64 {
+            self.0.control(&Observation {
+                accel: None,
+                ..*obs
+            })
+        }
+        fn name(&self) -> &'static str {
+            "io-recompute"
+        }
+    }
+
+    let lib = gaitreach::gait::Library::embedded().unwrap();
+    let p = lib.params();
+    let g = lib.gait(0.13).unwrap();
+    let x0 = g.fixed_point + State::new(0.0, 0.0, 0.02, -0.05);
+    let push = [Push {
+        t: 0.7,
+        ddq: [0.05, -0.1],
+    }];
+    let opts = RolloutOptions {
+        duration_s: 4.0,
+        max_steps: None,
+        record: true,
+    };
+    let run = |ctrl: &mut dyn Controller| {
+        let mut sim = Sim::new(p, lib.sim_config(), x0);
+        let r = rollout(&mut sim, ctrl, &push, opts, |_, _| {});
+        (r, sim.x)
+    };
+    let (shared, x_shared) = run(&mut IoLin::new(p, g.vc, lib.gains()));
+    let (fresh, x_fresh) = run(&mut Recompute(IoLin::new(p, g.vc, lib.gains())));
+    assert!(
+        shared.impacts.len() >= 4 && shared.fall.is_none(),
+        "{} strikes, fall {:?}",
+        shared.impacts.len(),
+        shared.fall
+    );
+    assert_eq!(shared.torques, fresh.torques);
+    assert_eq!(shared.states, fresh.states);
+    assert_eq!(x_shared, x_fresh);
+
+    // The pieces: RK4 from given terms, and a flow handed the terms of another state,
+    // which it must ignore.
+    let x = State::new(0.1, -0.2, -0.6, 0.3);
+    let y = State::new(0.1, -0.2, -0.6, 0.30001);
+    assert_eq!(
+        rk4_from(&p, &x, &p.accel_split(&x), 1.5, 1e-3),
+        rk4(&p, &x, 1.5, 1e-3)
+    );
+    let (mut xa, mut ta) = (x, 0.1);
+    let (mut xb, mut tb) = (x, 0.1);
+    flow(&p, &lib.sim_config(), &mut xa, &mut ta, 1.5, 0.005);
+    flow_from(
+        &p,
+        &lib.sim_config(),
+        &mut xb,
+        &mut tb,
+        1.5,
+        0.005,
+        Some(&p.accel_at(&y)),
+    );
+    assert_eq!((xa, ta), (xb, tb));
+}

@@ -122,23 +122,13 @@ fn osp_hands_over_to_pi0_inside_the_target() {
     });
     let mut osp = Osp::new(vf, targets, 0.13, OspConfig::default()).unwrap();
     let g = lib.gait(0.13).unwrap();
-    let obs = Observation {
-        t: 0.0,
-        t_in_step: 0.0,
-        step: 0,
-        x: g.fixed_point,
-    };
+    let obs = Observation::at(0.0, 0.0, 0, g.fixed_point);
     let d = osp.decide(&obs);
     assert!(d.target_value <= 0.0 && d.handed_to_pi0);
     let pi0 = gaitreach::control::IoLin::new(lib.params(), g.vc, lib.gains());
     assert_eq!(d.torque, pi0.torque(&g.fixed_point));
     // Outside the target it optimises and holds its torque for one period.
-    let far = Observation {
-        t: 0.0,
-        t_in_step: 0.0,
-        step: 0,
-        x: State::new(0.1, -0.1, -0.2, 1.0),
-    };
+    let far = Observation::at(0.0, 0.0, 0, State::new(0.1, -0.1, -0.2, 1.0));
     let u0 = osp.control(&far);
     assert_eq!(u0, -4.0);
     assert!(!osp.last.handed_to_pi0);
@@ -218,12 +208,7 @@ fn gait_switching_follows_a_per_step_schedule_and_logs_switches() {
         Calibration::uncalibrated(0.5),
     );
     let x = State::new(0.1, -0.2, -0.7, 0.3);
-    let mut obs = Observation {
-        t: 0.0,
-        t_in_step: 0.0,
-        step: 0,
-        x,
-    };
+    let mut obs = Observation::at(0.0, 0.0, 0, x);
     sw.control(&obs);
     assert_eq!(sw.active_beta(), Some(0.1));
     for (step, expected) in [(1usize, 0.12), (2, 0.14), (3, 0.14)] {

@@ -162,12 +162,7 @@ fn nmpc_walks_the_gait_within_the_torque_bound_and_mostly_converges() {
     // A fresh controller plans within the bound, and playing its plan open loop keeps the
     // output closer to zero over the horizon than holding π0's first torque would.
     let mut n2 = Nmpc::new(p, cfg, g.vc, lib.gains(), NmpcConfig::default());
-    let obs = Observation {
-        t: 0.0,
-        t_in_step: 0.0,
-        step: 0,
-        x: x0,
-    };
+    let obs = Observation::at(0.0, 0.0, 0, x0);
     n2.control(&obs);
     let plan = n2.plan().to_vec();
     assert!(plan.iter().all(|v| v.abs() <= 4.0));

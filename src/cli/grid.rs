@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use gaitreach::reach::grid::{
-    Axes, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Progress, Remap, SCHEME, SolveOptions,
-    WALKER_AXES, WalkerSystem, slice_raster, solve, value_panel,
+    Axes, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Remap, SCHEME, SolveOptions,
+    SolveProgress, WALKER_AXES, WalkerSystem, slice_raster, solve, value_panel,
 };
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -202,8 +202,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // Without a terminal the bar is hidden: log every 5 % of the setup and every step.
     let plain = bar.is_hidden();
     let logged = std::sync::atomic::AtomicUsize::new(0);
-    let progress = |p: Progress| match p {
-        Progress::Setup { done, total } => {
+    let progress = |p: SolveProgress| match p {
+        SolveProgress::Setup { done, total } => {
             bar.set_position(done as u64);
             let tick = 20 * done / total.max(1);
             if plain && logged.fetch_max(tick, std::sync::atomic::Ordering::Relaxed) < tick {
@@ -213,7 +213,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 );
             }
         }
-        Progress::Step { done, total } => {
+        SolveProgress::Step { done, total } => {
             if done == 0 {
                 bar.set_message("DP steps");
                 bar.set_length(total as u64);

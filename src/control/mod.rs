@@ -27,7 +27,7 @@ pub use switching::{
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use crate::walker::{Fall, ImpactEvent, Sim, State};
+use crate::walker::{AccelSplit, Fall, ImpactEvent, Sim, State};
 
 /// What a controller sees at a control instant.
 #[derive(Clone, Copy, Debug)]
@@ -39,6 +39,10 @@ pub struct Observation {
     /// Foot strikes so far.
     pub step: usize,
     pub x: State,
+    /// The dynamics terms at `x`, where the observer has them ([`Observation::of`] does):
+    /// π0 takes its Lie derivatives from them, and the simulator's next step reuses them
+    /// for RK4's first stage. `None` (a hand-made observation) means "compute them".
+    pub accel: Option<AccelSplit>,
 }
 
 impl Observation {
@@ -49,6 +53,19 @@ impl Observation {
             t_in_step: sim.t_in_step,
             step: sim.steps,
             x: sim.x,
+            accel: Some(sim.accel()),
+        }
+    }
+
+    /// An observation of state `x` alone (no simulation behind it): time, time into the
+    /// step and step count as given, the dynamics terms left to the controller.
+    pub fn at(t: f64, t_in_step: f64, step: usize, x: State) -> Self {
+        Self {
+            t,
+            t_in_step,
+            step,
+            x,
+            accel: None,
         }
     }
 }
@@ -86,7 +103,10 @@ pub trait Controller {
 
 impl Controller for IoLin {
     fn control(&mut self, obs: &Observation) -> f64 {
-        self.torque(&obs.x)
+        match &obs.accel {
+            Some(a) => self.torque_from(&obs.x, a),
+            None => self.torque(&obs.x),
+        }
     }
 
     fn name(&self) -> &'static str {

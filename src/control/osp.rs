@@ -23,7 +23,7 @@ use super::shooting::{Parameterisation, PlanController, Start, gaussian, reach_r
 use super::{Controller, IoGains, IoLin, Observation};
 use crate::gait::Library;
 use crate::reach::{TargetFamily, TargetIndex, ValueFunction, ValueQuery};
-use crate::walker::{Params, SimConfig, State, flow};
+use crate::walker::{Params, SimConfig, State, flow_from};
 
 /// A value function shared between controllers, the app and threads.
 pub type SharedValue = Arc<dyn ValueFunction + Send + Sync>;
@@ -255,12 +255,15 @@ fn predict(
     controls: &[f64],
     dt: f64,
 ) -> Vec<(State, f64, usize)> {
+    // Every candidate starts from `x`: one evaluation of the dynamics there serves all
+    // their first RK4 stages.
+    let start = params.accel_at(x);
     controls
         .iter()
         .enumerate()
         .filter_map(|(k, &u)| {
             let (mut xp, mut tis) = (*x, t_in_step);
-            flow(params, sim, &mut xp, &mut tis, u, dt)
+            flow_from(params, sim, &mut xp, &mut tis, u, dt, Some(&start))
                 .fall
                 .is_none()
                 .then_some((xp, tis, k))
@@ -814,12 +817,7 @@ pub fn latency_probe(osp: &mut Osp, n: usize, mut now_ms: impl FnMut() -> f64) -
             s[2] - 0.3,
             s[3] + 0.4 * ((k % 5) as f64 - 2.0),
         );
-        let obs = Observation {
-            t: k as f64,
-            t_in_step: 0.1,
-            step: 0,
-            x,
-        };
+        let obs = Observation::at(k as f64, 0.1, 0, x);
         let t0 = now_ms();
         let d = osp.decide(&obs);
         times.push(now_ms() - t0);

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::walker::{Params, State};
+use crate::walker::{AccelSplit, Params, State};
 
 /// A gait's output function. Both feet touch the ground at `q1 = ±θ` when `y = 0`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -67,8 +67,14 @@ impl VirtualConstraint {
     /// `y`, `dy`, `L_f² y` and `L_g L_f y` at `x`.
     #[inline]
     pub fn derivatives(&self, params: &Params, x: &State) -> OutputDerivatives {
+        self.derivatives_from(x, &params.accel_split(x))
+    }
+
+    /// [`VirtualConstraint::derivatives`] from the dynamics terms `a` at `x`
+    /// (`params.accel_split(x)`), where the caller already has them.
+    #[inline]
+    pub fn derivatives_from(&self, x: &State, a: &AccelSplit) -> OutputDerivatives {
         let (h1, h11) = self.dy_dq1(x[0]);
-        let a = params.accel_split(x);
         OutputDerivatives {
             y: self.y(x[0], x[1]),
             dy: h1 * x[2] + x[3],

@@ -7,7 +7,7 @@ use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
 
 use super::VirtualConstraint;
-use crate::walker::{Params, State};
+use crate::walker::{AccelSplit, Params, State};
 
 /// Which outer law produces the virtual input `μ = ddy`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -111,14 +111,25 @@ impl IoLin {
 
     /// Unsaturated torque `(L_g L_f y)^-1 (-L_f² y + μ)`.
     pub fn torque_unsaturated(&self, x: &State) -> f64 {
-        let d = self.vc.derivatives(&self.params, x);
+        self.torque_unsaturated_from(x, &self.params.accel_split(x))
+    }
+
+    /// [`IoLin::torque_unsaturated`] from the dynamics terms `a` at `x`.
+    fn torque_unsaturated_from(&self, x: &State, a: &AccelSplit) -> f64 {
+        let d = self.vc.derivatives_from(x, a);
         (-d.lf2 + self.mu(d.y, d.dy)) / d.lglf
     }
 
     /// Torque clipped to the bound; zero where the law is undefined (non-finite).
     pub fn torque(&self, x: &State) -> f64 {
+        self.torque_from(x, &self.params.accel_split(x))
+    }
+
+    /// [`IoLin::torque`] from the dynamics terms `a = params.accel_split(x)` that the
+    /// caller already has (the simulator's observation carries them): the same bits.
+    pub fn torque_from(&self, x: &State, a: &AccelSplit) -> f64 {
         let lim = self.params.torque_limit_nm;
-        let u = self.torque_unsaturated(x);
+        let u = self.torque_unsaturated_from(x, a);
         if u.is_finite() {
             u.clamp(-lim, lim)
         } else {

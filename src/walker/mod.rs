@@ -6,5 +6,7 @@ mod model;
 mod sim;
 
 pub use impact::{IMPACT_Q1_THRESHOLD, Impact, guard, guard_rate, on_switching_surface};
-pub use model::{AccelSplit, Params, State};
-pub use sim::{Fall, FlowOutcome, ImpactEvent, Sim, SimConfig, check_fall, flow, rk4};
+pub use model::{AccelAt, AccelSplit, Params, State};
+pub use sim::{
+    Fall, FlowOutcome, ImpactEvent, Sim, SimConfig, check_fall, flow, flow_from, rk4, rk4_from,
+};

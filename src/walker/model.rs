@@ -43,6 +43,48 @@ pub struct AccelSplit {
     pub input: Vector2<f64>,
 }
 
+impl AccelSplit {
+    /// The state derivative at `x` (the state this split was computed at) under `u`:
+    /// the same operations as [`Params::derivative`], so the same bits.
+    #[inline]
+    pub fn derivative(&self, x: &State, u: f64) -> State {
+        State::new(
+            x[2],
+            x[3],
+            self.drift[0] + self.input[0] * u,
+            self.drift[1] + self.input[1] * u,
+        )
+    }
+}
+
+/// An [`AccelSplit`] together with the state it was computed at, so that it can be handed
+/// from the controller (π0 needs it for its Lie derivatives) to the integrator (RK4's first
+/// stage is the same evaluation) without the risk of using it at another state:
+/// [`AccelAt::at`] gives it only for the very state (bitwise) it belongs to.
+#[derive(Clone, Copy, Debug)]
+pub struct AccelAt {
+    x: State,
+    split: AccelSplit,
+}
+
+impl AccelAt {
+    /// The split at `x`, if this is `x`'s (bitwise equal; a NaN state never matches).
+    #[inline]
+    pub fn at(&self, x: &State) -> Option<&AccelSplit> {
+        (self.x == *x).then_some(&self.split)
+    }
+
+    /// The split, whatever state is asked about next.
+    pub fn split(&self) -> &AccelSplit {
+        &self.split
+    }
+
+    /// The state it was computed at.
+    pub fn state(&self) -> &State {
+        &self.x
+    }
+}
+
 impl Params {
     /// Inertia matrix `D(q)`; depends on `q2` only.
     pub fn inertia(&self, q2: f64) -> Matrix2<f64> {
@@ -117,6 +159,15 @@ impl Params {
         AccelSplit { drift, input }
     }
 
+    /// [`Params::accel_split`] at `x`, tagged with `x` (see [`AccelAt`]).
+    #[inline]
+    pub fn accel_at(&self, x: &State) -> AccelAt {
+        AccelAt {
+            x: *x,
+            split: self.accel_split(x),
+        }
+    }
+
     /// Control-affine split of the full state derivative, `dx = f0(x) + g(x) u`.
     pub fn control_affine(&self, x: &State) -> (State, State) {
         let a = self.accel_split(x);
@@ -129,13 +180,7 @@ impl Params {
     /// State derivative under a held torque `u` (N m).
     #[inline]
     pub fn derivative(&self, x: &State, u: f64) -> State {
-        let a = self.accel_split(x);
-        State::new(
-            x[2],
-            x[3],
-            a.drift[0] + a.input[0] * u,
-            a.drift[1] + a.input[1] * u,
-        )
+        self.accel_split(x).derivative(x, u)
     }
 
     /// Hip position with the stance foot at the origin (m).

@@ -12,7 +12,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::impact::{IMPACT_Q1_THRESHOLD, guard, guard_rate};
-use super::model::{Params, State};
+use super::model::{AccelAt, AccelSplit, Params, State};
 
 /// Settings of the simulator (SI units).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -113,7 +113,16 @@ pub struct FlowOutcome {
 /// One classical RK4 step of the continuous dynamics under the held torque `u`.
 #[inline]
 pub fn rk4(params: &Params, x: &State, u: f64, h: f64) -> State {
-    let k1 = params.derivative(x, u);
+    rk4_from(params, x, &params.accel_split(x), u, h)
+}
+
+/// [`rk4`] with its first stage from `a`, the dynamics terms at `x` that a caller (π0, a
+/// batch of predictions from one state) already has: the same bits as `rk4`, one dynamics
+/// evaluation fewer. `a` must be `params.accel_split(x)`; [`flow_from`] takes an
+/// [`AccelAt`], which checks that.
+#[inline]
+pub fn rk4_from(params: &Params, x: &State, a: &AccelSplit, u: f64, h: f64) -> State {
+    let k1 = a.derivative(x, u);
     let k2 = params.derivative(&(x + k1 * (0.5 * h)), u);
     let k3 = params.derivative(&(x + k2 * (0.5 * h)), u);
     let k4 = params.derivative(&(x + k3 * h), u);
@@ -144,9 +153,16 @@ pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -
 
 /// Locates the foot strike on the RK4 arc from `x0` (guard > 0) over `(0, h]`, where the
 /// full step ends with guard <= 0. Returns the offset and the state there.
-fn locate_impact(params: &Params, x0: &State, u: f64, h: f64, tol: f64) -> (f64, State) {
+fn locate_impact(
+    params: &Params,
+    x0: &State,
+    a0: &AccelSplit,
+    u: f64,
+    h: f64,
+    tol: f64,
+) -> (f64, State) {
     let (mut a, mut fa) = (0.0, guard(x0));
-    let x_end = rk4(params, x0, u, h);
+    let x_end = rk4_from(params, x0, a0, u, h);
     let (mut b, mut fb) = (h, guard(&x_end));
     let mut best = (h, x_end);
     if fb.abs() <= tol {
@@ -155,7 +171,7 @@ fn locate_impact(params: &Params, x0: &State, u: f64, h: f64, tol: f64) -> (f64,
     let mut side = 0i8;
     for _ in 0..100 {
         let c = (a * fb - b * fa) / (fb - fa);
-        let xc = rk4(params, x0, u, c);
+        let xc = rk4_from(params, x0, a0, u, c);
         let fc = guard(&xc);
         best = (c, xc);
         if fc.abs() <= tol || (b - a) < 1e-15 {
@@ -191,6 +207,23 @@ pub fn flow(
     u: f64,
     duration: f64,
 ) -> FlowOutcome {
+    flow_from(params, cfg, x, t_in_step, u, duration, None)
+}
+
+/// [`flow`], with the dynamics terms at the start state when the caller has them (π0
+/// computed them for its torque; predictions of several torques from one state share
+/// them). `start` is used only if it belongs to `*x` ([`AccelAt::at`]); the result is the
+/// same bits as [`flow`]'s either way.
+pub fn flow_from(
+    params: &Params,
+    cfg: &SimConfig,
+    x: &mut State,
+    t_in_step: &mut f64,
+    u: f64,
+    duration: f64,
+    start: Option<&AccelAt>,
+) -> FlowOutcome {
+    let mut first = start.and_then(|s| s.at(x)).copied();
     let mut out = FlowOutcome::default();
     let n = cfg.substeps.max(1);
     let h_nominal = cfg.hold_s / n as f64;
@@ -198,12 +231,13 @@ pub fn flow(
     let mut elapsed = 0.0;
     while remaining > 1e-15 {
         let h = h_nominal.min(remaining);
-        let next = rk4(params, x, u, h);
+        let a = first.take().unwrap_or_else(|| params.accel_split(x));
+        let next = rk4_from(params, x, &a, u, h);
         let g0 = guard(x);
         let g1 = guard(&next);
         let mut advanced = h;
         if g0 > 0.0 && g1 <= 0.0 {
-            let (tau, x_hit) = locate_impact(params, x, u, h, cfg.event_tol);
+            let (tau, x_hit) = locate_impact(params, x, &a, u, h, cfg.event_tol);
             if x_hit[0] < IMPACT_Q1_THRESHOLD && guard_rate(&x_hit) < 0.0 {
                 let imp = params.impact(&x_hit);
                 out.impacts.push((elapsed + tau, imp, x_hit));
@@ -242,6 +276,10 @@ pub struct Sim {
     /// Foot strikes so far.
     pub steps: usize,
     pub fall: Option<Fall>,
+    /// The dynamics terms at the last state they were asked for ([`Sim::accel`]), which
+    /// the next [`Sim::advance`] reuses for RK4's first stage if the state is still that
+    /// one (checked bitwise, so writing `x` directly is safe).
+    accel: std::cell::Cell<Option<AccelAt>>,
 }
 
 impl Sim {
@@ -255,7 +293,22 @@ impl Sim {
             t_in_step: 0.0,
             steps: 0,
             fall,
+            accel: std::cell::Cell::new(None),
         }
+    }
+
+    /// The dynamics terms `ddq = drift + input u` at the current state, computed once per
+    /// state: π0 reads them through [`crate::control::Observation`], and the next
+    /// [`Sim::advance`] starts RK4 from them.
+    pub fn accel(&self) -> AccelSplit {
+        if let Some(a) = self.accel.get()
+            && let Some(s) = a.at(&self.x)
+        {
+            return *s;
+        }
+        let a = self.params.accel_at(&self.x);
+        self.accel.set(Some(a));
+        *a.split()
     }
 
     /// Advances by `duration` under the held torque `u`. Returns the strikes on the way.
@@ -263,13 +316,15 @@ impl Sim {
         if self.fall.is_some() {
             return Vec::new();
         }
-        let out = flow(
+        let start = self.accel.get();
+        let out = flow_from(
             &self.params,
             &self.cfg,
             &mut self.x,
             &mut self.t_in_step,
             u,
             duration,
+            start.as_ref(),
         );
         let events = out
             .impacts

@@ -22,7 +22,9 @@ pub use axes::{Axes, lerp_cell};
 pub use compare::{CompareOptions, Comparison, Confusion, SliceRaster, compare, slice_raster};
 pub use file::{Downsampled, FORMAT_VERSION, GridFile, GridFileError, GridHeader, MAGIC, Sparse};
 pub use image::{Picture, comparison_picture, disagreement_panel, value_panel};
-pub use solver::{Characteristic, Progress, Solution, SolveOptions, SolveStats, System, solve};
+pub use solver::{
+    Characteristic, Solution, SolveOptions, SolveProgress, SolveStats, System, solve,
+};
 pub use validation::{DoubleIntegrator, Speed1d};
 pub use value::GridValue;
 pub use walker_system::{Remap, WalkerSystem};

@@ -93,7 +93,7 @@ impl Default for SolveOptions {
 
 /// What the solver reports while it runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Progress {
+pub enum SolveProgress {
     /// Characteristics computed for `done` of `total` nodes.
     Setup { done: usize, total: usize },
     /// `done` of `total` DP steps taken.
@@ -201,7 +201,7 @@ pub fn solve<const D: usize, S: System<D>>(
     system: &S,
     axes: &Axes<D>,
     opts: &SolveOptions,
-    progress: &(dyn Fn(Progress) + Sync),
+    progress: &(dyn Fn(SolveProgress) + Sync),
 ) -> Result<Solution<D>, GridError> {
     let (steps, saved) = schedule(opts)?;
     let m = system.actions();
@@ -219,7 +219,7 @@ pub fn solve<const D: usize, S: System<D>>(
     let done = AtomicUsize::new(0);
     let fallen = AtomicUsize::new(0);
     let outside = AtomicUsize::new(0);
-    progress(Progress::Setup { done: 0, total: n });
+    progress(SolveProgress::Setup { done: 0, total: n });
     l_min
         .par_chunks_mut(CHUNK)
         .zip(feet.par_chunks_mut(CHUNK * m))
@@ -258,7 +258,7 @@ pub fn solve<const D: usize, S: System<D>>(
             fallen.fetch_add(nf, Ordering::Relaxed);
             outside.fetch_add(no, Ordering::Relaxed);
             let d = done.fetch_add(lm.len(), Ordering::Relaxed) + lm.len();
-            progress(Progress::Setup { done: d, total: n });
+            progress(SolveProgress::Setup { done: d, total: n });
         });
     let setup_s = t0.elapsed().as_secs_f64();
 
@@ -272,7 +272,7 @@ pub fn solve<const D: usize, S: System<D>>(
         times.push(0.0);
         values.push(v.clone());
     }
-    progress(Progress::Step {
+    progress(SolveProgress::Step {
         done: 0,
         total: steps,
     });
@@ -297,7 +297,7 @@ pub fn solve<const D: usize, S: System<D>>(
             times.push(step as f64 * opts.dt);
             values.push(v.clone());
         }
-        progress(Progress::Step {
+        progress(SolveProgress::Step {
             done: step,
             total: steps,
         });
