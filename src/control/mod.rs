@@ -101,12 +101,19 @@ pub trait Controller {
     fn name(&self) -> &'static str;
 }
 
+/// π0's torque at `obs`: from the dynamics terms the observation carries where it has
+/// them (the simulator's, which its next RK4 step reuses), else computed; the same bits
+/// either way. Every controller that falls back on π0 asks through this.
+pub fn pi0_torque(pi0: &IoLin, obs: &Observation) -> f64 {
+    match &obs.accel {
+        Some(a) => pi0.torque_from(&obs.x, a),
+        None => pi0.torque(&obs.x),
+    }
+}
+
 impl Controller for IoLin {
     fn control(&mut self, obs: &Observation) -> f64 {
-        match &obs.accel {
-            Some(a) => self.torque_from(&obs.x, a),
-            None => self.torque(&obs.x),
-        }
+        pi0_torque(self, obs)
     }
 
     fn name(&self) -> &'static str {

@@ -351,7 +351,7 @@ impl Controller for Nmpc {
                 let k = ((obs.t - tp) / self.seg_dt()).floor().max(0.0) as usize;
                 self.plan[k.min(self.plan.len() - 1)]
             }
-            None => self.pi0.torque(&obs.x),
+            None => super::pi0_torque(&self.pi0, obs),
         }
     }
 

@@ -472,7 +472,7 @@ impl Osp {
     pub fn decide(&mut self, obs: &Observation) -> OspDecision {
         let x: [f64; 4] = obs.x.into();
         let l = self.index.value(&x);
-        let u_pi0 = self.pi0.torque(&obs.x);
+        let u_pi0 = super::pi0_torque(&self.pi0, obs);
         let vf = self.vf.as_ref();
         let horizon = vf.horizon();
         let value_at_horizon = vf.value(horizon, &x, self.beta);
@@ -727,7 +727,7 @@ impl Osp {
             u_max: self.params.torque_limit_nm,
             pi0: &self.pi0,
         }
-        .torque(obs.t, &obs.x);
+        .torque(obs);
         let cost = p.cost;
         if due || obs.t >= self.last.t + self.cfg.period_s - 1e-9 {
             self.last = OspDecision {
@@ -759,7 +759,7 @@ impl Controller for Osp {
             && obs.t < t0 + self.cfg.period_s - 1e-9
         {
             if self.last.handed_to_pi0 {
-                return self.pi0.torque(&obs.x);
+                return super::pi0_torque(&self.pi0, obs);
             }
             return u;
         }

@@ -9,7 +9,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::{Controller, IoLin, Observation};
+use super::{Controller, IoLin, Observation, advance, command};
 use crate::reach::TargetIndex;
 use crate::walker::{Params, Sim, SimConfig, State};
 
@@ -36,15 +36,15 @@ pub struct PlanController<'a> {
 }
 
 impl PlanController<'_> {
-    /// The torque at absolute time `t` in state `x`.
-    pub fn torque(&self, t: f64, x: &State) -> f64 {
-        let k = ((t - self.t0) / self.segment_s).max(0.0) as usize;
+    /// The torque at `obs` (its absolute time and state).
+    pub fn torque(&self, obs: &Observation) -> f64 {
+        let k = ((obs.t - self.t0) / self.segment_s).max(0.0) as usize;
         let u = match self.par {
             Parameterisation::OpenLoop => {
                 self.seq.get(k).or(self.seq.last()).copied().unwrap_or(0.0)
             }
             Parameterisation::Pi0Residual => {
-                self.pi0.torque(x) + self.seq.get(k).copied().unwrap_or(0.0)
+                super::pi0_torque(self.pi0, obs) + self.seq.get(k).copied().unwrap_or(0.0)
             }
         };
         u.clamp(-self.u_max, self.u_max)
@@ -53,7 +53,7 @@ impl PlanController<'_> {
 
 impl Controller for PlanController<'_> {
     fn control(&mut self, obs: &Observation) -> f64 {
-        self.torque(obs.t, &obs.x)
+        self.torque(obs)
     }
     fn name(&self) -> &'static str {
         "plan"
@@ -143,11 +143,11 @@ pub fn reach_run(
     let hold = start.cfg.hold_s;
     let t_end = start.t + horizon;
     while sim.fall.is_none() && sim.t < t_end - 1e-12 {
-        let u = ctrl.control(&Observation::of(&sim));
-        let before = sim.steps;
-        let events = sim.advance(u, hold.min(t_end - sim.t));
-        for (i, ev) in events.iter().enumerate() {
-            ctrl.on_impact(&State::from(ev.post), before + i + 1);
+        let u = command(&sim, ctrl);
+        let dt = hold.min(t_end - sim.t);
+        for strike in advance(&mut sim, u, dt) {
+            strike.notify(ctrl);
+            let ev = &strike.event;
             // The path reaches the pre-impact state continuously, then jumps.
             for v in [l.flow_to(&ev.pre), Some(l.jump_to(&ev.post))] {
                 if v.is_some_and(|v| v <= 0.0) {

@@ -78,11 +78,6 @@ impl AccelAt {
     pub fn split(&self) -> &AccelSplit {
         &self.split
     }
-
-    /// The state it was computed at.
-    pub fn state(&self) -> &State {
-        &self.x
-    }
 }
 
 impl Params {

@@ -243,11 +243,8 @@ impl LearnedValue {
     /// [`crate::reach::first_time_inside`]), `None` if `V(T) > 0` or β is out of range.
     /// `tol` is the time resolution (s).
     pub fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol: f64) -> Option<f64> {
-        let chain = self.chain(x, beta, usize::MAX)?;
-        let horizon = self.meta.arch.horizon;
-        let v_end = chain.value(horizon);
-        (v_end.is_finite() && v_end <= 0.0)
-            .then(|| crate::reach::first_time_inside(|t| chain.value(t), horizon, tol))
+        let v_end = self.try_value(self.meta.arch.horizon, x, beta)?;
+        (v_end <= 0.0).then(|| ValueFunction::time_to_reach(self, x, beta, tol))
     }
 }
 
