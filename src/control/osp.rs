@@ -82,11 +82,14 @@ fn default_lookahead_segment_s() -> f64 {
     0.02
 }
 
-/// 128: on the witness-hinged value (configs/witness.toml) OSP reached L within T from
-/// 78 % of 51 witnessed inside states at 32, 92 % at 128, 96 % at 512 (β = 0.072, 60
-/// uniform inside states, `gaitreach audit --inside-only --check-controller osp`).
+/// 512: from 100 uniform test-domain states the shipped value calls inside (β = 0.13,
+/// eight seeds, `gaitreach audit --inside-only --check-controller osp
+/// --osp-shooting-first N`), OSP reached L within T from 88.0 % of the 718 the witness
+/// search confirms at 128, 95.1 % at 512 and 97.4 % at 2048; 512 costs about what 128
+/// did there (a found plan ends the search, a failed one repeats every replanning),
+/// 2048 two to four times more.
 fn default_shooting_first() -> usize {
-    128
+    512
 }
 
 fn default_shooting_period_s() -> f64 {
