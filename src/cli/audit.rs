@@ -88,9 +88,12 @@ pub struct Args {
     /// OSP of the controller check: plans tried per replanning by the shooting law (0: off).
     #[arg(long, default_value_t = OspConfig::default().shooting)]
     osp_shooting: usize,
-    /// OSP of the controller check: plans tried by the shooting law without an entering plan.
+    /// OSP of the controller check: plans tried by the shooting law without a plan.
     #[arg(long, default_value_t = OspConfig::default().shooting_first)]
     osp_shooting_first: usize,
+    /// OSP of the controller check: plans tried after a search that found none entering.
+    #[arg(long, default_value_t = OspConfig::default().shooting_retry)]
+    osp_shooting_retry: usize,
     /// OSP of the controller check: control period (s).
     #[arg(long, default_value_t = OspConfig::default().period_s)]
     osp_period: f64,
@@ -149,6 +152,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lookahead_segment_s: a.osp_segment,
         shooting: a.osp_shooting,
         shooting_first: a.osp_shooting_first,
+        shooting_retry: a.osp_shooting_retry,
         ..OspConfig::default()
     };
     osp_cfg

@@ -139,8 +139,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             cfg.osp.n_controls,
             if cfg.osp.shooting > 0 {
                 format!(
-                    "shooting law: {} plans per replanning, {} without a plan, every {} s",
-                    cfg.osp.shooting, cfg.osp.shooting_first, cfg.osp.shooting_period_s
+                    "shooting law: {} plans per replanning, {} without a plan, {} after a failed search, every {} s",
+                    cfg.osp.shooting,
+                    cfg.osp.shooting_first,
+                    cfg.osp.shooting_retry,
+                    cfg.osp.shooting_period_s
                 )
             } else {
                 "the paper's one-step rule".to_string()

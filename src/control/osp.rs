@@ -56,9 +56,13 @@ pub struct OspConfig {
     /// (or lookahead) rule on `V` acts.
     #[serde(default)]
     pub shooting: usize,
-    /// Plans tried when there is no entering plan to start from.
+    /// Plans tried when there is no plan to start from.
     #[serde(default = "default_shooting_first")]
     pub shooting_first: usize,
+    /// Plans tried at a replanning after a search that found none entering (its best
+    /// plan is the start).
+    #[serde(default = "default_shooting_retry")]
+    pub shooting_retry: usize,
     /// Replanning period of the shooting law (s).
     #[serde(default = "default_shooting_period_s")]
     pub shooting_period_s: f64,
@@ -92,6 +96,12 @@ fn default_shooting_first() -> usize {
     512
 }
 
+/// 128: after a failed search, the next (20 ms later, from the best plan so far) needs
+/// fewer tries; see `default_shooting_first` for the draws that measured it.
+fn default_shooting_retry() -> usize {
+    128
+}
+
 fn default_shooting_period_s() -> f64 {
     0.02
 }
@@ -110,6 +120,7 @@ impl Default for OspConfig {
             lookahead_segment_s: default_lookahead_segment_s(),
             shooting: 4,
             shooting_first: default_shooting_first(),
+            shooting_retry: default_shooting_retry(),
             shooting_period_s: default_shooting_period_s(),
             shooting_segment_s: default_shooting_segment_s(),
             shooting_below: 0.0,
@@ -151,10 +162,12 @@ impl OspConfig {
         if self.lookahead > 0 && !within(self.lookahead_segment_s, 0.0, 0.2) {
             return Err(OspConfigError::LookaheadSegment(self.lookahead_segment_s));
         }
-        if self.shooting > 10_000 || self.shooting_first > 10_000 {
-            return Err(OspConfigError::ShootingPlans(
-                self.shooting.max(self.shooting_first),
-            ));
+        let most = self
+            .shooting
+            .max(self.shooting_first)
+            .max(self.shooting_retry);
+        if most > 10_000 {
+            return Err(OspConfigError::ShootingPlans(most));
         }
         if self.shooting > 0
             && !(within(self.shooting_period_s, 0.0, 0.5)
@@ -592,10 +605,10 @@ impl Osp {
             }
             self.consider(obs, &mut best, par, seq, obs.t);
         }
-        let tries = if had_plan {
-            self.cfg.shooting
-        } else {
-            self.cfg.shooting_first.max(self.cfg.shooting)
+        let tries = match &self.plan {
+            Some(p) if p.enters => self.cfg.shooting,
+            Some(_) => self.cfg.shooting_retry.max(self.cfg.shooting),
+            None => self.cfg.shooting_first.max(self.cfg.shooting),
         };
         self.search = Some(Search {
             best,
