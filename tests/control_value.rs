@@ -376,3 +376,39 @@ fn a_search_spread_over_calls_still_reaches_the_target() {
         "spread search {spread} of 24 against {whole} for the whole one"
     );
 }
+
+/// `calibrate --verify-only`'s check: fresh states of a level, rolled out as in the
+/// calibration; deterministic for a seed, `None` where the set is (nearly) empty.
+#[test]
+fn a_fresh_check_of_a_level_is_deterministic_and_refuses_an_empty_set() {
+    use gaitreach::control::calibration::{Level, verify_level};
+    use gaitreach::control::{OspConfig, SharedValue};
+    use gaitreach::reach::learned::LearnedValue;
+    let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
+    let targets = Arc::new(TargetFamily::new(lib()));
+    let level = |delta: f64| Level {
+        beta: 0.13,
+        delta,
+        certified: true,
+        rounds: Vec::new(),
+        verification: None,
+        wall_time_s: 0.0,
+        proposal: None,
+    };
+    let cfg = OspConfig::default();
+    let deep = level(-0.3);
+    let a = verify_level(&vf, &targets, &deep, 16, cfg, 7, 2_000_000, &|_| {}).unwrap();
+    let b = verify_level(&vf, &targets, &deep, 16, cfg, 7, 2_000_000, &|_| {}).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.samples, 16);
+    assert!((a.rate - a.successes as f64 / 16.0).abs() < 1e-15);
+    assert!(a.ci95[0] <= a.rate && a.rate <= a.ci95[1]);
+    // Deep inside the calibrated sets OSP reaches the target from nearly every state.
+    assert!(
+        a.successes >= 13,
+        "{} of 16 reached from V(T) <= -0.3",
+        a.successes
+    );
+    // No state has V(T) <= -50: the check gives up after its draws instead of looping.
+    assert!(verify_level(&vf, &targets, &level(-50.0), 4, cfg, 7, 50_000, &|_| {}).is_none());
+}

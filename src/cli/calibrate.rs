@@ -8,7 +8,7 @@ use anyhow::Context;
 use gaitreach::control::OspConfig;
 use gaitreach::control::calibration::{
     CALIBRATION_SCHEMA, CalibrateConfig, Calibration, CalibrationProvenance, calibrate_gait,
-    required_samples,
+    required_samples, verify_level,
 };
 use gaitreach::reach::TargetFamily;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -45,6 +45,11 @@ pub struct Args {
     /// Fresh samples for the final empirical check (0: none).
     #[arg(long, default_value_t = 300)]
     verify: usize,
+    /// Only check the certified levels already in `--out` again, on `--verify` fresh
+    /// samples each (drawn with `--seed`; use another seed than the calibration's), and
+    /// replace their checks; δ and the rounds are kept.
+    #[arg(long)]
+    verify_only: bool,
     /// Samples per round (default: the scenario bound for ε, conf, k).
     #[arg(long)]
     samples: Option<usize>,
@@ -90,6 +95,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (None, false) => return Err(super::usage("give --beta B or --all")),
     };
     let targets = Arc::new(TargetFamily::new(lib));
+    if a.verify_only {
+        return verify_only(&a, &vf, &value_id, &targets, &betas);
+    }
     let needed = required_samples(a.eps, a.conf, a.outliers);
     let samples = a.samples.unwrap_or(needed);
     let cfg = CalibrateConfig {
@@ -188,6 +196,91 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     println!(
         "wrote {} in {:.0} s",
+        a.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// `--verify-only`: fresh checks of the certified levels in `--out`, written as each ends.
+fn verify_only(
+    a: &Args,
+    vf: &gaitreach::control::SharedValue,
+    value_id: &str,
+    targets: &Arc<TargetFamily>,
+    betas: &[f64],
+) -> anyhow::Result<()> {
+    if a.verify == 0 {
+        return Err(super::usage("--verify-only needs --verify N with N > 0"));
+    }
+    let text = std::fs::read_to_string(&a.out).with_context(|| {
+        format!(
+            "--verify-only reads the calibration to check: {} (run `gaitreach calibrate --all` first)",
+            a.out.display()
+        )
+    })?;
+    let mut calib = Calibration::from_json(&text)
+        .with_context(|| format!("{} is not a valid calibration", a.out.display()))?;
+    if calib.generator.value != value_id {
+        return Err(super::usage(format!(
+            "{} calibrates {}, not {value_id}: check a calibration with the value it was made for (--value)",
+            a.out.display(),
+            calib.generator.value
+        )));
+    }
+    let osp = OspConfig {
+        period_s: a.period,
+        shooting: a.shooting,
+        ..Default::default()
+    };
+    let picked: Vec<usize> = calib
+        .levels
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.certified && betas.iter().any(|b| (l.beta - b).abs() <= 1e-9))
+        .map(|(i, _)| i)
+        .collect();
+    let bar = ProgressBar::new((picked.len() * a.verify) as u64);
+    let command = super::command_line();
+    let start = Instant::now();
+    println!("| β | δ | fresh success | 95 % CI |");
+    println!("|---|---|---|---|");
+    for i in picked {
+        let level = &calib.levels[i];
+        let check = verify_level(
+            vf,
+            targets,
+            level,
+            a.verify,
+            osp,
+            a.seed,
+            a.max_draws,
+            &|n| bar.inc(n as u64),
+        );
+        let Some(mut check) = check else {
+            bar.println(format!(
+                "β {:.5}: fewer than {} states below δ = {:.4} in {} draws; its check is kept",
+                level.beta, a.verify, level.delta, a.max_draws
+            ));
+            continue;
+        };
+        check.command = Some(command.clone());
+        bar.println(format!(
+            "| {:.5} | {:.4} | {:.1} % ({}/{}) | [{:.1}, {:.1}] % |",
+            level.beta,
+            level.delta,
+            100.0 * check.rate,
+            check.successes,
+            check.samples,
+            100.0 * check.ci95[0],
+            100.0 * check.ci95[1]
+        ));
+        calib.levels[i].verification = Some(check);
+        write(&calib, &a.out)?;
+    }
+    bar.finish_and_clear();
+    println!(
+        "checked {} in {:.0} s",
         a.out.display(),
         start.elapsed().as_secs_f64()
     );

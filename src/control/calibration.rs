@@ -51,6 +51,10 @@ pub struct Verification {
     pub rate: f64,
     /// Wilson 95 % interval.
     pub ci95: [f64; 2],
+    /// The command of a check run after the calibration (`calibrate --verify-only`);
+    /// absent for the check the calibration ran itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command: Option<String>,
 }
 
 /// The calibrated level of one gait.
@@ -270,6 +274,7 @@ impl Calibration {
 #[cfg(not(target_arch = "wasm32"))]
 pub use native::{
     CalibrateConfig, calibrate_gait, reaches_target, scenario_levels, scenario_levels_from,
+    verify_level,
 };
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -333,6 +338,58 @@ mod native {
         reach_run(start, &index, targets.weights, &mut ctrl, horizon)
             .1
             .is_some()
+    }
+
+    /// A fresh empirical check of a calibrated level: `n` new states of `{V(T) ≤ δ}`, drawn
+    /// as the calibration's own check draws them (uniform on the level's proposal box, or
+    /// on the test domain without one), each rolled out under OSP as in the rounds. The
+    /// seed should differ from the calibration's, so the states are new. `None` when the
+    /// set yields fewer than `n` states in `max_draws` uniform draws.
+    #[allow(clippy::too_many_arguments)]
+    pub fn verify_level(
+        vf: &SharedValue,
+        targets: &Arc<TargetFamily>,
+        level: &Level,
+        n: usize,
+        osp: OspConfig,
+        seed: u64,
+        max_draws: usize,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Option<Verification> {
+        let horizon = vf.horizon();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed ^ level.beta.to_bits());
+        let region = level
+            .proposal
+            .as_ref()
+            .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
+        let (fresh, _) = draw_inside(
+            vf,
+            targets,
+            level.beta,
+            level.delta,
+            n,
+            &mut rng,
+            max_draws,
+            region,
+        );
+        if fresh.len() < n {
+            return None;
+        }
+        let ok = fresh
+            .par_iter()
+            .filter(|(x, _)| {
+                let ok = reaches_target(vf, targets, level.beta, osp, *x, horizon);
+                progress(1);
+                ok
+            })
+            .count();
+        Some(Verification {
+            samples: n,
+            successes: ok,
+            rate: ok as f64 / n as f64,
+            ci95: wilson(ok, n, Z_95),
+            command: None,
+        })
     }
 
     /// Draws `n` states of the test domain with `V(T, x; β) ≤ δ` (swing foot above the
@@ -447,6 +504,7 @@ mod native {
                 successes: ok,
                 rate: ok as f64 / fresh.len().max(1) as f64,
                 ci95: wilson(ok, fresh.len(), Z_95),
+                command: None,
             })
         } else {
             None
