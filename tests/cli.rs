@@ -150,3 +150,59 @@ fn train_refuses_unknown_and_missing_backends_with_exit_2() {
         assert!(!out_dir.exists(), "{args:?} left a run directory behind");
     }
 }
+
+/// `calibrate` into an existing file keeps its levels consistent: one gait with another
+/// guarantee, or a fresh check against another value, is refused before any rollout, and
+/// the file is left as it was.
+#[test]
+fn calibrate_refuses_to_mix_guarantees_or_values() {
+    let dir = std::env::temp_dir().join(format!("gaitreach-cli-cal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shipped = include_str!("../assets/calibration.json");
+    let same = dir.join("calibration.json");
+    std::fs::write(&same, shipped).unwrap();
+    let mut other: serde_json::Value = serde_json::from_str(shipped).unwrap();
+    other["generator"]["value"] = "another value".into();
+    let foreign = dir.join("foreign.json");
+    std::fs::write(&foreign, other.to_string()).unwrap();
+    let k = serde_json::from_str::<serde_json::Value>(shipped).unwrap()["outliers"]
+        .as_u64()
+        .unwrap();
+    let wrong_k = (k + 1).to_string();
+    for (args, says) in [
+        (
+            vec![
+                "calibrate",
+                "--beta",
+                "0.13",
+                "--outliers",
+                wrong_k.as_str(),
+            ],
+            "--outliers",
+        ),
+        (
+            vec!["calibrate", "--all", "--verify-only", "--verify", "0"],
+            "--verify N",
+        ),
+    ] {
+        let mut args = args.clone();
+        args.extend(["--out", same.to_str().unwrap()]);
+        let out = gaitreach(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let out = gaitreach(&[
+        "calibrate",
+        "--all",
+        "--verify-only",
+        "--verify",
+        "10",
+        "--out",
+        foreign.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("another value"));
+    assert_eq!(std::fs::read_to_string(&same).unwrap(), shipped);
+    std::fs::remove_dir_all(&dir).ok();
+}

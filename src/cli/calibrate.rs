@@ -120,11 +120,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         })?,
         _ => Calibration::uncalibrated(vf.horizon()),
     };
+    // One gait into an existing calibration: its levels must share the guarantee, the
+    // value and the controller; the provenance then lists both commands.
+    let earlier = (a.beta.is_some() && !calib.levels.is_empty()).then(|| calib.generator.clone());
+    if earlier.is_some()
+        && (calib.eps != a.eps
+            || calib.conf != a.conf
+            || calib.outliers != a.outliers
+            || calib.samples_per_round != samples)
+    {
+        return Err(super::usage(format!(
+            "{} was made with eps {}, conf {}, --outliers {} and {} samples per round; give the same (or a new --out)",
+            a.out.display(),
+            calib.eps,
+            calib.conf,
+            calib.outliers,
+            calib.samples_per_round
+        )));
+    }
     calib.eps = a.eps;
     calib.conf = a.conf;
     calib.outliers = a.outliers;
     calib.samples_per_round = samples;
-    calib.max_rounds = a.rounds;
+    calib.max_rounds = calib.max_rounds.max(a.rounds);
     calib.horizon_s = vf.horizon();
     calib.schema = CALIBRATION_SCHEMA;
     let bar = ProgressBar::new((betas.len() * (samples + a.verify)) as u64);
@@ -159,13 +177,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         wall_time_s: 0.0,
     };
+    let mut earlier_wall_s = 0.0;
+    if let Some(e) = earlier {
+        if e.value != calib.generator.value || e.controller != calib.generator.controller {
+            return Err(super::usage(format!(
+                "{} calibrates {} under {}; this run would use {} under {} (use a new --out)",
+                a.out.display(),
+                e.value,
+                e.controller,
+                calib.generator.value,
+                calib.generator.controller
+            )));
+        }
+        calib.generator.command = format!("{}; then {}", e.command, calib.generator.command);
+        if e.commit != calib.generator.commit {
+            calib.generator.commit = format!("{}; then {}", e.commit, calib.generator.commit);
+        }
+        earlier_wall_s = e.wall_time_s;
+    }
     for &beta in &betas {
         bar.set_message(format!("β {beta:.4}"));
         let level = calibrate_gait(&vf, &targets, beta, &cfg, &|n| bar.inc(n as u64));
         calib.levels.retain(|l| (l.beta - beta).abs() > 1e-12);
         calib.levels.push(level);
         calib.levels.sort_by(|x, y| x.beta.total_cmp(&y.beta));
-        calib.generator.wall_time_s = start.elapsed().as_secs_f64();
+        calib.generator.wall_time_s = earlier_wall_s + start.elapsed().as_secs_f64();
         write(&calib, &a.out)?;
     }
     bar.finish();
