@@ -294,14 +294,18 @@ fn verify_only(
             &|n| bar.inc(n as u64),
         );
         let Some(mut check) = check else {
-            bar.println(format!(
-                "β {:.5}: fewer than {} states below δ = {:.4} in {} draws; its check is kept",
-                level.beta, a.verify, level.delta, a.max_draws
-            ));
+            bar.suspend(|| {
+                eprintln!(
+                    "β {:.5}: fewer than {} states below δ = {:.4} in {} draws; its check is kept",
+                    level.beta, a.verify, level.delta, a.max_draws
+                )
+            });
             continue;
         };
         check.command = Some(command.clone());
-        bar.println(format!(
+        // Printed whether or not a terminal shows the bar (its own println is dropped
+        // when the bar is hidden).
+        let row = format!(
             "| {:.5} | {:.4} | {:.1} % ({}/{}) | [{:.1}, {:.1}] % |",
             level.beta,
             level.delta,
@@ -310,7 +314,8 @@ fn verify_only(
             check.samples,
             100.0 * check.ci95[0],
             100.0 * check.ci95[1]
-        ));
+        );
+        bar.suspend(|| println!("{row}"));
         calib.levels[i].verification = Some(check);
         write(&calib, &a.out)?;
     }
