@@ -152,8 +152,8 @@ fn train_refuses_unknown_and_missing_backends_with_exit_2() {
 }
 
 /// `calibrate` into an existing file keeps its levels consistent: one gait with another
-/// guarantee, or a fresh check against another value, is refused before any rollout, and
-/// the file is left as it was.
+/// guarantee, or a fresh check against another value or law, is refused before any
+/// rollout, and the file is left as it was.
 #[test]
 fn calibrate_refuses_to_mix_guarantees_or_values() {
     let dir = std::env::temp_dir().join(format!("gaitreach-cli-cal-{}", std::process::id()));
@@ -183,6 +183,18 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
         (
             vec!["calibrate", "--all", "--verify-only", "--verify", "0"],
             "--verify N",
+        ),
+        (
+            vec![
+                "calibrate",
+                "--all",
+                "--verify-only",
+                "--verify",
+                "10",
+                "--shooting",
+                "0",
+            ],
+            "one-step rule",
         ),
     ] {
         let mut args = args.clone();

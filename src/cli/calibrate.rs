@@ -105,11 +105,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         outliers: a.outliers,
         max_rounds: a.rounds,
         verify_samples: a.verify,
-        osp: OspConfig {
-            period_s: a.period,
-            shooting: a.shooting,
-            ..Default::default()
-        },
+        osp: osp_config(&a),
         seed: a.seed,
         max_draws: a.max_draws,
         start_delta: a.start_delta,
@@ -159,22 +155,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         command: super::command_line(),
         commit: super::git_commit(),
         value: value_id,
-        controller: format!(
-            "osp (period {} s, {} torques, {})",
-            a.period,
-            cfg.osp.n_controls,
-            if cfg.osp.shooting > 0 {
-                format!(
-                    "shooting law: {} plans per replanning, {} without a plan, {} after a failed search, every {} s",
-                    cfg.osp.shooting,
-                    cfg.osp.shooting_first,
-                    cfg.osp.shooting_retry,
-                    cfg.osp.shooting_period_s
-                )
-            } else {
-                "the paper's one-step rule".to_string()
-            }
-        ),
+        controller: controller_label(&cfg.osp),
         wall_time_s: 0.0,
     };
     let mut earlier_wall_s = 0.0;
@@ -238,6 +219,32 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The OSP law the rollouts run: the defaults with the command's period and shooting.
+fn osp_config(a: &Args) -> OspConfig {
+    OspConfig {
+        period_s: a.period,
+        shooting: a.shooting,
+        ..Default::default()
+    }
+}
+
+/// The law as the calibration file names it (`generator.controller`).
+fn controller_label(osp: &OspConfig) -> String {
+    format!(
+        "osp (period {} s, {} torques, {})",
+        osp.period_s,
+        osp.n_controls,
+        if osp.shooting > 0 {
+            format!(
+                "shooting law: {} plans per replanning, {} without a plan, {} after a failed search, every {} s",
+                osp.shooting, osp.shooting_first, osp.shooting_retry, osp.shooting_period_s
+            )
+        } else {
+            "the paper's one-step rule".to_string()
+        }
+    )
+}
+
 /// `--verify-only`: fresh checks of the certified levels in `--out`, written as each ends.
 fn verify_only(
     a: &Args,
@@ -264,11 +271,15 @@ fn verify_only(
             calib.generator.value
         )));
     }
-    let osp = OspConfig {
-        period_s: a.period,
-        shooting: a.shooting,
-        ..Default::default()
-    };
+    let osp = osp_config(a);
+    if calib.generator.controller != controller_label(&osp) {
+        return Err(super::usage(format!(
+            "{} certifies {}; this build's law with these flags is {} (give the calibration's --period and --shooting)",
+            a.out.display(),
+            calib.generator.controller,
+            controller_label(&osp)
+        )));
+    }
     let picked: Vec<usize> = calib
         .levels
         .iter()
