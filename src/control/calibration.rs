@@ -57,6 +57,19 @@ pub struct Verification {
     pub command: Option<String>,
 }
 
+impl Verification {
+    /// `successes` of `samples` fresh rollouts, with the rate and its Wilson 95 % interval.
+    pub fn of(successes: usize, samples: usize) -> Self {
+        Self {
+            samples,
+            successes,
+            rate: successes as f64 / samples.max(1) as f64,
+            ci95: wilson(successes, samples, Z_95),
+            command: None,
+        }
+    }
+}
+
 /// The calibrated level of one gait.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Level {
@@ -285,9 +298,7 @@ mod native {
     use rand::{Rng, SeedableRng};
     use rayon::prelude::*;
 
-    use super::{
-        Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification, Z_95, wilson,
-    };
+    use super::{Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification};
     use crate::control::osp::{Osp, OspConfig, SharedValue};
     use crate::control::shooting::{Start, reach_run};
     use crate::reach::{TargetFamily, TargetIndex};
@@ -383,13 +394,7 @@ mod native {
                 ok
             })
             .count();
-        Some(Verification {
-            samples: n,
-            successes: ok,
-            rate: ok as f64 / n as f64,
-            ci95: wilson(ok, n, Z_95),
-            command: None,
-        })
+        Some(Verification::of(ok, n))
     }
 
     /// Draws `n` states of the test domain with `V(T, x; β) ≤ δ` (swing foot above the
@@ -499,13 +504,7 @@ mod native {
         let verification = if certified && verify_samples > 0 {
             let (fresh, _) = draw(delta, verify_samples);
             let ok = fresh.par_iter().filter(|(s, _)| judge(s)).count();
-            Some(Verification {
-                samples: fresh.len(),
-                successes: ok,
-                rate: ok as f64 / fresh.len().max(1) as f64,
-                ci95: wilson(ok, fresh.len(), Z_95),
-                command: None,
-            })
+            Some(Verification::of(ok, fresh.len()))
         } else {
             None
         };
