@@ -218,3 +218,35 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
     assert_eq!(std::fs::read_to_string(&same).unwrap(), shipped);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A fresh calibration file records the run's own round limit, not the default's.
+#[test]
+fn a_fresh_calibration_records_its_rounds() {
+    let dir = std::env::temp_dir().join(format!("gaitreach-cli-rounds-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_path = dir.join("calibration.json");
+    let out = gaitreach(&[
+        "calibrate",
+        "--beta",
+        "0.13",
+        "--samples",
+        "4",
+        "--rounds",
+        "2",
+        "--verify",
+        "0",
+        "--out",
+        out_path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
+    assert_eq!(v["max_rounds"], 2);
+    assert_eq!(v["levels"].as_array().unwrap().len(), 1);
+    assert!(v["levels"][0]["rounds"].as_array().unwrap().len() <= 2);
+    std::fs::remove_dir_all(&dir).ok();
+}

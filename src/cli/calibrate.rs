@@ -138,7 +138,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     calib.conf = a.conf;
     calib.outliers = a.outliers;
     calib.samples_per_round = samples;
-    calib.max_rounds = calib.max_rounds.max(a.rounds);
+    // Merged into an earlier calibration, the file allows the most rounds any of its
+    // levels had; a fresh one, this run's.
+    calib.max_rounds = if earlier.is_some() {
+        calib.max_rounds.max(a.rounds)
+    } else {
+        a.rounds
+    };
     calib.horizon_s = vf.horizon();
     calib.schema = CALIBRATION_SCHEMA;
     let bar = ProgressBar::new((betas.len() * (samples + a.verify)) as u64);
