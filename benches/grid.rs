@@ -33,6 +33,7 @@ fn speed1d_table() {
             horizon: 1.0,
             cap: 100.0,
             save_times: vec![],
+            active: None,
         };
         let sol = solve(&sys, &axes, &opts, &|_| {}).expect("solve");
         let v = sol.final_values();
@@ -76,6 +77,7 @@ fn double_integrator_table() {
             horizon: 1.0,
             cap: 100.0,
             save_times: vec![],
+            active: None,
         };
         let sol = solve(&sys, &axes, &opts, &|_| {}).expect("solve");
         let v = sol.final_values();
@@ -212,6 +214,7 @@ fn walker_costs() {
         horizon: 0.5,
         cap: 1.0,
         save_times: vec![],
+        active: None,
     };
     let sol = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

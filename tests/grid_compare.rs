@@ -56,6 +56,7 @@ fn ball_grid() -> GridValue {
         peak_rss_mib: None,
         downsampled: None,
         sparse: None,
+        band: None,
     };
     GridValue::new(GridFile {
         header,

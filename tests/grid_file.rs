@@ -32,6 +32,7 @@ fn header(shape: Vec<usize>, times: Vec<f64>) -> GridHeader {
         peak_rss_mib: None,
         downsampled: None,
         sparse: None,
+        band: None,
     }
 }
 

@@ -23,6 +23,7 @@ fn speed1d(n: usize) -> (Errors, f64) {
         horizon: T,
         cap: 100.0,
         save_times: vec![],
+        active: None,
     };
     let sol = solve(&sys, &axes, &opts, &|_| {}).unwrap();
     let v = sol.final_values();
@@ -70,6 +71,7 @@ fn double_integrator(n: usize) -> Errors {
         horizon: T,
         cap: 100.0,
         save_times: vec![],
+        active: None,
     };
     let sol = solve(&sys, &axes, &opts, &|_| {}).unwrap();
     let v = sol.final_values();
@@ -151,6 +153,7 @@ fn value_is_non_increasing_in_time_and_starts_at_the_target() {
         horizon: 1.0,
         cap: 100.0,
         save_times: vec![0.0, 0.5],
+        active: None,
     };
     let sol = solve(&sys, &axes, &opts, &|_| {}).unwrap();
     assert_eq!(sol.times.len(), 3);
@@ -158,5 +161,50 @@ fn value_is_non_increasing_in_time_and_starts_at_the_target() {
         let l = DoubleIntegrator::min_time(&axes.node(i)) - 0.5;
         assert!((f64::from(*v0) - l).abs() < 1e-5);
         assert!(sol.values[1][i] <= *v0 && sol.values[2][i] <= sol.values[1][i]);
+    }
+}
+
+/// The narrow band: a band holding every node whose value drops below the cap gives the
+/// full solve's values exactly; a narrower band can only raise values (an inner estimate of
+/// the BRT, never an outer one); and a band that is not a sorted node list is refused.
+#[test]
+fn a_narrow_band_is_exact_where_it_holds_the_sub_cap_nodes_and_inner_elsewhere() {
+    let sys = DoubleIntegrator::new(0.5);
+    let axes = Axes::new([-3.0, -3.0], [3.0, 3.0], [81, 81]).unwrap();
+    let cap = 0.4;
+    let opts = |active| SolveOptions {
+        dt: 0.125,
+        horizon: T,
+        cap,
+        save_times: vec![0.5],
+        active,
+    };
+    let full = solve(&sys, &axes, &opts(None), &|_| {}).unwrap();
+    let v = full.final_values();
+    // V is non-increasing in t, so the nodes below the cap at T are those below it ever.
+    let below: Vec<u32> = (0..v.len() as u32)
+        .filter(|&i| v[i as usize] < cap as f32)
+        .collect();
+    assert!(
+        below.len() > 100 && below.len() < v.len() / 2,
+        "{}",
+        below.len()
+    );
+    let banded = solve(&sys, &axes, &opts(Some(below.clone())), &|_| {}).unwrap();
+    assert_eq!(banded.stats.active_nodes, below.len());
+    assert_eq!(
+        banded.values, full.values,
+        "a band of the sub-cap nodes is exact"
+    );
+
+    // Half of that band: values only go up, and the BRT shrinks.
+    let half: Vec<u32> = below.iter().copied().filter(|i| i % 2 == 0).collect();
+    let cut = solve(&sys, &axes, &opts(Some(half)), &|_| {}).unwrap();
+    let (a, b) = (cut.final_values(), full.final_values());
+    assert!(a.iter().zip(b).all(|(x, y)| x >= y));
+    assert!(cut.nodes_inside() < full.nodes_inside());
+
+    for bad in [vec![3, 2], vec![1, 1], vec![v.len() as u32]] {
+        assert!(solve(&sys, &axes, &opts(Some(bad)), &|_| {}).is_err());
     }
 }

@@ -66,6 +66,7 @@ fn solve_local(remap: Remap) -> (Axes<4>, Vec<f32>) {
         horizon: 0.3,
         cap: 1.0,
         save_times: vec![],
+        active: None,
     };
     let sol = solve(&sys, &axes, &opts, &|_| {}).unwrap();
     assert_eq!(sys.controls().len(), 3);
@@ -127,6 +128,7 @@ fn control_switching_inside_a_step_only_grows_the_brt() {
         horizon: 0.2,
         cap: 1.0,
         save_times: vec![],
+        active: None,
     };
     let one = solve(&sys(1), &axes, &opts, &|_| {}).unwrap();
     let two = solve(&sys(2), &axes, &opts, &|_| {}).unwrap();

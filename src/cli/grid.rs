@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use gaitreach::reach::grid::{
-    Axes, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Remap, SCHEME, SolveOptions,
-    SolveProgress, WALKER_AXES, WalkerSystem, slice_raster, solve, value_panel,
+    Axes, Band, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Remap, SCHEME, SolveOptions,
+    SolveProgress, System, WALKER_AXES, WalkerSystem, slice_raster, solve, value_panel,
 };
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -68,6 +68,18 @@ pub struct Args {
     /// Gait library file (default: the embedded one).
     #[arg(long)]
     gaits: Option<PathBuf>,
+    /// Narrow band: solve only the nodes where the target or this coarser grid file (same
+    /// β) at its horizon is below `--band-below`; the others read the cap. The banded BRT is
+    /// inside the full one, and equal to it when the band holds every node whose value
+    /// drops below the cap (check a threshold against a full solve one level down).
+    #[arg(long)]
+    band: Option<PathBuf>,
+    /// Band threshold on the coarser grid's value (see `--band`).
+    #[arg(long, default_value_t = 0.25, requires = "band")]
+    band_below: f64,
+    /// Write the file sparse: values at or above this read as this (the BRT stays exact).
+    #[arg(long)]
+    sparse_below: Option<f32>,
 }
 
 fn parse_shape(s: &str) -> Result<[usize; 4], String> {
@@ -132,6 +144,47 @@ pub fn write_slices(
     Ok(paths)
 }
 
+/// The nodes of `axes` where the target `l` or the coarser grid at `path` (of gait `beta`)
+/// at its horizon reads below `below`, in increasing order. The target counts on its own
+/// because a coarse grid smears the thin target tube between its nodes.
+fn band_nodes(
+    path: &Path,
+    system: &WalkerSystem,
+    beta: f64,
+    below: f64,
+    axes: &Axes<4>,
+) -> anyhow::Result<Vec<u32>> {
+    use rayon::prelude::*;
+    if !(below.is_finite() && below > 0.0) {
+        return Err(super::usage("--band-below must be positive"));
+    }
+    let coarse = GridFile::read(path)
+        .and_then(GridValue::new)
+        .map_err(|e| anyhow::anyhow!("--band {}: {e}", path.display()))?;
+    if (coarse.beta() - beta).abs() > 1e-9 {
+        return Err(super::usage(format!(
+            "--band {} is a grid of β = {}, not of --beta {beta}",
+            path.display(),
+            coarse.beta()
+        )));
+    }
+    let last = coarse.file.values.len() - 1;
+    let active: Vec<u32> = (0..axes.len() as u32)
+        .into_par_iter()
+        .filter(|&i| {
+            let x = axes.node(i as usize);
+            system.target_capped(&x, below) < below || coarse.at_block(last, &x) < below
+        })
+        .collect();
+    eprintln!(
+        "band from {}: {} of {} nodes where its V(T) < {below}",
+        path.display(),
+        active.len(),
+        axes.len()
+    );
+    Ok(active)
+}
+
 pub fn run(a: Args) -> anyhow::Result<()> {
     let wall = Instant::now();
     let lib = super::simulate::load_library(a.gaits.as_ref())?;
@@ -150,12 +203,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let shape = a.grid.unwrap_or(DEFAULT_SHAPE);
     let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), shape)
         .map_err(|e| super::usage(e.to_string()))?;
-    let opts = SolveOptions {
-        dt: a.dt,
-        horizon: a.horizon,
-        cap: a.cap,
-        save_times: a.save_times.clone(),
-    };
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "runs/grid/beta{:.4}_T{:.2}.grid",
@@ -180,6 +227,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     )?
     .with_segments(a.segments)
     .map_err(|e| super::usage(e.to_string()))?;
+    let active = match &a.band {
+        None => None,
+        Some(path) => Some(band_nodes(path, &system, a.beta, a.band_below, &axes)?),
+    };
+    let opts = SolveOptions {
+        dt: a.dt,
+        horizon: a.horizon,
+        cap: a.cap,
+        save_times: a.save_times.clone(),
+        active,
+    };
     eprintln!(
         "grid {:?} ({} nodes), β {}, T {} s, Δ {} s, RK4 step {} s, remap {}, {} threads",
         shape,
@@ -229,6 +287,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let sol = solve(&system, &axes, &opts, &progress).map_err(|e| super::usage(e.to_string()))?;
     bar.finish();
+    let band = match (&a.band, &opts.active) {
+        (Some(from), Some(active)) => {
+            println!(
+                "band: {} of {} nodes solved ({:.2} %)",
+                active.len(),
+                axes.len(),
+                100.0 * active.len() as f64 / axes.len() as f64
+            );
+            Some(Band {
+                from: from.display().to_string(),
+                below: a.band_below,
+                active_nodes: active.len() as u64,
+            })
+        }
+        _ => None,
+    };
     let peak = peak_rss_mib();
     let header = GridHeader {
         axes: WALKER_AXES.iter().map(|s| s.to_string()).collect(),
@@ -258,11 +332,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         peak_rss_mib: peak,
         downsampled: None,
         sparse: None,
+        band,
     };
-    let file = GridFile {
+    let mut file = GridFile {
         header,
         values: sol.values,
     };
+    if let Some(fill) = a.sparse_below {
+        if !(fill.is_finite() && fill > 0.0) {
+            return Err(super::usage("--sparse-below must be positive"));
+        }
+        file.sparsify(fill);
+    }
     file.write(&out)?;
     let grid = GridValue::new(file)?;
     let pics = write_slices(&grid, a.horizon, &out, &slices)?;

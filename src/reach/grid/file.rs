@@ -75,6 +75,9 @@ pub struct GridHeader {
     /// Sparse encoding of the value blocks (absent: dense).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sparse: Option<Sparse>,
+    /// When the solve was restricted to a narrow band (absent: every node was solved).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band: Option<Band>,
 }
 
 fn one() -> usize {
@@ -92,6 +95,19 @@ pub struct Sparse {
     pub fill: f32,
     /// Listed nodes per block (written by [`GridFile::to_bytes`]).
     pub counts: Vec<u64>,
+}
+
+/// A narrow-band solve: only the nodes where the target or a coarser grid's value at its
+/// horizon is below `below` were solved; the others read `cap`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Band {
+    /// The coarser grid file the band came from.
+    pub from: String,
+    /// Band threshold on the coarser grid's value.
+    pub below: f64,
+    /// Nodes solved.
+    pub active_nodes: u64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

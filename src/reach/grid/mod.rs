@@ -20,7 +20,9 @@ use thiserror::Error;
 pub use crate::reach::TargetIndex;
 pub use axes::{Axes, lerp_cell};
 pub use compare::{CompareOptions, Comparison, Confusion, SliceRaster, compare, slice_raster};
-pub use file::{Downsampled, FORMAT_VERSION, GridFile, GridFileError, GridHeader, MAGIC, Sparse};
+pub use file::{
+    Band, Downsampled, FORMAT_VERSION, GridFile, GridFileError, GridHeader, MAGIC, Sparse,
+};
 pub use image::{Picture, comparison_picture, disagreement_panel, value_panel};
 pub use solver::{
     Characteristic, Solution, SolveOptions, SolveProgress, SolveStats, System, solve,

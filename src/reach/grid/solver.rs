@@ -14,6 +14,12 @@
 //! set matters, and the cap keeps far-away values from leaking through the interpolation.
 //! A characteristic that falls (system says so) or ends outside the box contributes `+∞`
 //! (that control is not available from there), so the box boundary is absorbing-outside.
+//!
+//! Narrow band ([`SolveOptions::active`]): fine grids are mostly far from the target, where
+//! the value sits at the cap. Solving only a listed set of nodes (picked from a coarser
+//! grid) stores characteristics for those alone; the rest read `cap`, which can only raise
+//! values, so the banded BRT is inside the full one and equals it when the band holds every
+//! node that ever drops below the cap.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -78,6 +84,13 @@ pub struct SolveOptions {
     pub cap: f64,
     /// Times at which to keep the value (rounded to steps); the horizon is always kept.
     pub save_times: Vec<f64>,
+    /// A narrow band: the flat indices (strictly increasing) of the only nodes whose
+    /// characteristics are computed and whose values are updated; every other node reads
+    /// `cap` at all times. `None`: every node. Reading `cap` where the full solve would
+    /// find less can only raise values, so a banded BRT is inside the full one (the same
+    /// inner estimate, never an outer one); with a band that holds every node whose value
+    /// ever drops below `cap` the two agree exactly.
+    pub active: Option<Vec<u32>>,
 }
 
 impl Default for SolveOptions {
@@ -87,6 +100,7 @@ impl Default for SolveOptions {
             horizon: crate::paper::HORIZON_S,
             cap: 1.0,
             save_times: Vec::new(),
+            active: None,
         }
     }
 }
@@ -104,6 +118,8 @@ pub enum SolveProgress {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SolveStats {
     pub nodes: usize,
+    /// Nodes whose characteristics were computed (`nodes` without a band).
+    pub active_nodes: usize,
     pub steps: usize,
     /// Wall time of the characteristics (s).
     pub setup_s: f64,
@@ -210,25 +226,37 @@ pub fn solve<const D: usize, S: System<D>>(
     }
     let n = axes.len();
     let cap = opts.cap;
+    let active = opts.active.as_deref();
+    if let Some(a) = active
+        && (a.windows(2).any(|w| w[0] >= w[1]) || a.last().is_some_and(|&i| i as usize >= n))
+    {
+        return Err(GridError::Invalid(format!(
+            "the band must list distinct node indices below {n}, in increasing order"
+        )));
+    }
+    // Node of the k-th computed entry.
+    let node_of = |k: usize| active.map_or(k, |a| a[k] as usize);
+    let na = active.map_or(n, <[u32]>::len);
     let t0 = Instant::now();
 
-    // Setup: every node's characteristics.
-    let mut l_min = vec![0.0f32; n];
-    let mut v = vec![0.0f32; n];
-    let mut feet = vec![Foot::<D>::NONE; n * m];
+    // Setup: the characteristics of every computed node. `v` holds all nodes; a node
+    // outside the band stays at `cap`.
+    let mut l_min = vec![0.0f32; na];
+    let mut v0 = vec![0.0f32; na];
+    let mut feet = vec![Foot::<D>::NONE; na * m];
     let done = AtomicUsize::new(0);
     let fallen = AtomicUsize::new(0);
     let outside = AtomicUsize::new(0);
-    progress(SolveProgress::Setup { done: 0, total: n });
+    progress(SolveProgress::Setup { done: 0, total: na });
     l_min
         .par_chunks_mut(CHUNK)
         .zip(feet.par_chunks_mut(CHUNK * m))
-        .zip(v.par_chunks_mut(CHUNK))
+        .zip(v0.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(c, ((lm, ft), v0))| {
             let (mut nf, mut no) = (0, 0);
             for (j, l_out) in lm.iter_mut().enumerate() {
-                let x = axes.node(c * CHUNK + j);
+                let x = axes.node(node_of(c * CHUNK + j));
                 let l0 = system.target_capped(&x, cap);
                 v0[j] = cap.min(l0) as f32;
                 let mut best = cap.min(l0);
@@ -258,14 +286,26 @@ pub fn solve<const D: usize, S: System<D>>(
             fallen.fetch_add(nf, Ordering::Relaxed);
             outside.fetch_add(no, Ordering::Relaxed);
             let d = done.fetch_add(lm.len(), Ordering::Relaxed) + lm.len();
-            progress(SolveProgress::Setup { done: d, total: n });
+            progress(SolveProgress::Setup { done: d, total: na });
         });
+    let mut v = match active {
+        None => v0,
+        Some(a) => {
+            let mut full = vec![cap as f32; n];
+            for (&i, &x) in a.iter().zip(&v0) {
+                full[i as usize] = x;
+            }
+            drop(v0);
+            full
+        }
+    };
     let setup_s = t0.elapsed().as_secs_f64();
 
-    // DP: V_0 = min(l, cap) at the nodes; V_{k+1} = min(l_min, min_u V_k(end_u)).
+    // DP: V_0 = min(l, cap) at the nodes; V_{k+1} = min(l_min, min_u V_k(end_u)). The new
+    // values of the computed nodes go to `next` (one per computed node), then into `v`.
     let t1 = Instant::now();
     let offs = axes.corner_offsets();
-    let mut next = vec![0.0f32; n];
+    let mut next = vec![0.0f32; na];
     let mut times = Vec::new();
     let mut values = Vec::new();
     if saved.first() == Some(&0) {
@@ -279,9 +319,9 @@ pub fn solve<const D: usize, S: System<D>>(
     for step in 1..=steps {
         next.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
             for (j, o) in out.iter_mut().enumerate() {
-                let i = c * CHUNK + j;
-                let mut best = l_min[i];
-                for foot in &feet[i * m..(i + 1) * m] {
+                let k = c * CHUNK + j;
+                let mut best = l_min[k];
+                for foot in &feet[k * m..(k + 1) * m] {
                     if foot.base == u32::MAX {
                         continue;
                     }
@@ -292,7 +332,14 @@ pub fn solve<const D: usize, S: System<D>>(
                 *o = best;
             }
         });
-        std::mem::swap(&mut v, &mut next);
+        match active {
+            None => std::mem::swap(&mut v, &mut next),
+            Some(a) => {
+                for (&i, &x) in a.iter().zip(&next) {
+                    v[i as usize] = x;
+                }
+            }
+        }
         if saved.binary_search(&step).is_ok() {
             times.push(step as f64 * opts.dt);
             values.push(v.clone());
@@ -303,9 +350,10 @@ pub fn solve<const D: usize, S: System<D>>(
         });
     }
     let dp_s = t1.elapsed().as_secs_f64();
-    let pairs = (n * m).max(1) as f64;
+    let pairs = (na * m).max(1) as f64;
     let stats = SolveStats {
         nodes: n,
+        active_nodes: na,
         steps,
         setup_s,
         dp_s,
