@@ -38,13 +38,43 @@ fn main() {
             let t1 = Instant::now();
             let prims = ctx.tessellate(out.shapes, out.pixels_per_point);
             let t2 = Instant::now();
+            let vertices: usize = prims
+                .iter()
+                .map(|p| match &p.primitive {
+                    egui::epaint::Primitive::Mesh(m) => m.vertices.len(),
+                    egui::epaint::Primitive::Callback(_) => 0,
+                })
+                .sum();
+            if frame == 659 && std::env::var_os("APP_BENCH_MESHES").is_some() {
+                let mut by: Vec<(String, usize)> = Vec::new();
+                for p in &prims {
+                    if let egui::epaint::Primitive::Mesh(m) = &p.primitive {
+                        let r = p.clip_rect;
+                        let key = format!(
+                            "{:.0},{:.0} {:.0}x{:.0}",
+                            r.min.x,
+                            r.min.y,
+                            r.width(),
+                            r.height()
+                        );
+                        match by.iter_mut().find(|(k, _)| *k == key) {
+                            Some(e) => e.1 += m.vertices.len(),
+                            None => by.push((key, m.vertices.len())),
+                        }
+                    }
+                }
+                by.sort_by_key(|e| std::cmp::Reverse(e.1));
+                for (k, n) in by.iter().take(12) {
+                    println!("    clip {k}: {n} vertices");
+                }
+            }
             std::hint::black_box(prims);
             if frame >= 60 {
                 let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
                 parts[0].push(ms(t0, t1));
                 parts[1].push(ms(t1, t2));
                 parts[2].push(ms(t0, t2));
-                parts[3].push(out.textures_delta.set.len() as f64);
+                parts[3].push(vertices as f64);
             }
         }
         let live = app.live().expect("the app loaded");
@@ -61,9 +91,13 @@ fn main() {
         );
         show("simulation", &mut p.sim_ms.iter().copied());
         show("BRT slice", &mut p.slice_ms.iter().copied());
+        show("plots (layout)", &mut p.plots_ms.iter().copied());
+        show("walker view (layout)", &mut p.view_ms.iter().copied());
         show("show (layout included)", &mut p.show_ms.iter().copied());
         show("run_ui", &mut parts[0].iter().copied());
         show("tessellate", &mut parts[1].iter().copied());
         show("run_ui + tessellate", &mut parts[2].iter().copied());
+        let (v50, v95) = p50_p95(parts[3].iter().copied()).unwrap_or_default();
+        println!("  vertices tessellated        p50 {v50:.0}  p95 {v95:.0}");
     }
 }

@@ -264,6 +264,15 @@ fn cached_queries_equal_the_reference_evaluation() {
             (fast - reference).abs() <= 1e-4,
             "TTR at {x:?}: {fast} vs {reference}"
         );
+        // Both from one chain: the bits of the two separate calls.
+        let (vt, ttr) = ValueFunction::value_and_time_to_reach(&v, &x, beta, 1e-4);
+        let vt_fresh = ValueFunction::value(&v, v.horizon(), &x, beta);
+        assert_eq!(vt.to_bits(), vt_fresh.to_bits(), "V(T) at {x:?}");
+        assert_eq!(
+            ttr.map(f64::to_bits),
+            (vt_fresh <= 0.0).then_some(fast.to_bits()),
+            "TTR at {x:?}"
+        );
         inside += usize::from(fast < v.horizon());
     }
     assert!(

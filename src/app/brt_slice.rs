@@ -65,6 +65,9 @@ pub struct BrtSlicePanel {
     texture: Option<TextureHandle>,
     /// `(level, spec)` of the grid in the texture.
     texture_of: Option<(usize, SliceSpec)>,
+    /// The V = 0 and V = δ contours of the grid in the texture, as `(q1, q2)` polylines
+    /// (computed once per grid, not per frame).
+    contours: [Vec<Vec<[f64; 2]>>; 2],
     idle: bool,
 }
 
@@ -80,6 +83,7 @@ impl Default for BrtSlicePanel {
             last_step_ms: 0.0,
             texture: None,
             texture_of: None,
+            contours: Default::default(),
             idle: true,
         }
     }
@@ -233,22 +237,17 @@ impl BrtSlicePanel {
                 rect.bottom() - v * rect.height(),
             )
         };
-        for seg in grid.contour(0.0) {
-            painter.line_segment(
-                [to_screen(seg[0]), to_screen(seg[1])],
-                Stroke::new(2.0, Color32::WHITE),
-            );
-        }
-        if spec.delta != 0.0 {
-            for seg in grid.contour(spec.delta) {
-                painter.line_segment(
-                    [to_screen(seg[0]), to_screen(seg[1])],
-                    Stroke::new(1.5, Color32::from_rgb(250, 220, 70)),
-                );
+        let strokes = [
+            Stroke::new(2.0, Color32::WHITE),
+            Stroke::new(1.5, Color32::from_rgb(250, 220, 70)),
+        ];
+        for (lines, stroke) in self.contours.iter().zip(strokes) {
+            for line in lines {
+                painter.line(line.iter().map(|&q| to_screen(q)).collect(), stroke);
             }
         }
         if let Some(g) = h.gait(spec.beta) {
-            let pts: Vec<Pos2> = g.orbit.iter().map(|s| to_screen([s[0], s[1]])).collect();
+            let pts = thin_polyline(g.orbit.iter().map(|s| to_screen([s[0], s[1]])), 1.5);
             painter.line(pts, Stroke::new(1.5, Color32::from_rgb(80, 160, 255)));
             if self.velocities == Velocities::Gait {
                 let fp = g.fixed_point;
@@ -311,5 +310,31 @@ impl BrtSlicePanel {
             }
         }
         self.texture_of = Some((grid.level, grid.spec));
+        self.contours = [
+            grid.contour_lines(0.0),
+            if grid.spec.delta != 0.0 {
+                grid.contour_lines(grid.spec.delta)
+            } else {
+                Vec::new()
+            },
+        ];
     }
+}
+
+/// The points of a screen polyline less than `min_px` from the last one kept dropped (the
+/// last point always kept): a dense orbit draws with a few hundred vertices, not thousands.
+pub fn thin_polyline(points: impl IntoIterator<Item = Pos2>, min_px: f32) -> Vec<Pos2> {
+    let mut out: Vec<Pos2> = Vec::new();
+    let mut last_dropped = None;
+    for p in points {
+        match out.last() {
+            Some(q) if q.distance(p) < min_px => last_dropped = Some(p),
+            _ => {
+                out.push(p);
+                last_dropped = None;
+            }
+        }
+    }
+    out.extend(last_dropped);
+    out
 }

@@ -92,6 +92,10 @@ pub struct Live {
 pub struct FrameProfile {
     pub sim_ms: VecDeque<f64>,
     pub slice_ms: VecDeque<f64>,
+    /// The four plots' layout.
+    pub plots_ms: VecDeque<f64>,
+    /// The walker view's layout (the robot, the B_feas strip, the push tool).
+    pub view_ms: VecDeque<f64>,
     pub show_ms: VecDeque<f64>,
 }
 
@@ -336,6 +340,18 @@ impl Live {
         }
     }
 
+    fn plots(&mut self, ui: &mut egui::Ui, columns: usize) {
+        let t0 = brt_slice::now_ms();
+        self.phase.ui(ui, &mut self.harness, columns);
+        FrameProfile::push(&mut self.profile.plots_ms, brt_slice::now_ms() - t0);
+    }
+
+    fn walker(&mut self, ui: &mut egui::Ui) {
+        let t0 = brt_slice::now_ms();
+        self.view.ui(ui, &mut self.harness, &mut self.push);
+        FrameProfile::push(&mut self.profile.view_ms, brt_slice::now_ms() - t0);
+    }
+
     fn controls_ui(&mut self, ui: &mut egui::Ui) {
         self.controls.side_ui(ui, &mut self.harness);
         ui.separator();
@@ -348,7 +364,7 @@ impl Live {
             .min_size(160.0)
             .default_size(240.0)
             .show(ui, |ui| {
-                self.phase.ui(ui, &mut self.harness, 4);
+                self.plots(ui, 4);
             });
         self.panel_rects.push(("plots", r.response.rect));
     }
@@ -372,7 +388,7 @@ impl Live {
         self.panel_rects.push(("slice", r.response.rect));
         self.plots_panel(ui);
         egui::CentralPanel::default().show(ui, |ui| {
-            self.view.ui(ui, &mut self.harness, &mut self.push);
+            self.walker(ui);
         });
     }
 
@@ -407,11 +423,11 @@ impl Live {
             .default_size(200.0)
             .show(ui, |ui| {
                 let cols = if ui.available_width() >= 760.0 { 4 } else { 2 };
-                self.phase.ui(ui, &mut self.harness, cols);
+                self.plots(ui, cols);
             });
         self.panel_rects.push(("plots", r.response.rect));
         egui::CentralPanel::default().show(ui, |ui| {
-            self.view.ui(ui, &mut self.harness, &mut self.push);
+            self.walker(ui);
         });
     }
 
@@ -424,7 +440,7 @@ impl Live {
                     let w = ui.available_width();
                     ui.allocate_ui(egui::vec2(w, view_h), |ui| {
                         ui.set_min_size(egui::vec2(w, view_h));
-                        self.view.ui(ui, &mut self.harness, &mut self.push);
+                        self.walker(ui);
                     });
                     egui::CollapsingHeader::new("Controls")
                         .default_open(true)
@@ -436,7 +452,7 @@ impl Live {
                         .default_open(true)
                         .show(ui, |ui| {
                             ui.set_min_height(4.0 * 190.0);
-                            self.phase.ui(ui, &mut self.harness, 1);
+                            self.plots(ui, 1);
                         });
                 });
         });

@@ -168,7 +168,12 @@ fn phase_plot(
         &[("trajectory", TRAJECTORY), ("gait orbit (active β)", ORBIT)],
     );
     let runs = split_at_jumps(trail.iter().map(|s| (s.segment, [s.x[a], s.x[b]])));
-    let orbit: PlotPoints = orbit.iter().map(|s| [s[a], s[b]]).collect();
+    let orbit: Vec<[f64; 2]> = orbit.iter().map(|s| [s[a], s[b]]).collect();
+    // Points closer than 1/250 of the data's extent add vertices, not detail.
+    let extent = bounding_extent(runs.iter().flatten().chain(&orbit));
+    let thin = |pts: &[[f64; 2]]| thin_points(pts, extent, 1.0 / 250.0);
+    let runs: Vec<Vec<[f64; 2]>> = runs.iter().map(|r| thin(r)).collect();
+    let orbit = PlotPoints::from(thin(&orbit));
     static_plot(id, height, axes).show(ui, |p| {
         for run in runs {
             p.line(Line::new("trajectory", PlotPoints::from(run)).color(TRAJECTORY));
@@ -181,6 +186,50 @@ fn phase_plot(
                 .style(LineStyle::dashed_dense()),
         );
     });
+}
+
+/// The width and height of the points' bounding box (1 where a side is empty or flat).
+fn bounding_extent<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> [f64; 2] {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for p in points {
+        for d in 0..2 {
+            lo[d] = lo[d].min(p[d]);
+            hi[d] = hi[d].max(p[d]);
+        }
+    }
+    std::array::from_fn(|d| {
+        let w = hi[d] - lo[d];
+        if w.is_finite() && w > 0.0 { w } else { 1.0 }
+    })
+}
+
+/// `points` without those closer than `min` (in units of `extent` per axis) to the last
+/// one kept; the first and last points are always kept.
+pub fn thin_points(points: &[[f64; 2]], extent: [f64; 2], min: f64) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(points.len());
+    for (k, p) in points.iter().enumerate() {
+        let far = out.last().is_none_or(|q| {
+            let dx = (p[0] - q[0]) / extent[0];
+            let dy = (p[1] - q[1]) / extent[1];
+            dx * dx + dy * dy >= min * min
+        });
+        if far || k + 1 == points.len() {
+            out.push(*p);
+        }
+    }
+    out
+}
+
+/// Thins every run of the series of one plot ([`thin_points`], 1/400 of their common
+/// extent): flat stretches (β, mostly) collapse to their ends.
+fn thin_series(lines: &mut [Vec<Vec<[f64; 2]>>]) {
+    let extent = bounding_extent(lines.iter().flatten().flatten());
+    for runs in lines.iter_mut() {
+        for run in runs.iter_mut() {
+            *run = thin_points(run, extent, 1.0 / 400.0);
+        }
+    }
 }
 
 fn series(h: &SimHarness, f: impl Fn(&Sample) -> Option<f64>) -> Vec<Vec<[f64; 2]>> {
@@ -200,18 +249,30 @@ fn torque_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
             ("β* ×10 (rad)", BETA_STAR),
         ],
     );
+    let mut lines = [
+        series(h, |s| Some(s.u)),
+        series(h, |s| Some(10.0 * s.beta_active)),
+        series(h, |s| Some(10.0 * s.beta_star)),
+    ];
+    thin_series(&mut lines);
+    let [u, active, star] = lines;
     static_plot("u-beta", height, ("t (s)", "u (N m); β ×10 (rad)")).show(ui, |p| {
-        for run in series(h, |s| Some(s.u)) {
+        for run in u {
             p.line(Line::new("u", PlotPoints::from(run)).color(TORQUE));
         }
-        for run in series(h, |s| Some(10.0 * s.beta_active)) {
-            p.line(Line::new("β active", PlotPoints::from(run)).color(BETA_ACTIVE));
+        for run in active {
+            p.line(
+                Line::new("β active", PlotPoints::from(run))
+                    .color(BETA_ACTIVE)
+                    .width(3.0),
+            );
         }
-        for run in series(h, |s| Some(10.0 * s.beta_star)) {
+        // Thin and on top, so it shows where it equals β active.
+        for run in star {
             p.line(
                 Line::new("β*", PlotPoints::from(run))
                     .color(BETA_STAR)
-                    .style(LineStyle::dashed_dense()),
+                    .width(1.0),
             );
         }
     });
@@ -229,11 +290,39 @@ fn value_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
             return;
         }
         // Samples without a value (the plain ones at strikes) are skipped, not joined to 0.
-        for run in series(h, |s| s.value) {
+        let mut lines = [series(h, |s| s.value), series(h, |s| s.ttr)];
+        thin_series(&mut lines);
+        let [value, ttr] = lines;
+        for run in value {
             p.line(Line::new("V", PlotPoints::from(run)).color(VALUE));
         }
-        for run in series(h, |s| s.ttr) {
+        for run in ttr {
             p.line(Line::new("TTR", PlotPoints::from(run)).color(TTR));
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_the_ends_and_drops_only_near_points() {
+        // 1,001 points along a line: at 1/100 of the extent, about 100 remain.
+        let pts: Vec<[f64; 2]> = (0..=1000).map(|i| [i as f64 * 1e-3, 0.5]).collect();
+        let thin = thin_points(&pts, bounding_extent(&pts), 1e-2);
+        assert_eq!(thin.first(), pts.first());
+        assert_eq!(thin.last(), pts.last());
+        assert!((100..=102).contains(&thin.len()), "{}", thin.len());
+        // No two kept neighbours closer than the threshold, except the forced last point.
+        for w in thin[..thin.len() - 1].windows(2) {
+            assert!(w[1][0] - w[0][0] >= 1e-2 - 1e-12);
+        }
+        // A jump is never thinned away.
+        let mut step = pts.clone();
+        step[500][1] = 3.0;
+        let thin = thin_points(&step, bounding_extent(&step), 1e-2);
+        assert!(thin.iter().any(|p| p[1] == 3.0));
+        assert!(thin_points(&[], [1.0, 1.0], 0.1).is_empty());
+    }
 }

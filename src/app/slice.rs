@@ -91,6 +91,15 @@ impl SliceGrid {
             .collect()
     }
 
+    /// The level-`level` contour as polylines in `(q1, q2)`: the marching-squares segments
+    /// joined where they meet (a closed curve ends at its first point).
+    pub fn contour_lines(&self, level: f64) -> Vec<Vec<[f64; 2]>> {
+        chain_segments(&marching_squares(&self.values, self.n, self.n, level))
+            .into_iter()
+            .map(|line| line.into_iter().map(|p| self.to_q(p[0], p[1])).collect())
+            .collect()
+    }
+
     /// Finite minimum and maximum of the values.
     pub fn range(&self) -> Option<(f64, f64)> {
         let mut it = self.values.iter().copied().filter(|v| v.is_finite());
@@ -326,9 +335,92 @@ pub fn marching_squares(values: &[f64], nx: usize, ny: usize, level: f64) -> Vec
     out
 }
 
+/// Joins segments that share end points (to 1e-7 of a cell, in cell units) into polylines,
+/// so a contour draws as a few paths instead of one shape per segment. Every segment
+/// appears in exactly one polyline; where more than two segments meet (a saddle) a line
+/// ends and another begins.
+pub fn chain_segments(segs: &[[[f64; 2]; 2]]) -> Vec<Vec<[f64; 2]>> {
+    use std::collections::HashMap;
+    let key = |p: [f64; 2]| ((p[0] * 1e7).round() as i64, (p[1] * 1e7).round() as i64);
+    let mut at: HashMap<(i64, i64), Vec<usize>> = HashMap::with_capacity(2 * segs.len());
+    for (k, s) in segs.iter().enumerate() {
+        for p in s {
+            at.entry(key(*p)).or_default().push(k);
+        }
+    }
+    let mut used = vec![false; segs.len()];
+    // The unused segment other than `from` at point `p`, if any.
+    let next = |p: [f64; 2], used: &[bool]| {
+        at.get(&key(p))
+            .and_then(|ks| ks.iter().copied().find(|&k| !used[k]))
+    };
+    let mut lines = Vec::new();
+    for start in 0..segs.len() {
+        if used[start] {
+            continue;
+        }
+        used[start] = true;
+        let mut line = std::collections::VecDeque::from(vec![segs[start][0], segs[start][1]]);
+        // Grow forwards from the end, then backwards from the start.
+        for forward in [true, false] {
+            loop {
+                let end = if forward { line.back() } else { line.front() };
+                let Some(&end) = end else { break };
+                let Some(k) = next(end, &used) else { break };
+                used[k] = true;
+                let s = segs[k];
+                let far = if key(s[0]) == key(end) { s[1] } else { s[0] };
+                if forward {
+                    line.push_back(far);
+                } else {
+                    line.push_front(far);
+                }
+            }
+        }
+        lines.push(line.into_iter().collect());
+    }
+    lines
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chained_contours_keep_every_segment_and_close_loops() {
+        // A disc: one closed contour.
+        let n = 40;
+        let values: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = ((k % n) as f64 - 19.5, (k / n) as f64 - 19.5);
+                (i * i + j * j).sqrt() - 10.3
+            })
+            .collect();
+        let segs = marching_squares(&values, n, n, 0.0);
+        let lines = chain_segments(&segs);
+        assert_eq!(lines.len(), 1, "one closed curve");
+        let line = &lines[0];
+        assert_eq!(line.len(), segs.len() + 1, "every segment once");
+        let (a, b) = (line[0], line[line.len() - 1]);
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "closed"
+        );
+        // Two discs: two curves, all segments used.
+        let values2: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = ((k % n) as f64, (k / n) as f64);
+                let d1 = ((i - 10.0).powi(2) + (j - 10.0).powi(2)).sqrt() - 5.2;
+                let d2 = ((i - 29.0).powi(2) + (j - 29.0).powi(2)).sqrt() - 6.1;
+                d1.min(d2)
+            })
+            .collect();
+        let segs2 = marching_squares(&values2, n, n, 0.0);
+        let lines2 = chain_segments(&segs2);
+        assert_eq!(lines2.len(), 2);
+        let points: usize = lines2.iter().map(|l| l.len() - 1).sum();
+        assert_eq!(points, segs2.len());
+    }
 
     /// `V = q1 + q2` at every time and velocity.
     struct Plane;

@@ -165,6 +165,8 @@ pub fn report_status(app: &GaitreachApp) {
         "profile": {
             "sim_ms": super::p50_p95(live.profile.sim_ms.iter().copied()),
             "slice_ms": super::p50_p95(live.profile.slice_ms.iter().copied()),
+            "plots_ms": super::p50_p95(live.profile.plots_ms.iter().copied()),
+            "view_ms": super::p50_p95(live.profile.view_ms.iter().copied()),
             "show_ms": super::p50_p95(live.profile.show_ms.iter().copied()),
         },
         "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),

@@ -360,9 +360,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
     }
     println!(
-        "characteristics: {:.1} s ({:.2} µs/node, {:.1} % fell, {:.1} % left the box, {:.0} MiB)",
+        "characteristics: {:.1} s ({:.2} µs per solved node, {:.1} % fell, {:.1} % left the box, {:.0} MiB)",
         sol.stats.setup_s,
-        1e6 * sol.stats.setup_s / axes.len() as f64,
+        1e6 * sol.stats.setup_s / sol.stats.active_nodes.max(1) as f64,
         100.0 * sol.stats.fallen_fraction,
         100.0 * sol.stats.outside_fraction,
         sol.stats.characteristic_bytes as f64 / (1 << 20) as f64

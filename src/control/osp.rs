@@ -491,7 +491,12 @@ impl Osp {
         let u_pi0 = super::pi0_torque(&self.pi0, obs);
         let vf = self.vf.as_ref();
         let horizon = vf.horizon();
-        let value_at_horizon = vf.value(horizon, &x, self.beta);
+        // Outside the target the time to reach is needed too: one chain for both.
+        let (value_at_horizon, ttr) = if l > 0.0 {
+            vf.value_and_time_to_reach(&x, self.beta, self.cfg.ttr_tol_s)
+        } else {
+            (vf.value(horizon, &x, self.beta), None)
+        };
         let mut d = OspDecision {
             t: obs.t,
             beta: self.beta,
@@ -503,11 +508,7 @@ impl Osp {
             objective: f64::NAN,
         };
         if l > 0.0 {
-            d.ttr = if value_at_horizon > 0.0 {
-                horizon
-            } else {
-                vf.time_to_reach(&x, self.beta, self.cfg.ttr_tol_s)
-            };
+            d.ttr = ttr.unwrap_or(horizon);
             let choice = if self.cfg.lookahead == 0 {
                 osp_choose(
                     vf,

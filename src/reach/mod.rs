@@ -47,6 +47,14 @@ pub trait ValueFunction {
     fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol_s: f64) -> f64 {
         first_time_inside(|t| self.value(t, x, beta), self.horizon(), tol_s)
     }
+    /// `V(T, x; β)` and, where it is finite and ≤ 0, the time to reach
+    /// ([`Self::time_to_reach`]): what a decision or a history sample needs. The same
+    /// values as the two calls; implementations may share their work (the learned chain).
+    fn value_and_time_to_reach(&self, x: &[f64; 4], beta: f64, tol_s: f64) -> (f64, Option<f64>) {
+        let v = self.value(self.horizon(), x, beta);
+        let ttr = (v.is_finite() && v <= 0.0).then(|| self.time_to_reach(x, beta, tol_s));
+        (v, ttr)
+    }
 }
 
 /// Smallest `t ∈ [0, T]` with `v(t) ≤ 0` for a non-increasing `v`, by bisection to `tol_s`

@@ -84,13 +84,9 @@ impl SimHarness {
     /// The level is 0, the controller's, not the calibrated δ.
     pub fn value_and_ttr(&self, x: &[f64; 4], beta: f64) -> Option<(f64, Option<f64>)> {
         let vm = self.value.as_ref()?;
-        let vf = vm.function.as_ref();
-        let v_horizon = vf.value(vf.horizon(), x, beta);
-        if !v_horizon.is_finite() {
-            return None;
-        }
-        let ttr =
-            (v_horizon <= 0.0).then(|| vf.time_to_reach(x, beta, OspConfig::default().ttr_tol_s));
-        Some((v_horizon, ttr))
+        let (v_horizon, ttr) =
+            vm.function
+                .value_and_time_to_reach(x, beta, OspConfig::default().ttr_tol_s);
+        v_horizon.is_finite().then_some((v_horizon, ttr))
     }
 }

@@ -301,4 +301,19 @@ impl ValueFunction for LearnedValue {
             None => horizon,
         }
     }
+
+    /// One chain for both: `V(T)` from its last network, then the bisection on it.
+    fn value_and_time_to_reach(&self, x: &[f64; 4], beta: f64, tol_s: f64) -> (f64, Option<f64>) {
+        let horizon = self.meta.arch.horizon;
+        let Some(chain) = self.chain(x, beta, usize::MAX) else {
+            return (f64::INFINITY, None);
+        };
+        let v = chain.value(horizon);
+        if !v.is_finite() {
+            return (f64::INFINITY, None);
+        }
+        let ttr =
+            (v <= 0.0).then(|| crate::reach::first_time_inside(|t| chain.value(t), horizon, tol_s));
+        (v, ttr)
+    }
 }
