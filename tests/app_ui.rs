@@ -444,3 +444,15 @@ fn the_speed_box_and_the_overlay_agree_after_seven_minus_presses() {
     h.run_steps(1);
     assert_eq!(h.state().live().unwrap().harness.speed(), 0.15);
 }
+
+/// The slice's time per frame shrinks as the simulation's grows, within its bounds.
+#[test]
+fn the_slice_gets_what_the_simulation_leaves_of_the_frame() {
+    use gaitreach::app::brt_slice::{
+        SIM_AND_SLICE_FRAME_MS, SLICE_FRAME_MS, SLICE_MIN_FRAME_MS, slice_frame_ms,
+    };
+    assert_eq!(slice_frame_ms(0.0), SLICE_FRAME_MS);
+    assert!((slice_frame_ms(2.5) - (SIM_AND_SLICE_FRAME_MS - 2.5)).abs() < 1e-12);
+    assert_eq!(slice_frame_ms(10.0), SLICE_MIN_FRAME_MS);
+    assert_eq!(slice_frame_ms(f64::NAN), SLICE_MIN_FRAME_MS);
+}

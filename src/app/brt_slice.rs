@@ -2,16 +2,32 @@
 //! the gait's velocities, the zero level set and the calibrated δ level as contours, the
 //! current state, the gait orbit projected. Computed by [`super::slice::SliceCache`] a
 //! budget of queries per frame, sized from the measured cost of a query so that the slice
-//! takes at most [`SLICE_FRAME_MS`] of a frame, and the UI keeps its frame rate while it
-//! refines.
+//! takes at most [`SLICE_FRAME_MS`] of a frame, less after a long simulation
+//! ([`slice_frame_ms`]), and the UI keeps its frame rate while it refines.
 
 use egui::{Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, TextureOptions, Vec2};
 
 use super::harness::SimHarness;
 use super::slice::{DEFAULT_BUDGET, LEVELS, SLICE_Q1, SLICE_Q2, SliceCache, SliceGrid, SliceSpec};
 
-/// Time the slice may take per frame (ms).
+/// Time the slice may take per frame (ms), at most.
 pub const SLICE_FRAME_MS: f64 = 3.0;
+/// Time the simulation and the slice may take together per frame (ms): the slice gets what
+/// the simulation left of it, within [`SLICE_MIN_FRAME_MS`, `SLICE_FRAME_MS`], so a frame
+/// that simulates much (slow frames carry more simulated time) refines less.
+pub const SIM_AND_SLICE_FRAME_MS: f64 = 4.0;
+/// The slice's least time per frame (ms): it always progresses.
+pub const SLICE_MIN_FRAME_MS: f64 = 1.0;
+
+/// The slice's time this frame (ms) after a simulation that took `sim_ms`.
+pub fn slice_frame_ms(sim_ms: f64) -> f64 {
+    let left = SIM_AND_SLICE_FRAME_MS - sim_ms;
+    if left.is_finite() {
+        left.clamp(SLICE_MIN_FRAME_MS, SLICE_FRAME_MS)
+    } else {
+        SLICE_MIN_FRAME_MS
+    }
+}
 /// Fewest queries a frame refines, whatever they cost.
 pub const MIN_QUERIES_PER_FRAME: usize = 16;
 

@@ -306,7 +306,11 @@ impl Live {
             }
         }
 
-        FrameProfile::push(&mut self.profile.sim_ms, brt_slice::now_ms() - t_show);
+        let sim_ms = brt_slice::now_ms() - t_show;
+        FrameProfile::push(&mut self.profile.sim_ms, sim_ms);
+        if self.slice.frame_budget_ms.is_some() {
+            self.slice.frame_budget_ms = Some(brt_slice::slice_frame_ms(sim_ms));
+        }
         let width = ui.available_width();
         let layout = Layout::for_width(width);
         self.layout = layout;
