@@ -339,18 +339,14 @@ impl BrtSlicePanel {
 
 /// The points of a screen polyline less than `min_px` from the last one kept dropped (the
 /// last point always kept): a dense orbit draws with a few hundred vertices, not thousands.
+/// The plots' rule ([`super::phase::thin_points`]) in pixels.
 pub fn thin_polyline(points: impl IntoIterator<Item = Pos2>, min_px: f32) -> Vec<Pos2> {
-    let mut out: Vec<Pos2> = Vec::new();
-    let mut last_dropped = None;
-    for p in points {
-        match out.last() {
-            Some(q) if q.distance(p) < min_px => last_dropped = Some(p),
-            _ => {
-                out.push(p);
-                last_dropped = None;
-            }
-        }
-    }
-    out.extend(last_dropped);
-    out
+    let pts: Vec<[f64; 2]> = points
+        .into_iter()
+        .map(|p| [f64::from(p.x), f64::from(p.y)])
+        .collect();
+    super::phase::thin_points(&pts, [1.0, 1.0], f64::from(min_px))
+        .into_iter()
+        .map(|p| Pos2::new(p[0] as f32, p[1] as f32))
+        .collect()
 }
