@@ -490,6 +490,21 @@ fn the_feasible_set_is_refreshed_at_strikes_and_follows_beta_star() {
     if h.sim().t == f.t {
         assert!((m - (v - vm.delta(b))).abs() < 1e-12);
     }
+    // A long frame without a strike takes its periodic snapshot once, at the frame's end.
+    let mut quiet = 0;
+    for _ in 0..20 {
+        let steps = h.sim().steps;
+        h.update(0.2);
+        if h.sim().steps == steps {
+            quiet += 1;
+            assert_eq!(
+                h.feasibility().unwrap().t,
+                h.sim().t,
+                "taken at the frame's end"
+            );
+        }
+    }
+    assert!(quiet > 0, "some 0.2 s frames have no strike");
 }
 
 #[test]

@@ -25,7 +25,11 @@ fn tmp(name: &str) -> PathBuf {
 
 /// A coarse grid around the gait β = 0.13 with values saved every 0.1 s, by the CLI.
 fn small_grid(dir: &Path) -> PathBuf {
-    let out = dir.join("small.grid");
+    grid_with(dir, "small.grid", &["--save-times", "0.1,0.2,0.3,0.4"])
+}
+
+fn grid_with(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
     let st = std::process::Command::new(env!("CARGO_BIN_EXE_gaitreach"))
         .args([
             "grid",
@@ -39,12 +43,11 @@ fn small_grid(dir: &Path) -> PathBuf {
             "--hi=0.25,0.5,0.4,3.0",
             "--hold",
             "0.002",
-            "--save-times",
-            "0.1,0.2,0.3,0.4",
             "--slice",
             "gait",
-            "--out",
         ])
+        .args(extra)
+        .arg("--out")
         .arg(&out)
         .output()
         .expect("running gaitreach grid");
@@ -135,15 +138,48 @@ fn bad_supervision_is_a_clear_error() {
         .err()
         .expect("missing file");
     assert!(format!("{e:#}").contains("gaitreach grid"), "{e:#}");
-    // The committed reference grids are sparse copies: refused with the reason.
-    let e = GridSupervision::load(&["reports/grid/beta0.1300_T0.50.grid"], &arch, 0.3, 0.5)
-        .err()
-        .expect("sparse file");
-    assert!(format!("{e:#}").contains("sparse"), "{e:#}");
     let e = GridSupervision::load(&["reports/grid/beta0.1300_T0.50.grid"], &arch, 0.3, 1.5)
         .err()
         .expect("bad fraction");
     assert!(format!("{e:#}").contains("fraction"), "{e:#}");
     let bad = "name = \"x\"\nseed = 1\nwidth = 8\nlayers = 2\nform = \"exact_boundary\"\nscale = 1.0\nbatch = 8\nreset_batch = 2\niterations = 1\nlr = 1e-3\nsupervised = [\"a.grid\"]\nsup_batch = 0\n";
     assert!(TrainConfig::from_toml(bad).is_err());
+}
+
+/// A sparse file that saved only its horizon (the narrow-band refinement files): rows only
+/// at t = T, in the sub-interval that holds T; unlisted nodes are hinges at the fill.
+#[test]
+fn sparse_horizon_only_grids_supervise_v_at_t_only() {
+    let dir = tmp("sup_sparse");
+    let fill = 0.05;
+    let path = grid_with(&dir, "sparse.grid", &["--sparse-below", "0.05"]);
+    let lib = Library::embedded().unwrap();
+    let cfg = TrainConfig::from_toml(include_str!("../configs/tiny.toml")).unwrap();
+    let arch = cfg.arch(lib.range());
+    let gv = GridValue::new(GridFile::read(&path).unwrap()).unwrap();
+    assert_eq!(gv.file.header.times, vec![0.5], "the file saved only T");
+    assert!(gv.file.header.sparse.is_some());
+    let sup = GridSupervision::load(&[&path], &arch, 0.3, 0.7).expect("load");
+    let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
+    let mut rng = Pcg64::seed_from_u64(5);
+    // The first sub-interval does not hold T: no rows.
+    assert!(
+        sup.draw(&mut rng, &arch, &target, 0.0, 0.125, 100)
+            .xs
+            .is_empty()
+    );
+    let rows = sup.draw(&mut rng, &arch, &target, 0.375, 0.125, 300);
+    assert_eq!(rows.xs.len(), 300);
+    let mut below = 0;
+    for i in 0..rows.xs.len() {
+        assert_eq!(rows.ts[i], 0.5);
+        let floor = rows.floors[i];
+        assert!((floor - fill).abs() < 1e-6, "floor {floor}");
+        let expect = gv.at(0.5, &rows.xs[i]).min(floor);
+        assert!((rows.targets[i] - expect).abs() < 1e-9, "row {i}");
+        below += usize::from(rows.targets[i] < floor);
+    }
+    // The near rows come from listed (sub-fill) nodes, so many targets are real values.
+    assert!(below > 100, "{below} of 300 rows below the fill");
+    assert!(below < 300, "the uniform rows meet the fill (hinges)");
 }

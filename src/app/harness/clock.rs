@@ -1,6 +1,7 @@
 //! The harness's clock: the real-time factor, the accumulator that turns frame time into
 //! holds within a CPU budget, single steps, and the simulation rate actually achieved.
 
+use super::value::FEASIBILITY_EVERY_SAMPLES;
 use super::{RunMode, SimHarness};
 
 /// Longest real frame time the accumulator catches up on (s): a frame of up to 0.25 s
@@ -127,6 +128,9 @@ impl SimHarness {
             }
             self.hold_step();
             done += 1;
+        }
+        if self.samples_since_feasibility >= FEASIBILITY_EVERY_SAMPLES {
+            self.refresh_feasibility();
         }
         if running {
             let skipped = (step_holds + due).saturating_sub(done.max(step_holds));

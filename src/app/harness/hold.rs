@@ -4,7 +4,6 @@
 
 use super::SimHarness;
 use super::history::SAMPLE_EVERY_HOLDS;
-use super::value::FEASIBILITY_EVERY_SAMPLES;
 use crate::control;
 
 impl SimHarness {
@@ -46,11 +45,10 @@ impl SimHarness {
             self.record_sample();
             self.samples_since_feasibility += 1;
         }
-        if struck
-            || after != before
-            || pushes != self.pushes_applied
-            || self.samples_since_feasibility >= FEASIBILITY_EVERY_SAMPLES
-        {
+        // Events refresh the snapshot at once (it then shows what switching saw); the
+        // periodic refresh waits for the end of the frame's holds (`update_within`), so a
+        // slow frame that simulates many holds computes one snapshot, not one per 50 ms.
+        if struck || after != before || pushes != self.pushes_applied {
             self.refresh_feasibility();
         }
     }

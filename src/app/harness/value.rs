@@ -10,8 +10,9 @@ pub const FEASIBILITY_EVERY_SAMPLES: usize = 5;
 
 /// The feasible gait set at one state: every library gait's calibrated margin
 /// `V(T, x; β) − δ(β)` (feasible where ≤ 0), refreshed at every foot strike (where gait
-/// switching decides), after a push or reset, and every [`FEASIBILITY_EVERY_SAMPLES`]
-/// history samples in between.
+/// switching decides), after a push or reset, and at the end of a frame's holds once
+/// [`FEASIBILITY_EVERY_SAMPLES`] history samples have passed since the last one (so about
+/// every 50 ms of simulation when frames are short, and once a frame when they are long).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Feasibility {
     pub t: f64,

@@ -122,9 +122,10 @@ pub struct TrainConfig {
     /// checkpoints and can be resumed.
     #[serde(default)]
     pub max_wall_s: f64,
-    /// Optional supervised term: full grid files (`gaitreach grid --save-times ...`, same
-    /// horizon) whose values the network is also fitted to; empty (default) trains on the
-    /// PDE losses alone.
+    /// Optional supervised term: grid files (`gaitreach grid`, same horizon) whose values
+    /// the network is also fitted to: with `--save-times` over the whole horizon, or
+    /// horizon-only (then `V(T)` alone); sparse files are hinges at their fill. Empty
+    /// (default) trains on the PDE losses alone.
     #[serde(default)]
     pub supervised: Vec<String>,
     #[serde(default = "d_one")]

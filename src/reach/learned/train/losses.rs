@@ -34,11 +34,11 @@ pub struct Batch {
     pub a_g: Vec<f32>,
     pub f0s: Vec<f32>,
     pub gs: Vec<f32>,
-    /// Supervised rows (after the reset rows): their targets, and the cap above which a
-    /// target is a hinge.
+    /// Supervised rows (after the reset rows): their targets, and each row's floor: a target
+    /// at its floor (the grid's cap, or a sparse file's fill) is a hinge `V ≥ floor`.
     pub n_sup: usize,
     pub sup_target: Vec<f32>,
-    pub sup_cap: f32,
+    pub sup_floor: Vec<f32>,
     /// Witness rows (after the supervised rows): the bound `J ≥ V` of each.
     pub n_wit: usize,
     pub wit_bound: Vec<f32>,
@@ -64,7 +64,7 @@ pub struct Samples {
     /// Supervised rows appended last (see [`Samples::push_supervised`]).
     pub n_sup: usize,
     pub sup_target: Vec<f64>,
-    pub sup_cap: f64,
+    pub sup_floor: Vec<f64>,
     /// Witness-hinge rows appended after the supervised rows.
     pub n_wit: usize,
     pub wit_bound: Vec<f64>,
@@ -80,7 +80,7 @@ impl Samples {
         self.betas.extend(rows.betas);
         self.ts.extend(rows.ts);
         self.sup_target.extend(rows.targets);
-        self.sup_cap = rows.cap;
+        self.sup_floor.extend(rows.floors);
     }
 
     /// Appends miss rows (`V ≥ 0`); call after [`Samples::push_witness`].
@@ -174,7 +174,7 @@ pub fn draw_samples(
         n_reset,
         n_sup: 0,
         sup_target: Vec::new(),
-        sup_cap: 0.0,
+        sup_floor: Vec::new(),
         n_wit: 0,
         wit_bound: Vec::new(),
         n_miss: 0,
@@ -264,7 +264,7 @@ pub fn build_batch(
         n_reset: s.n_reset,
         n_sup: s.n_sup,
         sup_target: s.sup_target.iter().map(|&v| v as f32).collect(),
-        sup_cap: s.sup_cap as f32,
+        sup_floor: s.sup_floor.iter().map(|&v| v as f32).collect(),
         n_wit: s.n_wit,
         n_miss: s.n_miss,
         wit_bound: s.wit_bound.iter().map(|&v| v as f32).collect(),
@@ -415,19 +415,21 @@ pub fn loss_terms(
             + h4.clone().mul_scalar(w.h4)
     };
     let sup = if b.n_sup > 0 {
-        // |V - V_grid| where the grid value is below its cap, max(cap - V, 0) at the cap.
+        // |V - V_grid| where the grid value is below its floor, max(floor - V, 0) at it.
         let v = v_all_for_bound
             .clone()
             .narrow(0, r0 + 2 * b.n_reset, b.n_sup);
         let target = col(&b.sup_target, device);
-        let below_cap: Vec<f32> = b
+        let floor = col(&b.sup_floor, device);
+        let below_floor: Vec<f32> = b
             .sup_target
             .iter()
-            .map(|&y| f32::from(y < b.sup_cap))
+            .zip(&b.sup_floor)
+            .map(|(&y, &f)| f32::from(y < f))
             .collect();
-        let m = col(&below_cap, device);
+        let m = col(&below_floor, device);
         let fit = (v.clone() - target).abs() * m.clone();
-        let hinge = (v.neg().add_scalar(b.sup_cap)).clamp_min(0.0) * m.neg().add_scalar(1.0);
+        let hinge = (floor - v).clamp_min(0.0) * m.neg().add_scalar(1.0);
         (fit + hinge).mean()
     } else {
         zero()

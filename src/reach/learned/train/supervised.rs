@@ -3,7 +3,13 @@
 //! value linear in `t` between the saved times (and `min(l, cap)` at `t = 0`).
 //!
 //! The grid value is capped (`cap`, only its zero level matters), so a row whose target is
-//! the cap only asks `V ≥ cap` (a hinge); every other row asks `V = V_grid`.
+//! the cap only asks `V ≥ cap` (a hinge); every other row asks `V = V_grid`. A sparse file
+//! (`gaitreach grid --sparse-below F`) knows only that its unlisted nodes are `≥ F`, so its
+//! floor is `F`: rows at it are hinges `V ≥ F`.
+//!
+//! A file that saved only its horizon (the narrow-band refinement files) supervises `V(T)`
+//! alone: its rows are drawn at `t = T`, in the sub-interval that holds `T`. Linear
+//! interpolation from `l` at `t = 0` would claim values the file does not hold.
 
 use std::path::Path;
 
@@ -26,6 +32,8 @@ struct SupGrid {
     value: GridValue,
     /// Nodes whose value at the last saved time is below the `near` threshold.
     near: Vec<u32>,
+    /// Targets at or above this are hinges: the cap, or a sparse file's fill if lower.
+    floor: f64,
 }
 
 /// Supervised rows for one batch.
@@ -35,8 +43,8 @@ pub struct SupRows {
     pub betas: Vec<f64>,
     pub ts: Vec<f64>,
     pub targets: Vec<f64>,
-    /// The grids' value cap (a target equal to it is a hinge `V ≥ cap`).
-    pub cap: f64,
+    /// Each row's floor (a target equal to it is a hinge `V ≥ floor`).
+    pub floors: Vec<f64>,
 }
 
 impl GridSupervision {
@@ -78,25 +86,30 @@ impl GridSupervision {
                     h.beta
                 )));
             }
-            if h.sparse.is_some() || h.downsampled.is_some() {
+            if h.downsampled.is_some() {
                 return Err(TrainError::Supervision(format!(
-                    "grid {} is sparse or downsampled; supervise with the full solver output",
+                    "grid {} is downsampled; supervise with the solver's own output",
                     p.display()
                 )));
             }
+            let floor = match &h.sparse {
+                Some(sp) => (sp.fill as f64).min(h.cap),
+                None => h.cap,
+            };
             let Some(last) = value.file.values.last() else {
                 return Err(TrainError::Supervision(format!(
                     "grid {} has no value blocks; make it again with `gaitreach grid`",
                     p.display()
                 )));
             };
+            let near_below = near_below.min(floor);
             let near: Vec<u32> = last
                 .iter()
                 .enumerate()
                 .filter(|(_, v)| (**v as f64) < near_below)
                 .map(|(i, _)| i as u32)
                 .collect();
-            grids.push(SupGrid { value, near });
+            grids.push(SupGrid { value, near, floor });
         }
         if grids.is_empty() {
             return Err(TrainError::Supervision("no supervision grids given".into()));
@@ -125,15 +138,23 @@ impl GridSupervision {
         tau: f64,
         n: usize,
     ) -> SupRows {
-        let cap = self.grids[0].value.file.header.cap;
-        let mut rows = SupRows {
-            cap,
-            ..Default::default()
-        };
+        let mut rows = SupRows::default();
+        // Grids that can give rows in [t0, t0 + tau]: a horizon-only file only there.
+        let eligible: Vec<&SupGrid> = self
+            .grids
+            .iter()
+            .filter(|g| match horizon_only(&g.value) {
+                Some(t) => t >= t0 - 1e-9 && t <= t0 + tau + 1e-9,
+                None => true,
+            })
+            .collect();
+        if eligible.is_empty() {
+            return rows;
+        }
         let mut tries = 0;
         while rows.xs.len() < n && tries < 20 * n.max(1) {
             tries += 1;
-            let g = &self.grids[rng.random_range(0..self.grids.len())];
+            let g = eligible[rng.random_range(0..eligible.len())];
             let axes = g.value.axes();
             let h = axes.spacing();
             let x: [f64; 4] = if !g.near.is_empty() && rng.random::<f64>() < self.near_fraction {
@@ -147,16 +168,25 @@ impl GridSupervision {
                 continue;
             }
             let beta = g.value.beta();
-            let t = t0 + tau * rng.random::<f64>();
+            let t = horizon_only(&g.value).unwrap_or_else(|| t0 + tau * rng.random::<f64>());
             let Some(v) = grid_value(&g.value, target, t, &x) else {
                 continue;
             };
             rows.xs.push(x);
             rows.betas.push(beta);
             rows.ts.push(t);
-            rows.targets.push(v.min(cap));
+            rows.targets.push(v.min(g.floor));
+            rows.floors.push(g.floor);
         }
         rows
+    }
+}
+
+/// `Some(T)` for a file that saved only its horizon `T`.
+fn horizon_only(g: &GridValue) -> Option<f64> {
+    match g.file.header.times.as_slice() {
+        [t] if (*t - g.file.header.horizon).abs() < 1e-9 => Some(*t),
+        _ => None,
     }
 }
 
