@@ -4,7 +4,7 @@
 //! outside the data; every axis has a name and a unit.
 
 use egui::Color32;
-use egui_plot::{Line, LineStyle, Plot, PlotPoints};
+use egui_plot::{Line, Plot, PlotPoints};
 
 use super::harness::{Sample, SimHarness};
 
@@ -169,21 +169,22 @@ fn phase_plot(
     );
     let runs = split_at_jumps(trail.iter().map(|s| (s.segment, [s.x[a], s.x[b]])));
     let orbit: Vec<[f64; 2]> = orbit.iter().map(|s| [s[a], s[b]]).collect();
-    // Points closer than 1/250 of the data's extent add vertices, not detail.
+    // Points closer than 1/125 of the data's extent (1-2 px) add vertices, not detail.
     let extent = bounding_extent(runs.iter().flatten().chain(&orbit));
-    let thin = |pts: &[[f64; 2]]| thin_points(pts, extent, 1.0 / 250.0);
+    let thin = |pts: &[[f64; 2]]| thin_points(pts, extent, 1.0 / 125.0);
     let runs: Vec<Vec<[f64; 2]>> = runs.iter().map(|r| thin(r)).collect();
     let orbit = PlotPoints::from(thin(&orbit));
     static_plot(id, height, axes).show(ui, |p| {
         for run in runs {
             p.line(Line::new("trajectory", PlotPoints::from(run)).color(TRAJECTORY));
         }
-        // Drawn last: on top of the trajectory that follows it.
+        // Drawn last: on top of the trajectory that follows it, as a wide translucent band
+        // (distinct from the thin trajectory, which shows through it; one stroke, where a
+        // dashed line is a shape per dash).
         p.line(
             Line::new("gait orbit", orbit)
-                .color(ORBIT)
-                .width(2.0)
-                .style(LineStyle::dashed_dense()),
+                .color(ORBIT.gamma_multiply(0.55))
+                .width(4.0),
         );
     });
 }
@@ -221,13 +222,13 @@ pub fn thin_points(points: &[[f64; 2]], extent: [f64; 2], min: f64) -> Vec<[f64;
     out
 }
 
-/// Thins every run of the series of one plot ([`thin_points`], 1/400 of their common
+/// Thins every run of the series of one plot ([`thin_points`], 1/200 of their common
 /// extent): flat stretches (β, mostly) collapse to their ends.
 fn thin_series(lines: &mut [Vec<Vec<[f64; 2]>>]) {
     let extent = bounding_extent(lines.iter().flatten().flatten());
     for runs in lines.iter_mut() {
         for run in runs.iter_mut() {
-            *run = thin_points(run, extent, 1.0 / 400.0);
+            *run = thin_points(run, extent, 1.0 / 200.0);
         }
     }
 }
