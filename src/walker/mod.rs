@@ -4,6 +4,7 @@
 mod impact;
 mod model;
 mod sim;
+pub mod trig;
 
 pub use impact::{IMPACT_Q1_THRESHOLD, Impact, guard, guard_rate, on_switching_surface};
 pub use model::{AccelAt, AccelSplit, Params, State};

@@ -124,7 +124,8 @@ impl Params {
     }
 
     /// `ddq = drift + input * u`, fused: one `sin_cos` each of `q1` and `q2` (`sin(q1 + q2)`
-    /// by the addition formula). This is the simulator's hot path.
+    /// by the addition formula; the inlined [`super::trig::sin_cos`]). This is the
+    /// simulator's hot path.
     #[inline]
     pub fn accel_split(&self, x: &State) -> AccelSplit {
         let (l, ml, mh, g) = (
@@ -133,8 +134,8 @@ impl Params {
             self.hip_mass_kg,
             self.gravity,
         );
-        let (s2, c2) = x[1].sin_cos();
-        let (s1, c1) = x[0].sin_cos();
+        let (s2, c2) = super::trig::sin_cos(x[1]);
+        let (s1, c1) = super::trig::sin_cos(x[0]);
         let s12 = s1 * c2 + c1 * s2;
         let (dq1, dq2) = (x[2], x[3]);
         let l2 = l * l;
@@ -145,12 +146,13 @@ impl Params {
         let rhs1 = -(ml * l2 * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2))
             + g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12);
         let rhs2 = 0.5 * ml * l2 * s2 * dq1 * dq1 - 0.5 * ml * g * l * s12;
-        // D^-1 = [[d22, -d12], [-d12, d11]] / det.
+        // D^-1 = [[d22, -d12], [-d12, d11]] / det (one division, four products).
+        let inv = 1.0 / det;
         let drift = Vector2::new(
-            (d22 * rhs1 - d12 * rhs2) / det,
-            (-d12 * rhs1 + d11 * rhs2) / det,
+            (d22 * rhs1 - d12 * rhs2) * inv,
+            (-d12 * rhs1 + d11 * rhs2) * inv,
         );
-        let input = Vector2::new(-d12 / det, d11 / det);
+        let input = Vector2::new(-d12 * inv, d11 * inv);
         AccelSplit { drift, input }
     }
 
