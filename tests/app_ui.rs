@@ -452,7 +452,7 @@ fn the_slice_gets_what_the_simulation_leaves_of_the_frame() {
         SIM_AND_SLICE_FRAME_MS, SLICE_FRAME_MS, SLICE_MIN_FRAME_MS, slice_frame_ms,
     };
     assert_eq!(slice_frame_ms(0.0), SLICE_FRAME_MS);
-    assert!((slice_frame_ms(2.5) - (SIM_AND_SLICE_FRAME_MS - 2.5)).abs() < 1e-12);
+    assert!((slice_frame_ms(1.5) - (SIM_AND_SLICE_FRAME_MS - 1.5)).abs() < 1e-12);
     assert_eq!(slice_frame_ms(10.0), SLICE_MIN_FRAME_MS);
     assert_eq!(slice_frame_ms(f64::NAN), SLICE_MIN_FRAME_MS);
 }

@@ -11,11 +11,11 @@ use super::harness::SimHarness;
 use super::slice::{DEFAULT_BUDGET, LEVELS, SLICE_Q1, SLICE_Q2, SliceCache, SliceGrid, SliceSpec};
 
 /// Time the slice may take per frame (ms), at most.
-pub const SLICE_FRAME_MS: f64 = 3.0;
+pub const SLICE_FRAME_MS: f64 = 2.5;
 /// Time the simulation and the slice may take together per frame (ms): the slice gets what
 /// the simulation left of it, within [`SLICE_MIN_FRAME_MS`, `SLICE_FRAME_MS`], so a frame
 /// that simulates much (slow frames carry more simulated time) refines less.
-pub const SIM_AND_SLICE_FRAME_MS: f64 = 4.0;
+pub const SIM_AND_SLICE_FRAME_MS: f64 = 3.5;
 /// The slice's least time per frame (ms): it always progresses.
 pub const SLICE_MIN_FRAME_MS: f64 = 1.0;
 

@@ -13,7 +13,7 @@ pub const MAX_FRAME_DT_S: f64 = 0.25;
 pub const MAX_HOLDS_PER_UPDATE: usize = 500;
 /// CPU time (ms) the app lets the simulation take per frame; the rest waits for the next
 /// frames (see [`SimHarness::update_within`]).
-pub const SIM_FRAME_MS: f64 = 4.0;
+pub const SIM_FRAME_MS: f64 = 2.5;
 /// Real time over which the achieved simulation rate is measured (s).
 pub const RATE_WINDOW_S: f64 = 1.0;
 /// Simulated time of one single step (s).
