@@ -80,7 +80,10 @@ impl TargetIndex {
     /// `l(x)` exactly when it is at most `cap`; otherwise some value above `cap`.
     pub fn value_capped(&self, x: &[f64; 4], cap: f64) -> f64 {
         let y: [f64; 4] = std::array::from_fn(|r| self.weights[r] * x[r]);
-        let mut dists = [0.0f64; 512];
+        // The box distances of the first pass, kept for the second (a gait's orbit has
+        // about 500 samples, 32 boxes; an index with more recomputes them). Small enough
+        // that zeroing it costs less than the distances it saves.
+        let mut dists = [0.0f64; 64];
         let many = self.boxes.len() > dists.len();
         let (mut k_min, mut d_min) = (0, f64::INFINITY);
         for (k, b) in self.boxes.iter().enumerate() {
