@@ -11,7 +11,6 @@
 // fdlibm's constants, written as published.
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)]
 
-const FRAC_2_PI: f64 = 6.36619772367581382433e-01;
 /// First 33 bits of π/2, and π/2 − PIO2_1.
 const PIO2_1: f64 = 1.57079632673412561417e+00;
 const PIO2_1T: f64 = 6.07710050650619224932e-11;
@@ -64,11 +63,11 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if ax <= std::f64::consts::FRAC_PI_4 {
         return (kernel_sin(x, 0.0), kernel_cos(x, 0.0));
     }
-    if !(ax < REDUCE_MAX) {
+    if ax.is_nan() || ax >= REDUCE_MAX {
         return x.sin_cos();
     }
     // x = n π/2 + (y0 + y1), |y0 + y1| ≲ π/4.
-    let n = (x * FRAC_2_PI).round();
+    let n = (x * std::f64::consts::FRAC_2_PI).round();
     let mut r = x - n * PIO2_1; // exact: PIO2_1 has 33 bits, |n| < 2^19
     let mut w = n * PIO2_1T;
     let mut y0 = r - w;
