@@ -1,7 +1,7 @@
 //! Phase portraits q1–dq1 and q2–dq2 (last seconds of trajectory, the active gait's orbit
-//! drawn over it as a wide translucent band) and time series of u, β (active and desired), V and TTR. Lines
-//! break at every jump of the state (foot strikes, pushes); legends sit above the plots,
-//! outside the data; every axis has a name and a unit.
+//! drawn over it as a wide translucent band) and time series of u, β (active and desired),
+//! V and TTR. Lines break at every jump of the state (foot strikes, pushes); legends sit
+//! above the plots, outside the data; every axis has a name and a unit.
 
 use egui::Color32;
 use egui_plot::{Line, Plot, PlotPoints};
