@@ -160,6 +160,29 @@ fn walker_costs() {
             black_box(index.value_capped(x, 1.0));
         }
     });
+    per_op("min(l, 1), the scalar scan (reference)", n, || {
+        for x in &picks {
+            black_box(index.value_capped_reference(x, 1.0));
+        }
+    });
+    // Near the orbit, where the shooting rollouts spend their queries.
+    let gait = fam.library().gait(0.13).expect("gait");
+    let near: Vec<[f64; 4]> = (0..4000usize)
+        .map(|k| {
+            let s = gait.orbit[(k * 7919) % gait.orbit.len()];
+            std::array::from_fn(|r| s[r] + 0.02 * (((k * (r + 3)) % 17) as f64 / 8.0 - 1.0))
+        })
+        .collect();
+    per_op("l near the orbit, grid::TargetIndex", n, || {
+        for x in &near {
+            black_box(index.value_capped(x, 0.0));
+        }
+    });
+    per_op("l near the orbit, the scalar scan (reference)", n, || {
+        for x in &near {
+            black_box(index.value_capped_reference(x, 0.0));
+        }
+    });
     for (hold, remap) in [
         (1e-3, Remap::Characteristic),
         (2e-3, Remap::Characteristic),

@@ -286,6 +286,41 @@ fn calibration_recovers_a_known_safe_level() {
 }
 
 #[test]
+fn early_stopping_rounds_find_the_same_lowest_violations_as_judging_all() {
+    use gaitreach::control::calibration::lowest_violations;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(17);
+    // Values in [-1, 0]; violations dense near 0 (as near a BRT's boundary), a few deep.
+    let batch: Vec<(u64, f64)> = (0..1559u64)
+        .map(|i| (i, -rng.random::<f64>().powi(2)))
+        .collect();
+    let bad = |s: &u64| {
+        let v = batch[*s as usize].1;
+        v > -0.05 || s.is_multiple_of(97)
+    };
+    let mut all: Vec<f64> = batch.iter().filter(|(s, _)| bad(s)).map(|p| p.1).collect();
+    all.sort_by(f64::total_cmp);
+    assert!(
+        all.len() > 41,
+        "the fixture needs more than k + 1 violations"
+    );
+    for stop in [1, 8, 41] {
+        let calls = AtomicUsize::new(0);
+        let judge = |s: &u64| {
+            calls.fetch_add(1, Ordering::Relaxed);
+            !bad(s)
+        };
+        let (low, judged) = lowest_violations(&batch, &judge, stop);
+        assert_eq!(low[..stop], all[..stop], "stop {stop}");
+        assert_eq!(calls.load(Ordering::Relaxed), judged);
+        assert!(judged < batch.len(), "stop {stop}: judged all {judged}");
+    }
+    // Fewer violations than the stopping count: every sample is judged.
+    let (low, judged) = lowest_violations(&batch, &|s: &u64| !bad(s), all.len() + 1);
+    assert_eq!((low, judged), (all, batch.len()));
+}
+
+#[test]
 fn proposal_box_covers_its_points_with_a_margin_inside_the_domain() {
     use gaitreach::control::calibration::{Proposal, TEST_DOMAIN_HI, TEST_DOMAIN_LO};
     let xs = [

@@ -33,6 +33,18 @@ fn target_index_is_exact() {
             };
             let exact = target.value(&x);
             assert!((index.value(&x) - exact).abs() < 1e-12, "{x:?}");
+            // The lane scans return the scalar scan's bits, at every cap.
+            for cap in [f64::INFINITY, 1.0, 0.05, 0.0, -0.01] {
+                let (fast, slow) = (
+                    index.value_capped(&x, cap),
+                    index.value_capped_reference(&x, cap),
+                );
+                assert_eq!(
+                    fast.to_bits(),
+                    slow.to_bits(),
+                    "{x:?} cap {cap}: {fast} vs {slow}"
+                );
+            }
             let capped = index.value_capped(&x, 1.0);
             if exact <= 1.0 {
                 assert!((capped - exact).abs() < 1e-12);
@@ -40,6 +52,23 @@ fn target_index_is_exact() {
                 assert!(capped > 1.0 && capped <= exact + 1e-12);
             }
         }
+    }
+}
+
+#[test]
+fn target_index_takes_non_finite_states_like_the_scalar_scan() {
+    let fam = TargetFamily::new(Library::embedded().unwrap());
+    let index = TargetIndex::new(&fam.at(0.13).unwrap(), fam.weights, fam.radius);
+    for x in [
+        [f64::NAN, 0.1, -0.5, 0.2],
+        [0.1, f64::INFINITY, -0.5, 0.2],
+        [0.1, 0.1, f64::NEG_INFINITY, 0.2],
+    ] {
+        let (fast, slow) = (
+            index.value_capped(&x, 0.0),
+            index.value_capped_reference(&x, 0.0),
+        );
+        assert_eq!(fast.to_bits(), slow.to_bits(), "{x:?}");
     }
 }
 

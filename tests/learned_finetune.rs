@@ -105,6 +105,29 @@ fn init_continues_the_exported_value_and_the_hinge_pulls_it_down() {
     let log = std::fs::read_to_string(run2.join("losses.jsonl")).unwrap();
     assert!(log.contains("\"wit\"") && log.contains("\"anchor\""));
 
+    // `keep_intervals`: the first sub-intervals stay the init's, bit for bit; only the
+    // last trains (and the schedule counts its iterations alone).
+    let keep = format!("{init_line}keep_intervals = 3\n");
+    let (run4, to4) = (tmp("run4"), tmp("to4"));
+    let text4 = with(TINY, &keep, "3e-3", 20);
+    assert_eq!(TrainConfig::from_toml(&text4).unwrap().planned_iterations(), 20);
+    let v4 = train_export(&text4, &run4, &to4);
+    for x in QUERIES {
+        for t in [0.05, 0.2, 0.37] {
+            let (a, b) = (v0.value(t, &x, 0.13), v4.value(t, &x, 0.13));
+            assert_eq!(a.to_bits(), b.to_bits(), "V({t}, {x:?}): {a} vs {b}");
+        }
+    }
+    let moved = QUERIES
+        .iter()
+        .any(|x| v0.value(0.5, x, 0.13) != v4.value(0.5, x, 0.13));
+    assert!(moved, "the last sub-interval trained");
+    for bad in ["keep_intervals = 4\n".to_string(), "keep_intervals = 1\n".to_string()] {
+        let init = if bad.contains('4') { init_line.as_str() } else { "" };
+        let text = with(TINY, &format!("{init}{bad}"), "1e-4", 3);
+        assert!(TrainConfig::from_toml(&text).is_err(), "{bad} accepted");
+    }
+
     // Another width than the init's: refused, with both architectures named.
     let wide = with(TINY, &init_line, "1e-4", 3).replace("width = 16", "width = 32");
     let lib = Library::embedded().unwrap();
@@ -118,7 +141,7 @@ fn init_continues_the_exported_value_and_the_hinge_pulls_it_down() {
     .expect("a width mismatch is refused");
     assert!(matches!(err, TrainError::InitMismatch { .. }), "{err}");
 
-    for d in [run0, to0, run1, to1, run2, to2] {
+    for d in [run0, to0, run1, to1, run2, to2, run4, to4] {
         let _ = std::fs::remove_dir_all(d);
     }
     let _ = std::fs::remove_file(bounds_path);

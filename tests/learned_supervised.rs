@@ -146,6 +146,53 @@ fn bad_supervision_is_a_clear_error() {
     assert!(TrainConfig::from_toml(bad).is_err());
 }
 
+/// `sup_weights`: a file with weight 0 gives no rows, and a bad list is a clear error.
+#[test]
+fn supervision_weights_pick_the_files_rows_come_from() {
+    let lib = Library::embedded().unwrap();
+    let cfg = TrainConfig::from_toml(include_str!("../configs/tiny.toml")).unwrap();
+    let arch = cfg.arch(lib.range());
+    let files = [
+        "reports/grid/beta0.0960_T0.50.grid",
+        "reports/grid/beta0.1300_T0.50.grid",
+    ];
+    let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
+    let betas = |w: &[f64]| {
+        let sup = GridSupervision::load(&files, &arch, 0.3, 0.5)
+            .unwrap()
+            .with_weights(w)
+            .unwrap();
+        let mut rng = Pcg64::seed_from_u64(9);
+        sup.draw(&mut rng, &arch, &target, 0.0, 0.5, 400).betas
+    };
+    let only_second = betas(&[0.0, 1.0]);
+    assert_eq!(only_second.len(), 400);
+    assert!(only_second.iter().all(|b| (b - 0.13).abs() < 1e-12));
+    // 3 : 1 gives about three quarters of the rows from the first file.
+    let first = betas(&[3.0, 1.0])
+        .iter()
+        .filter(|b| (*b - 0.096).abs() < 1e-12)
+        .count();
+    assert!((260..340).contains(&first), "{first} of 400 rows from the 3× file");
+    for bad in [vec![1.0], vec![-1.0, 1.0], vec![0.0, 0.0], vec![f64::NAN, 1.0]] {
+        let e = GridSupervision::load(&files, &arch, 0.3, 0.5)
+            .unwrap()
+            .with_weights(&bad)
+            .err()
+            .unwrap_or_else(|| panic!("{bad:?} accepted"));
+        assert!(format!("{e:#}").contains("sup_weights"), "{e:#}");
+    }
+    let text = format!(
+        "{}
+supervised = [{:?}]
+sup_weights = [1.0, 2.0]
+",
+        include_str!("../configs/tiny.toml"),
+        files[0]
+    );
+    assert!(TrainConfig::from_toml(&text).is_err(), "two weights for one file");
+}
+
 /// A sparse file that saved only its horizon (the narrow-band refinement files): rows only
 /// at t = T, in the sub-interval that holds T; unlisted nodes are hinges at the fill.
 #[test]

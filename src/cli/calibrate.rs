@@ -192,13 +192,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         write(&calib, &a.out)?;
     }
     bar.finish();
-    println!("| β | δ | certified | rounds (violations/N) | fresh success | 95 % CI |");
+    println!(
+        "| β | δ | certified | rounds (violations/N; ≥: stopped at k+1) | fresh success | 95 % CI |"
+    );
     println!("|---|---|---|---|---|---|");
     for l in &calib.levels {
         let rounds: Vec<String> = l
             .rounds
             .iter()
-            .map(|r| format!("{}/{}", r.violations, r.samples))
+            .map(|r| match r.judged {
+                // A round that stopped at its (k+1)-th violation: "≥ v/N".
+                Some(j) if j < r.samples => format!("≥{}/{}", r.violations, r.samples),
+                _ => format!("{}/{}", r.violations, r.samples),
+            })
             .collect();
         let (rate, ci) = match &l.verification {
             Some(v) => (

@@ -103,7 +103,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     eprintln!("training on {}", trainer.backend_description());
     let cfg = trainer.state.config.clone();
-    let total = cfg.iterations * cfg.intervals as u64;
+    let total = cfg.planned_iterations();
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {

@@ -41,6 +41,12 @@ pub struct Round {
     pub violations: usize,
     /// Uniform draws needed to find the samples (acceptance = samples / draws).
     pub draws: usize,
+    /// Samples rolled out. A round judges its samples in ascending value and stops at the
+    /// `(k+1)`-th violation (which sets the next level; the samples above it cannot), so
+    /// a failed round may judge fewer than `samples` and `violations` is then `k + 1` or a
+    /// little more. Absent in files written before rounds stopped early (all judged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub judged: Option<usize>,
 }
 
 /// An empirical check on fresh samples at the final level.
@@ -286,8 +292,8 @@ impl Calibration {
 
 #[cfg(not(target_arch = "wasm32"))]
 pub use native::{
-    CalibrateConfig, calibrate_gait, reaches_target, scenario_levels, scenario_levels_from,
-    verify_level,
+    CalibrateConfig, calibrate_gait, lowest_violations, reaches_target, scenario_levels,
+    scenario_levels_from, verify_level,
 };
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -478,17 +484,13 @@ mod native {
         let mut certified = false;
         for _ in 0..max_rounds.max(1) {
             let (batch, draws) = draw(delta, samples);
-            let mut violating: Vec<f64> = batch
-                .par_iter()
-                .filter(|(s, _)| !judge(s))
-                .map(|(_, v)| *v)
-                .collect();
-            violating.sort_by(f64::total_cmp);
+            let (violating, judged) = lowest_violations(&batch, &judge, outliers + 1);
             rounds.push(Round {
                 delta,
                 samples: batch.len(),
                 violations: violating.len(),
                 draws,
+                judged: Some(judged),
             });
             if batch.len() < samples {
                 // The sublevel set is (nearly) empty at this level: nothing to certify.
@@ -509,6 +511,41 @@ mod native {
             None
         };
         (delta, certified, rounds, verification)
+    }
+
+    /// Samples judged per parallel chunk of [`lowest_violations`]: enough to keep both
+    /// cores busy across rollouts of unequal cost, few enough that little is judged past
+    /// the stopping point.
+    const JUDGE_CHUNK: usize = 96;
+
+    /// The values of the violating samples, sorted, judging `batch` in ascending value and
+    /// stopping after the chunk that brings the count to `stop`; returns them with the
+    /// number judged. Every sample left unjudged has a value at least as high as every
+    /// judged one, so the `stop` lowest violating values are those of judging all of
+    /// `batch`; and with fewer than `stop` violations all of `batch` is judged.
+    pub fn lowest_violations<S: Sync>(
+        batch: &[(S, f64)],
+        judge: &(impl Fn(&S) -> bool + Sync),
+        stop: usize,
+    ) -> (Vec<f64>, usize) {
+        let mut order: Vec<usize> = (0..batch.len()).collect();
+        order.sort_by(|a, b| batch[*a].1.total_cmp(&batch[*b].1));
+        let mut violating = Vec::new();
+        let mut judged = 0;
+        for chunk in order.chunks(JUDGE_CHUNK) {
+            violating.par_extend(
+                chunk
+                    .par_iter()
+                    .filter(|i| !judge(&batch[**i].0))
+                    .map(|i| batch[*i].1),
+            );
+            judged += chunk.len();
+            if violating.len() >= stop {
+                break;
+            }
+        }
+        violating.sort_by(f64::total_cmp);
+        (violating, judged)
     }
 
     /// Calibrates gait β with OSP rollouts. `progress(n)` is called as rollouts finish.

@@ -19,7 +19,9 @@ use serde::Serialize;
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 
-use super::shooting::{Parameterisation, PlanController, Start, gaussian, reach_run, seed_plans};
+use super::shooting::{
+    Parameterisation, PlanController, RunTrace, Start, gaussian, reach_run_traced, seed_plans,
+};
 use super::{Controller, IoGains, IoLin, Observation};
 use crate::gait::Library;
 use crate::reach::{TargetFamily, TargetIndex, ValueFunction, ValueQuery};
@@ -398,10 +400,40 @@ pub struct Osp {
     /// Last time the shooting law looked at the state (s).
     shot_checked: f64,
     rng: Pcg64Mcg,
+    /// The last plan rollout's trace (reused between rollouts).
+    scratch: RunTrace,
 }
 
-/// The best plan so far: `(cost, parameterisation, segments, start time)`.
-type Best = Option<(f64, Parameterisation, Vec<f64>, f64)>;
+/// The best plan so far: `(cost, parameterisation, segments, start time, trace)`; the
+/// trace only for a plan that enters.
+type Best = Option<(f64, Parameterisation, Vec<f64>, f64, Option<Arc<PlanTrace>>)>;
+
+/// The rollout of a plan that enters `L`: its hold instants, its entry time (absolute) and
+/// the end of its horizon. A re-check of the plan from one of these hold instants would run
+/// the same path to the same entry, so [`PlanTrace::recheck_cost`] answers it without the
+/// simulation.
+#[derive(Debug)]
+struct PlanTrace {
+    trace: RunTrace,
+    t_end: f64,
+}
+
+impl PlanTrace {
+    /// The cost `plan_cost` would return for the same plan from `obs`: `Some` when `obs` is
+    /// one of the rollout's hold instants (bit for bit) before its entry, and that entry
+    /// lies a hold and more before the rollout's horizon (so the re-check, with its later
+    /// horizon, would take the same full holds up to it).
+    fn recheck_cost(&self, obs: &Observation, hold: f64, horizon: f64) -> Option<f64> {
+        let entry = self.trace.entry_t?;
+        if entry + 1.5 * hold > self.t_end || obs.t > entry {
+            return None;
+        }
+        let holds = &self.trace.holds;
+        let h = holds.get(holds.partition_point(|h| h.t < obs.t))?;
+        h.is(obs.t, obs.t_in_step, &obs.x.into())
+            .then(|| -1.0 + (entry - obs.t) / horizon.max(1e-9))
+    }
+}
 
 /// A plan search in progress: the best plan so far and the tries left.
 #[derive(Clone, Debug)]
@@ -423,6 +455,8 @@ struct ShotPlan {
     /// Whether its rollout enters `L` within `T`.
     enters: bool,
     cost: f64,
+    /// Its rollout, when it enters (see [`PlanTrace`]).
+    trace: Option<Arc<PlanTrace>>,
 }
 
 impl Osp {
@@ -444,6 +478,7 @@ impl Osp {
             search: None,
             shot_checked: f64::NEG_INFINITY,
             rng: Pcg64Mcg::seed_from_u64(0x05ee_d0f5_4007),
+            scratch: RunTrace::default(),
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
             sim: lib.sim_config(),
@@ -551,8 +586,9 @@ impl Osp {
 
 impl Osp {
     /// The cost of a plan from `obs`: `-1 + t_entry / T` when it enters `L` within `T`
-    /// (earlier is better), else `min l` along it (positive).
-    fn plan_cost(&self, obs: &Observation, par: Parameterisation, seq: &[f64], t0: f64) -> f64 {
+    /// (earlier is better), else `min l` along it (positive). Its rollout is left in
+    /// `self.scratch`.
+    fn plan_cost(&mut self, obs: &Observation, par: Parameterisation, seq: &[f64], t0: f64) -> f64 {
         let start = Start {
             params: &self.params,
             cfg: &self.sim,
@@ -569,7 +605,15 @@ impl Osp {
             pi0: &self.pi0,
         };
         let horizon = self.vf.horizon();
-        match reach_run(start, &self.index, self.targets.weights, &mut ctrl, horizon) {
+        let run = reach_run_traced(
+            start,
+            &self.index,
+            self.targets.weights,
+            &mut ctrl,
+            horizon,
+            Some(&mut self.scratch),
+        );
+        match run {
             (_, Some(t)) => -1.0 + t / horizon.max(1e-9),
             (l, None) => l,
         }
@@ -594,7 +638,16 @@ impl Osp {
                 seq.resize(need, fill);
             }
             let (par, t0) = (p.par, p.t0);
-            self.consider(obs, &mut best, par, seq, t0);
+            // Followed since its own rollout passed this very instant: the re-check's
+            // answer is known (the same path, the same entry).
+            let known = p.trace.as_ref().and_then(|tr| {
+                let c = tr.recheck_cost(obs, self.sim.hold_s, self.vf.horizon())?;
+                Some((c, tr.clone()))
+            });
+            match known {
+                Some((c, tr)) => best = Some((c, par, seq, t0, Some(tr))),
+                None => self.consider(obs, &mut best, par, seq, t0),
+            }
         }
         // Then π0, and without a plan to start from the constant torques too (the seeds of
         // the witness search).
@@ -622,7 +675,7 @@ impl Osp {
 
     /// Evaluates one plan from `obs` and keeps it if it beats `best`.
     fn consider(
-        &self,
+        &mut self,
         obs: &Observation,
         best: &mut Best,
         par: Parameterisation,
@@ -631,7 +684,13 @@ impl Osp {
     ) {
         let c = self.plan_cost(obs, par, &seq, t0);
         if best.as_ref().is_none_or(|b| c < b.0) {
-            *best = Some((c, par, seq, t0));
+            let trace = (c < 0.0).then(|| {
+                Arc::new(PlanTrace {
+                    trace: std::mem::take(&mut self.scratch),
+                    t_end: obs.t + self.vf.horizon(),
+                })
+            });
+            *best = Some((c, par, seq, t0, trace));
         }
     }
 
@@ -654,7 +713,7 @@ impl Osp {
             let i = search.next;
             let (par, seq, t0) = match (&search.best, i % 3) {
                 // Around the best so far (same parameterisation and start).
-                (Some((_, par, base, t0)), 0 | 1) => {
+                (Some((_, par, base, t0, _)), 0 | 1) => {
                     let sd = if i % 3 == 0 {
                         0.25 * u_max
                     } else {
@@ -688,13 +747,17 @@ impl Osp {
         let done = search.next >= search.tries || search.best.as_ref().is_some_and(|b| b.0 < 0.0);
         // The best so far is the plan (followed only if it enters); an unfinished search
         // goes on at the next call.
-        self.plan = search.best.clone().map(|(cost, par, seq, t0)| ShotPlan {
-            par,
-            seq,
-            t0,
-            enters: cost < 0.0,
-            cost,
-        });
+        self.plan = search
+            .best
+            .clone()
+            .map(|(cost, par, seq, t0, trace)| ShotPlan {
+                par,
+                seq,
+                t0,
+                enters: cost < 0.0,
+                cost,
+                trace,
+            });
         if !done {
             self.search = Some(search);
         }

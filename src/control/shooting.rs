@@ -120,6 +120,37 @@ pub struct Start<'a> {
     pub t_in_step: f64,
 }
 
+/// One hold instant of a run, as its controller saw it: the clock, the time into the step
+/// and the state. A run from such an instant, under the same plan, repeats the rest of the
+/// run that passed it bit for bit (the simulator is deterministic in these).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HoldInstant {
+    pub t: f64,
+    pub t_in_step: f64,
+    pub x: [f64; 4],
+}
+
+impl HoldInstant {
+    /// Whether `t`, `t_in_step` and `x` are these, bit for bit.
+    pub fn is(&self, t: f64, t_in_step: f64, x: &[f64; 4]) -> bool {
+        self.t.to_bits() == t.to_bits()
+            && self.t_in_step.to_bits() == t_in_step.to_bits()
+            && self
+                .x
+                .iter()
+                .zip(x)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+}
+
+/// What [`reach_run_traced`] records: every hold instant in order, and the absolute time
+/// of the first entry into `L`.
+#[derive(Clone, Debug, Default)]
+pub struct RunTrace {
+    pub holds: Vec<HoldInstant>,
+    pub entry_t: Option<f64>,
+}
+
 /// Runs `ctrl` from `start` for at most `horizon` seconds and watches for `L`: returns
 /// `(min l, first time in L after the start)`, checking every hold instant and both sides
 /// of every foot strike before a fall. `min l` is `+∞` for a state that starts fallen.
@@ -130,6 +161,27 @@ pub fn reach_run(
     ctrl: &mut dyn Controller,
     horizon: f64,
 ) -> (f64, Option<f64>) {
+    reach_run_traced(start, index, weights, ctrl, horizon, None)
+}
+
+/// [`reach_run`], recording its hold instants and entry time into `trace` when given
+/// (cleared first).
+///
+/// The entry found from a later hold instant of the same run, under the same plan, is the
+/// same one: `l` is skipped (by [`RunningMin`]) only where it is provably positive, so the
+/// first checked instant with `l ≤ 0` does not depend on where the run started.
+pub fn reach_run_traced(
+    start: Start<'_>,
+    index: &TargetIndex,
+    weights: [f64; 4],
+    ctrl: &mut dyn Controller,
+    horizon: f64,
+    mut trace: Option<&mut RunTrace>,
+) -> (f64, Option<f64>) {
+    if let Some(tr) = trace.as_deref_mut() {
+        tr.holds.clear();
+        tr.entry_t = None;
+    }
     let mut sim = Sim::new(*start.params, *start.cfg, State::from(start.x));
     sim.t = start.t;
     sim.t_in_step = start.t_in_step;
@@ -137,12 +189,26 @@ pub fn reach_run(
         return (f64::INFINITY, None);
     }
     let mut l = RunningMin::new(index, weights, &start.x);
+    // The entry at absolute time `t`: recorded, and returned relative to the start.
+    fn entered(trace: &mut Option<&mut RunTrace>, t: f64, t0: f64) -> Option<f64> {
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.entry_t = Some(t);
+        }
+        Some(t - t0)
+    }
     if l.best <= 0.0 {
-        return (l.best, Some(0.0));
+        return (l.best, entered(&mut trace, start.t, start.t));
     }
     let hold = start.cfg.hold_s;
     let t_end = start.t + horizon;
     while sim.fall.is_none() && sim.t < t_end - 1e-12 {
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.holds.push(HoldInstant {
+                t: sim.t,
+                t_in_step: sim.t_in_step,
+                x: sim.x.into(),
+            });
+        }
         let u = command(&sim, ctrl);
         let dt = hold.min(t_end - sim.t);
         for strike in advance(&mut sim, u, dt) {
@@ -151,7 +217,7 @@ pub fn reach_run(
             // The path reaches the pre-impact state continuously, then jumps.
             for v in [l.flow_to(&ev.pre), Some(l.jump_to(&ev.post))] {
                 if v.is_some_and(|v| v <= 0.0) {
-                    return (l.best, Some(ev.t - start.t));
+                    return (l.best, entered(&mut trace, ev.t, start.t));
                 }
             }
         }
@@ -159,7 +225,7 @@ pub fn reach_run(
             break;
         }
         if l.flow_to(&sim.x.into()).is_some_and(|v| v <= 0.0) {
-            return (l.best, Some(sim.t - start.t));
+            return (l.best, entered(&mut trace, sim.t, start.t));
         }
     }
     (l.best, None)

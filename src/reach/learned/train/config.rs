@@ -139,6 +139,10 @@ pub struct TrainConfig {
     pub sup_near_below: f64,
     #[serde(default = "d_half")]
     pub sup_near_fraction: f64,
+    /// Relative chance of each `supervised` file giving a row, one per file (empty, the
+    /// default: equal chances).
+    #[serde(default)]
+    pub sup_weights: Vec<f64>,
     /// Optional witness hinge: bounds files (`gaitreach bounds`) of replayed audit
     /// witnesses; each row asks `V(t, x; β) ≤ J` (see `train::witness`).
     #[serde(default)]
@@ -163,6 +167,10 @@ pub struct TrainConfig {
     /// fine-tuned network near its `init` where no other term asks otherwise (0: off).
     #[serde(default)]
     pub lambda_anchor: f64,
+    /// Keep the `init` value's first this many sub-interval networks as they are and train
+    /// only the later ones (0, the default: train every sub-interval). Needs `init`.
+    #[serde(default)]
+    pub keep_intervals: usize,
 }
 
 impl TrainConfig {
@@ -218,7 +226,23 @@ impl TrainConfig {
                 "lambda_anchor needs `init` (the network to stay near)",
             ));
         }
+        if self.keep_intervals > 0 && (self.init.is_none() || self.keep_intervals >= self.intervals)
+        {
+            return Err(ConfigError::Invalid(
+                "keep_intervals needs `init` and must be below `intervals` (one left to train)",
+            ));
+        }
+        if !self.sup_weights.is_empty() && self.sup_weights.len() != self.supervised.len() {
+            return Err(ConfigError::Invalid(
+                "sup_weights needs one weight per `supervised` file",
+            ));
+        }
         Ok(self.arch((0.0, 1.0)).validate()?)
+    }
+
+    /// Iterations the schedule trains in all (the kept sub-intervals train none).
+    pub fn planned_iterations(&self) -> u64 {
+        self.iterations * self.intervals.saturating_sub(self.keep_intervals) as u64
     }
 
     pub fn arch(&self, beta_range: (f64, f64)) -> ValueArch {

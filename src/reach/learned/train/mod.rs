@@ -156,7 +156,8 @@ fn load_supervision(cfg: &TrainConfig, arch: &ValueArch) -> Result<Option<GridSu
         arch,
         cfg.sup_near_below,
         cfg.sup_near_fraction,
-    )?;
+    )?
+    .with_weights(&cfg.sup_weights)?;
     Ok(Some(s))
 }
 
@@ -240,12 +241,16 @@ impl Trainer {
         let device = plain.clone().autodiff();
         let arch = cfg.arch(lib.range());
         let init_nets = load_init(&cfg, &arch, &plain)?;
-        let current = start_net(&cfg, &init_nets, 0, &device);
+        // Fine-tuning the later sub-intervals only: the first `keep_intervals` networks are
+        // the init's, frozen as they are.
+        let keep = cfg.keep_intervals.min(init_nets.len());
+        let frozen: Vec<SineNet> = init_nets[..keep].to_vec();
+        let current = start_net(&cfg, &init_nets, keep, &device);
         let state = TrainState {
             rng: Pcg64::seed_from_u64(cfg.seed ^ 0x005e_ed0f_7a11),
             config: cfg,
             arch,
-            interval: 0,
+            interval: keep,
             iteration: 0,
             total_iterations: 0,
             wall_s: 0.0,
@@ -263,7 +268,7 @@ impl Trainer {
         Ok(Self {
             state,
             fresh_optimiser: false,
-            frozen: Vec::new(),
+            frozen,
             current,
             optim: AdamConfig::new().init(),
             params: lib.params(),
@@ -489,7 +494,7 @@ impl Trainer {
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<TrainOutcome> {
         let cfg = self.state.config.clone();
-        let total_planned = cfg.iterations * cfg.intervals as u64;
+        let total_planned = cfg.planned_iterations();
         let mut last = Instant::now();
         let mut window = (Instant::now(), 0u64);
         let mut sps = 0.0;

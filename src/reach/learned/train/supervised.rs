@@ -26,6 +26,8 @@ pub struct GridSupervision {
     grids: Vec<SupGrid>,
     /// Fraction of rows drawn near the BRT (the rest uniform over the grid box).
     near_fraction: f64,
+    /// Relative chance of each grid being drawn for a row (empty: equal chances).
+    weights: Vec<f64>,
 }
 
 struct SupGrid {
@@ -117,7 +119,32 @@ impl GridSupervision {
         Ok(Self {
             grids,
             near_fraction,
+            weights: Vec::new(),
         })
+    }
+
+    /// Draws a row's grid with these relative chances (one per file, in load order; the
+    /// default is equal chances). Errors unless there is one finite weight ≥ 0 per grid
+    /// and their sum is positive.
+    pub fn with_weights(mut self, weights: &[f64]) -> Result<Self> {
+        if weights.is_empty() {
+            return Ok(self);
+        }
+        if weights.len() != self.grids.len() {
+            return Err(TrainError::Supervision(format!(
+                "sup_weights has {} entries for {} supervised grids; give one per file",
+                weights.len(),
+                self.grids.len()
+            )));
+        }
+        if weights.iter().any(|w| !w.is_finite() || *w < 0.0) || weights.iter().sum::<f64>() <= 0.0
+        {
+            return Err(TrainError::Supervision(format!(
+                "sup_weights must be finite, ≥ 0 and not all 0, got {weights:?}"
+            )));
+        }
+        self.weights = weights.to_vec();
+        Ok(self)
     }
 
     pub fn len(&self) -> usize {
@@ -140,21 +167,29 @@ impl GridSupervision {
     ) -> SupRows {
         let mut rows = SupRows::default();
         // Grids that can give rows in [t0, t0 + tau]: a horizon-only file only there.
-        let eligible: Vec<&SupGrid> = self
+        let eligible: Vec<(&SupGrid, f64)> = self
             .grids
             .iter()
-            .filter(|g| match horizon_only(&g.value) {
+            .enumerate()
+            .filter(|(_, g)| match horizon_only(&g.value) {
                 Some(t) => t >= t0 - 1e-9 && t <= t0 + tau + 1e-9,
                 None => true,
             })
+            .map(|(i, g)| (g, self.weights.get(i).copied().unwrap_or(1.0)))
+            .filter(|(_, w)| *w > 0.0)
             .collect();
         if eligible.is_empty() {
             return rows;
         }
+        let total: f64 = eligible.iter().map(|(_, w)| w).sum();
         let mut tries = 0;
         while rows.xs.len() < n && tries < 20 * n.max(1) {
             tries += 1;
-            let g = eligible[rng.random_range(0..eligible.len())];
+            let g = if self.weights.is_empty() {
+                eligible[rng.random_range(0..eligible.len())].0
+            } else {
+                pick(&eligible, rng.random::<f64>() * total)
+            };
             let axes = g.value.axes();
             let h = axes.spacing();
             let x: [f64; 4] = if !g.near.is_empty() && rng.random::<f64>() < self.near_fraction {
@@ -180,6 +215,17 @@ impl GridSupervision {
         }
         rows
     }
+}
+
+/// The grid whose cumulative weight first exceeds `u` (`0 ≤ u < Σ w`).
+fn pick<'a>(grids: &[(&'a SupGrid, f64)], mut u: f64) -> &'a SupGrid {
+    for (g, w) in grids {
+        if u < *w {
+            return g;
+        }
+        u -= w;
+    }
+    grids[grids.len() - 1].0
 }
 
 /// `Some(T)` for a file that saved only its horizon `T`.
