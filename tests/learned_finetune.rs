@@ -110,7 +110,10 @@ fn init_continues_the_exported_value_and_the_hinge_pulls_it_down() {
     let keep = format!("{init_line}keep_intervals = 3\n");
     let (run4, to4) = (tmp("run4"), tmp("to4"));
     let text4 = with(TINY, &keep, "3e-3", 20);
-    assert_eq!(TrainConfig::from_toml(&text4).unwrap().planned_iterations(), 20);
+    assert_eq!(
+        TrainConfig::from_toml(&text4).unwrap().planned_iterations(),
+        20
+    );
     let v4 = train_export(&text4, &run4, &to4);
     for x in QUERIES {
         for t in [0.05, 0.2, 0.37] {
@@ -122,8 +125,15 @@ fn init_continues_the_exported_value_and_the_hinge_pulls_it_down() {
         .iter()
         .any(|x| v0.value(0.5, x, 0.13) != v4.value(0.5, x, 0.13));
     assert!(moved, "the last sub-interval trained");
-    for bad in ["keep_intervals = 4\n".to_string(), "keep_intervals = 1\n".to_string()] {
-        let init = if bad.contains('4') { init_line.as_str() } else { "" };
+    for bad in [
+        "keep_intervals = 4\n".to_string(),
+        "keep_intervals = 1\n".to_string(),
+    ] {
+        let init = if bad.contains('4') {
+            init_line.as_str()
+        } else {
+            ""
+        };
         let text = with(TINY, &format!("{init}{bad}"), "1e-4", 3);
         assert!(TrainConfig::from_toml(&text).is_err(), "{bad} accepted");
     }

@@ -173,8 +173,16 @@ fn supervision_weights_pick_the_files_rows_come_from() {
         .iter()
         .filter(|b| (*b - 0.096).abs() < 1e-12)
         .count();
-    assert!((260..340).contains(&first), "{first} of 400 rows from the 3× file");
-    for bad in [vec![1.0], vec![-1.0, 1.0], vec![0.0, 0.0], vec![f64::NAN, 1.0]] {
+    assert!(
+        (260..340).contains(&first),
+        "{first} of 400 rows from the 3× file"
+    );
+    for bad in [
+        vec![1.0],
+        vec![-1.0, 1.0],
+        vec![0.0, 0.0],
+        vec![f64::NAN, 1.0],
+    ] {
         let e = GridSupervision::load(&files, &arch, 0.3, 0.5)
             .unwrap()
             .with_weights(&bad)
@@ -190,7 +198,10 @@ sup_weights = [1.0, 2.0]
         include_str!("../configs/tiny.toml"),
         files[0]
     );
-    assert!(TrainConfig::from_toml(&text).is_err(), "two weights for one file");
+    assert!(
+        TrainConfig::from_toml(&text).is_err(),
+        "two weights for one file"
+    );
 }
 
 /// A sparse file that saved only its horizon (the narrow-band refinement files): rows only
