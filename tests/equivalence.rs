@@ -36,7 +36,7 @@ const STATES: usize = 200;
 /// Evaluated controllers (those of `gaitreach eval` on the embedded assets) and the stride
 /// each runs with over the 200 states: the switching controllers (≈ 0.25 s a state in
 /// release) run on every second state, to keep the whole test near 40 s on two cores.
-const CONTROLLERS: [(&str, usize); 7] = [
+const CONTROLLERS: [(&str, usize); 8] = [
     ("io", 1),
     ("nmpc", 1),
     ("osp-paper", 1),
@@ -44,6 +44,7 @@ const CONTROLLERS: [(&str, usize); 7] = [
     ("osp-switch-paper", 2),
     ("osp-switch", 2),
     ("osp-switch-nearest", 2),
+    ("osp-switch-witness", 2),
 ];
 
 /// One state's outcome, as stored.

@@ -1,13 +1,18 @@
 //! Witnesses and the shooting law: the Lipschitz-skipping running minimum is exact, the
 //! shooting law follows the plans it finds into the target, stays out of the way where the
-//! value says "outside", and `gaitreach audit` reports counts that match its rows.
+//! value says "outside", gait switching under the `Witnessed` policy switches only on a
+//! simulated path, and `gaitreach audit` reports counts that match its rows.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::process::Command;
 use std::sync::Arc;
 
-use gaitreach::control::{IoLin, Osp, OspConfig, RolloutOptions, rollout};
+use gaitreach::control::calibration::Level;
+use gaitreach::control::{
+    Calibration, Desired, GaitSwitching, IoLin, Osp, OspConfig, RolloutOptions, SwitchPolicy,
+    rollout,
+};
 use gaitreach::eval::witness::{Goal, Problem, reach_run};
 use gaitreach::gait::Library;
 use gaitreach::reach::{TargetFamily, ValueFunction, ValueQuery};
@@ -255,4 +260,112 @@ fn replayed_witness_bounds_hold_from_every_later_state() {
     for (i, (a, b)) in tail.l.iter().zip(&tr.l[j..]).enumerate().skip(1) {
         assert!((a - b).abs() < 1e-6, "sample {i}: {a} vs {b}");
     }
+}
+
+/// `V(T, x; β) = v` for the listed gaits, `+1` (outside) for every other.
+struct PerGait(Vec<(f64, f64)>);
+
+impl ValueFunction for PerGait {
+    fn horizon(&self) -> f64 {
+        0.5
+    }
+    fn beta_range(&self) -> (f64, f64) {
+        (0.072, 0.145)
+    }
+    fn values(&self, q: &[ValueQuery]) -> Vec<f64> {
+        q.iter()
+            .map(|q| {
+                self.0
+                    .iter()
+                    .find(|(b, _)| (b - q.beta).abs() < 1e-12)
+                    .map_or(1.0, |&(_, v)| v)
+            })
+            .collect()
+    }
+}
+
+fn level(beta: f64, delta: f64) -> Level {
+    Level {
+        beta,
+        delta,
+        certified: true,
+        rounds: vec![],
+        verification: None,
+        wall_time_s: 0.0,
+        proposal: None,
+    }
+}
+
+/// The switcher of `policy` on `vf`, β* = `desired`, over the library's gaits.
+fn switcher(
+    fam: &Arc<TargetFamily>,
+    vf: PerGait,
+    desired: f64,
+    calib: Calibration,
+    policy: SwitchPolicy,
+) -> GaitSwitching {
+    let osp = Osp::new(Arc::new(vf), fam.clone(), desired, OspConfig::default()).unwrap();
+    let mut sw = GaitSwitching::new(osp, Desired::Fixed(desired), calib);
+    sw.policy = policy;
+    sw
+}
+
+#[test]
+fn witnessed_switching_takes_a_gait_only_on_a_simulated_path() {
+    let fam = Arc::new(family());
+    let betas = fam.library().betas();
+    let (near, low) = (betas[16], betas[5]); // 0.1304 and 0.09025
+    let x0 = witnessed_state(&fam);
+    let reach = |sw: &mut GaitSwitching, beta: f64, x: &[f64; 4]| {
+        let p = Problem::new(&fam, beta, Goal::Reach { horizon: 0.5 }).unwrap();
+        reach_run(&p, sw, x, 0.5).1
+    };
+    // β* outside, `near` claimed inside: the value's claim holds (a path exists), so the
+    // switch is taken, and the walker follows its plan into L(near).
+    let claim = || PerGait(vec![(near, -1.0)]);
+    let calib = Calibration::uncalibrated(0.5);
+    let mut sw = switcher(&fam, claim(), low, calib.clone(), SwitchPolicy::Witnessed);
+    let t = reach(&mut sw, near, &x0);
+    assert_eq!(sw.events.len(), 1, "{:?}", sw.events);
+    assert_eq!((sw.events[0].from, sw.events[0].to), (low, near));
+    assert!(t.is_some_and(|t| t <= 0.5), "the witnessed switch missed L");
+
+    // The same claim from a state with no path (swing foot about to strike far out, moving
+    // the wrong way): the paper's rule switches on the claim, the witnessed one does not.
+    let doomed = [0.3, -0.6, 2.0, -4.0];
+    let mut paper = switcher(
+        &fam,
+        claim(),
+        low,
+        calib.clone(),
+        SwitchPolicy::SmallestMargin,
+    );
+    reach(&mut paper, near, &doomed);
+    assert!(!paper.events.is_empty(), "the paper's rule takes the claim");
+    let mut sw = switcher(&fam, claim(), low, calib, SwitchPolicy::Witnessed);
+    assert_eq!(reach(&mut sw, near, &doomed), None);
+    assert!(sw.events.is_empty(), "{:?}", sw.events);
+
+    // β* = `near` is infeasible at its calibrated level (V = -0.2 > δ = -0.5) but the
+    // shooting law still searches it (V ≤ 0) and finds the path; `low` is claimed feasible
+    // by far. The paper's rule leaves for `low` before any plan exists; the witnessed rule
+    // keeps β*, whose plan enters.
+    let calib = Calibration {
+        levels: vec![level(low, 0.0), level(near, -0.5)],
+        ..Calibration::uncalibrated(0.5)
+    };
+    let claims = || PerGait(vec![(near, -0.2), (low, -1.0)]);
+    let mut paper = switcher(
+        &fam,
+        claims(),
+        near,
+        calib.clone(),
+        SwitchPolicy::SmallestMargin,
+    );
+    reach(&mut paper, near, &x0);
+    assert_eq!(paper.events.first().map(|e| e.to), Some(low));
+    let mut sw = switcher(&fam, claims(), near, calib, SwitchPolicy::Witnessed);
+    let t = reach(&mut sw, near, &x0);
+    assert!(sw.events.is_empty(), "{:?}", sw.events);
+    assert!(t.is_some_and(|t| t <= 0.5), "β*'s own plan missed L");
 }

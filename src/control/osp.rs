@@ -20,7 +20,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 
 use super::shooting::{
-    Parameterisation, PlanController, RunTrace, Start, gaussian, reach_run_traced, seed_plans,
+    self, Parameterisation, PlanController, RunTrace, Start, gaussian, reach_run_traced, seed_plans,
 };
 use super::{Controller, IoGains, IoLin, Observation};
 use crate::gait::Library;
@@ -503,6 +503,60 @@ impl Osp {
         self.plan.as_ref().is_some_and(|p| p.enters)
     }
 
+    /// Whether `x` lies in the current gait's target `L(β)` (where π0 acts).
+    pub fn in_target(&self, x: &[f64; 4]) -> bool {
+        self.index.value_capped(x, 0.0) <= 0.0
+    }
+
+    /// Runs the shooting law's replanning at `obs`, to the end of its search (whatever
+    /// `shooting_per_call` says), as its next control call would when due, unless it
+    /// replanned within `shooting_period_s` (that answer stands); returns whether the plan
+    /// then enters the target. The control call at the same instant follows that plan
+    /// without searching again. False at once inside the target (π0 acts there), with
+    /// the shooting law off, or where `V(T, x; β)` is above `shooting_below` (the law does
+    /// not search there either).
+    pub fn plan_now(&mut self, obs: &Observation) -> bool {
+        let x: [f64; 4] = obs.x.into();
+        if self.cfg.shooting == 0 || self.in_target(&x) {
+            return false;
+        }
+        if obs.t < self.shot_checked + self.cfg.shooting_period_s - 1e-9 {
+            // Looked within the replanning period: its answer stands (a search cut short
+            // goes on here).
+            if self.search.is_some() {
+                let per_call = std::mem::replace(&mut self.cfg.shooting_per_call, 0);
+                self.search_on(obs);
+                self.cfg.shooting_per_call = per_call;
+            }
+            return self.plan_enters();
+        }
+        self.shot_checked = obs.t;
+        if !self.plan_enters() {
+            let v = self.vf.value(self.vf.horizon(), &x, self.beta);
+            if v > self.cfg.shooting_below {
+                self.plan = None;
+                self.search = None;
+                return false;
+            }
+        }
+        let per_call = std::mem::replace(&mut self.cfg.shooting_per_call, 0);
+        self.replan(obs);
+        self.cfg.shooting_per_call = per_call;
+        self.plan_enters()
+    }
+
+    /// Whether the plan now followed, run from `obs`, enters the target and π0 then walks
+    /// on from the entry: `strikes` foot strikes without a fall, each within 2 s (see
+    /// [`shooting::plan_walks`]). False without a plan that enters.
+    pub fn plan_walks(&self, obs: &Observation, strikes: usize) -> bool {
+        let Some(p) = self.plan.as_ref().filter(|p| p.enters) else {
+            return false;
+        };
+        let plan = self.plan_controller(p.par, &p.seq, p.t0);
+        let horizon = self.vf.horizon();
+        shooting::plan_walks(self.start_at(obs), &self.index, plan, horizon, strikes, 2.0)
+    }
+
     /// Changes the gait (takes effect at the next control instant).
     pub fn set_beta(&mut self, beta: f64) -> Result<(), crate::gait::LibraryError> {
         if beta != self.beta {
@@ -585,34 +639,50 @@ impl Osp {
 }
 
 impl Osp {
-    /// The cost of a plan from `obs`: `-1 + t_entry / T` when it enters `L` within `T`
-    /// (earlier is better), else `min l` along it (positive). Its rollout is left in
-    /// `self.scratch`.
-    fn plan_cost(&mut self, obs: &Observation, par: Parameterisation, seq: &[f64], t0: f64) -> f64 {
-        let start = Start {
+    /// A run from `obs` on this walker.
+    fn start_at(&self, obs: &Observation) -> Start<'_> {
+        Start {
             params: &self.params,
             cfg: &self.sim,
             x: obs.x.into(),
             t: obs.t,
             t_in_step: obs.t_in_step,
-        };
-        let mut ctrl = PlanController {
+        }
+    }
+
+    /// The plan `seq` (of `par`, from `t0`) as a controller of this gait.
+    fn plan_controller<'a>(
+        &'a self,
+        par: Parameterisation,
+        seq: &'a [f64],
+        t0: f64,
+    ) -> PlanController<'a> {
+        PlanController {
             par,
             seq,
             segment_s: self.cfg.shooting_segment_s,
             t0,
             u_max: self.params.torque_limit_nm,
             pi0: &self.pi0,
-        };
+        }
+    }
+
+    /// The cost of a plan from `obs`: `-1 + t_entry / T` when it enters `L` within `T`
+    /// (earlier is better), else `min l` along it (positive). Its rollout is left in
+    /// `self.scratch`.
+    fn plan_cost(&mut self, obs: &Observation, par: Parameterisation, seq: &[f64], t0: f64) -> f64 {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let mut ctrl = self.plan_controller(par, seq, t0);
         let horizon = self.vf.horizon();
         let run = reach_run_traced(
-            start,
+            self.start_at(obs),
             &self.index,
             self.targets.weights,
             &mut ctrl,
             horizon,
-            Some(&mut self.scratch),
+            Some(&mut scratch),
         );
+        self.scratch = scratch;
         match run {
             (_, Some(t)) => -1.0 + t / horizon.max(1e-9),
             (l, None) => l,
@@ -799,17 +869,10 @@ impl Osp {
             }
         }
         let p = self.plan.as_ref().filter(|p| p.enters)?;
-        let u = PlanController {
-            par: p.par,
-            seq: &p.seq,
-            segment_s: self.cfg.shooting_segment_s,
-            t0: p.t0,
-            u_max: self.params.torque_limit_nm,
-            pi0: &self.pi0,
-        }
-        .torque(obs);
+        let u = self.plan_controller(p.par, &p.seq, p.t0).torque(obs);
         let cost = p.cost;
-        if due || obs.t >= self.last.t + self.cfg.period_s - 1e-9 {
+        // `shot_checked == obs.t`: replanned at this instant, here or by `plan_now`.
+        if self.shot_checked == obs.t || obs.t >= self.last.t + self.cfg.period_s - 1e-9 {
             self.last = OspDecision {
                 t: obs.t,
                 beta: self.beta,

@@ -119,6 +119,14 @@ pub const SPECS: &[ControllerSpec] = &[
             policy: SwitchPolicy::NearestFeasible,
         },
     },
+    ControllerSpec {
+        name: "osp-switch-witness",
+        label: "OSP + gait switching (paper's candidate, taken on a simulated path)",
+        law: Law::Switch {
+            paper: false,
+            policy: SwitchPolicy::Witnessed,
+        },
+    },
 ];
 
 /// The spec named `name`.
@@ -309,6 +317,7 @@ mod tests {
             "osp-switch",
             "osp-switch-paper",
             "osp-switch-nearest",
+            "osp-switch-witness",
         ] {
             assert!(spec(name).is_some(), "{name}");
         }

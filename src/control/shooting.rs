@@ -120,6 +120,16 @@ pub struct Start<'a> {
     pub t_in_step: f64,
 }
 
+impl Start<'_> {
+    /// The simulator at the start.
+    fn sim(&self) -> Sim {
+        let mut sim = Sim::new(*self.params, *self.cfg, State::from(self.x));
+        sim.t = self.t;
+        sim.t_in_step = self.t_in_step;
+        sim
+    }
+}
+
 /// One hold instant of a run, as its controller saw it: the clock, the time into the step
 /// and the state. A run from such an instant, under the same plan, repeats the rest of the
 /// run that passed it bit for bit (the simulator is deterministic in these).
@@ -182,9 +192,7 @@ pub fn reach_run_traced(
         tr.holds.clear();
         tr.entry_t = None;
     }
-    let mut sim = Sim::new(*start.params, *start.cfg, State::from(start.x));
-    sim.t = start.t;
-    sim.t_in_step = start.t_in_step;
+    let mut sim = start.sim();
     if sim.fall.is_some() {
         return (f64::INFINITY, None);
     }
@@ -229,6 +237,86 @@ pub fn reach_run_traced(
         }
     }
     (l.best, None)
+}
+
+/// A plan until the state is in `L`, then π0: the hand-over a walk check runs.
+struct PlanThenPi0<'a> {
+    plan: PlanController<'a>,
+    index: &'a TargetIndex,
+    /// Foot strikes since the state entered `L` (`None`: not yet in it).
+    after_entry: Option<usize>,
+}
+
+impl PlanThenPi0<'_> {
+    fn note(&mut self, x: &[f64; 4]) {
+        if self.after_entry.is_none() && self.index.value_capped(x, 0.0) <= 0.0 {
+            self.after_entry = Some(0);
+        }
+    }
+}
+
+impl Controller for PlanThenPi0<'_> {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        self.note(&obs.x.into());
+        match self.after_entry {
+            Some(_) => super::pi0_torque(self.plan.pi0, obs),
+            None => self.plan.torque(obs),
+        }
+    }
+    fn on_impact(&mut self, post: &State, _step: usize) {
+        if let Some(n) = self.after_entry.as_mut() {
+            *n += 1;
+        } else {
+            self.note(&(*post).into());
+        }
+    }
+    fn name(&self) -> &'static str {
+        "plan-then-pi0"
+    }
+}
+
+/// Whether `plan`, run from `start`, enters `L` within `horizon` and π0 (the plan's) then
+/// walks on from the entry: `strikes` foot strikes without a fall, each within
+/// `step_limit_s`. Entry is checked at every hold instant and post-impact state.
+pub fn plan_walks(
+    start: Start<'_>,
+    index: &TargetIndex,
+    plan: PlanController<'_>,
+    horizon: f64,
+    strikes: usize,
+    step_limit_s: f64,
+) -> bool {
+    let mut sim = start.sim();
+    let mut ctrl = PlanThenPi0 {
+        plan,
+        index,
+        after_entry: None,
+    };
+    let hold = start.cfg.hold_s;
+    let mut deadline = start.t + horizon + hold;
+    let mut last_strike = None;
+    while sim.fall.is_none() {
+        let u = command(&sim, &mut ctrl);
+        for strike in advance(&mut sim, u, hold) {
+            strike.notify(&mut ctrl);
+        }
+        if sim.fall.is_some() {
+            return false;
+        }
+        match ctrl.after_entry {
+            Some(n) if n >= strikes => return true,
+            Some(n) if last_strike != Some(n) => {
+                // Entered, or a strike since: the next one is due within a step.
+                last_strike = Some(n);
+                deadline = sim.t + step_limit_s;
+            }
+            _ => {}
+        }
+        if sim.t > deadline {
+            return false;
+        }
+    }
+    false
 }
 
 /// The plans every search tries first, in this order: π0 itself (a zero residual), then the

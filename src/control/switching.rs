@@ -55,7 +55,23 @@ pub enum SwitchPolicy {
     /// deepest in, and leaves a new gait as soon as the state drifts out of its small set:
     /// a commanded sequence stalls.
     NearestFeasible,
+    /// The paper's candidate (the smallest margin), taken only on a simulated path: OSP's
+    /// plan search on it, run at once from the state, must find a plan that enters its
+    /// target within `T` (a witness) and from whose entry π0 of that gait walks
+    /// [`WITNESS_WALK_STRIKES`] steps, and the active gait's own plan must not do both.
+    /// The value proposes, the simulator decides, so a switch never trades a path into the
+    /// active gait's target for the value's claim about another gait. A candidate whose
+    /// search failed is not searched again for [`WITNESS_RETRY_S`] within the same step.
+    Witnessed,
 }
+
+/// Foot strikes π0 of a gait must complete from the entry into its target, after a plan
+/// found by the `Witnessed` policy, for that plan to count (the evaluation's confirmation).
+pub const WITNESS_WALK_STRIKES: usize = 3;
+
+/// How long a candidate gait whose plan search found no path waits before the next
+/// search, within one step (s); a foot strike clears the wait.
+pub const WITNESS_RETRY_S: f64 = 0.05;
 
 /// Algorithm 1: keep `beta_star` if `V(T, x; β*) ≤ δ(β*)`; otherwise the candidate with
 /// the smallest `V(T, x; β) - δ(β)` (the calibrated margin; with δ = 0 this is the paper's
@@ -199,6 +215,8 @@ pub struct GaitSwitching {
     pub infeasible: bool,
     check_pending: bool,
     step: usize,
+    /// The last candidate whose witness search failed, and when (`Witnessed` only).
+    witness_failed: Option<(f64, f64)>,
 }
 
 impl GaitSwitching {
@@ -215,6 +233,7 @@ impl GaitSwitching {
             infeasible: false,
             check_pending: true,
             step: 0,
+            witness_failed: None,
         }
     }
 
@@ -241,6 +260,10 @@ impl GaitSwitching {
         );
         self.infeasible = !sel.feasible;
         let active = self.osp.beta();
+        if self.policy == SwitchPolicy::Witnessed {
+            self.check_witnessed(obs, sel, beta_star);
+            return;
+        }
         let mut to = sel.beta;
         // With β* infeasible, a switch is only worth it onto a feasible gait, and never
         // away from a plan whose simulated path enters the active gait's target (that is
@@ -269,6 +292,48 @@ impl GaitSwitching {
     }
 }
 
+impl GaitSwitching {
+    /// The `Witnessed` policy's switch: onto `sel.beta` only when its plan search enters
+    /// its target and the active gait has no such plan (see [`SwitchPolicy::Witnessed`]).
+    fn check_witnessed(&mut self, obs: &Observation, sel: Selection, beta_star: f64) {
+        let active = self.osp.beta();
+        let x: [f64; 4] = obs.x.into();
+        // Only a feasible candidate is searched; inside the active gait's target (π0
+        // holds it) only the commanded gait is worth leaving it for.
+        if sel.beta == active || !sel.feasible || (!sel.kept_desired && self.osp.in_target(&x)) {
+            return;
+        }
+        if self
+            .witness_failed
+            .is_some_and(|(b, t)| b == sel.beta && obs.t - t < WITNESS_RETRY_S)
+        {
+            return;
+        }
+        let walks = |osp: &mut Osp| osp.plan_now(obs) && osp.plan_walks(obs, WITNESS_WALK_STRIKES);
+        if walks(&mut self.osp) {
+            return; // the active gait's own path into its target, and on
+        }
+        let mut candidate = self.osp.clone();
+        if candidate.set_beta(sel.beta).is_err() {
+            return;
+        }
+        if !walks(&mut candidate) {
+            self.witness_failed = Some((sel.beta, obs.t));
+            return;
+        }
+        self.osp = candidate;
+        self.witness_failed = None;
+        self.events.push(SwitchEvent {
+            t: obs.t,
+            step: obs.step,
+            from: active,
+            to: sel.beta,
+            desired: beta_star,
+            feasible: true,
+        });
+    }
+}
+
 impl Controller for GaitSwitching {
     fn set_desired(&mut self, beta: f64) -> bool {
         self.desired = Desired::Fixed(beta);
@@ -287,10 +352,14 @@ impl Controller for GaitSwitching {
                 let active = self.osp.beta();
                 let vf = self.osp.vf.as_ref();
                 let exit = match self.policy {
-                    SwitchPolicy::SmallestMargin => self.calib.delta(active),
+                    SwitchPolicy::SmallestMargin | SwitchPolicy::Witnessed => {
+                        self.calib.delta(active)
+                    }
                     SwitchPolicy::NearestFeasible => 0.0,
                 };
-                if vf.value(vf.horizon(), &x, active) > exit {
+                // A followed plan into the active target is never left (`Witnessed`).
+                let keep = self.policy == SwitchPolicy::Witnessed && self.osp.plan_enters();
+                if !keep && vf.value(vf.horizon(), &x, active) > exit {
                     self.check(obs, false);
                 }
             }
@@ -301,6 +370,7 @@ impl Controller for GaitSwitching {
     fn on_impact(&mut self, post: &State, step: usize) {
         self.step = step;
         self.check_pending = true;
+        self.witness_failed = None;
         self.osp.on_impact(post, step);
     }
 

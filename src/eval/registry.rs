@@ -44,7 +44,7 @@ impl ControllerEntry {
 }
 
 /// The registry's controllers that need a value function (`osp`, `osp-paper`, `osp-switch`,
-/// `osp-switch-paper`, `osp-switch-nearest`); switching's β* is the evaluated gait.
+/// `osp-switch-paper`, `osp-switch-nearest`, `osp-switch-witness`); switching's β* is the evaluated gait.
 pub fn value_controller(
     name: &str,
     lib: &Library,

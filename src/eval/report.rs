@@ -324,6 +324,7 @@ fn report_md(
         "osp-switch-paper" => "n/a".to_string(),
         "osp-switch" => "n/a".to_string(),
         "osp-switch-nearest" => "n/a (our policy variant)".to_string(),
+        "osp-switch-witness" => "n/a (our policy variant)".to_string(),
         "osp-grid" => "n/a (OSP on our grid reference's value)".to_string(),
         "io" | "nmpc" => "≈ 15.7 % (\"about 10 % lower\" than 25.7 %)".to_string(),
         _ => "—".to_string(),
