@@ -123,6 +123,13 @@ try {
     const firstFrameMs = await page.evaluate(() => performance.now());
     const tag = variant ? variant.slice(1) : 'default';
     figures[`first_frame_ms_${tag}`] = Math.round(firstFrameMs);
+    if (variant === '?current') {
+      // How long the current-velocities slice takes to reach 96x96 while the robot walks,
+      // from the first frame (polled every 100 ms, before anything else is measured).
+      await page.waitForFunction(() => JSON.parse(document.getElementById('status').textContent).slice?.n === 96,
+        null, { timeout: 60000, polling: 100 }).catch(() => {});
+      figures.slice_96_by_s_current = +(((await page.evaluate(() => performance.now())) - firstFrameMs) / 1000).toFixed(2);
+    }
     await page.waitForTimeout(1500);
     const intervals = await frameIntervals(page, 301);
     figures[`frame_ms_median_${tag}`] = +quantile(intervals, 0.5).toFixed(2);
@@ -146,8 +153,6 @@ try {
       await page.waitForFunction(() => JSON.parse(document.getElementById('status').textContent).slice?.n === 96,
         null, { timeout: 60000, polling: 500 }).catch(() => {});
       const sl = (await status(page)).slice;
-      // An upper bound: the check runs after the frame-time measurement.
-      figures.slice_96_by_s_current = +(((await page.evaluate(() => performance.now())) - firstFrameMs) / 1000).toFixed(1);
       check(sl?.n === 96 && sl.current_velocities && sl.abandoned === 0,
         `current-velocities slice at 96x96, ${sl?.abandoned} restarts (${JSON.stringify(sl)})`);
     }
