@@ -7,7 +7,9 @@
 //! feasible; otherwise the active gait is only left for a feasible one, and not while
 //! OSP's shooting plan on it is a simulated path into its target. Between strikes, a gait is only abandoned for one
 //! that is feasible and whose value is lower by `hysteresis`, and the desired gait is re-adopted only at
-//! strikes: at most one switch back per step, so no chattering at a BRT boundary.
+//! strikes: at most one switch back per step, so no chattering at a BRT boundary. Under
+//! [`SwitchPolicy::Witnessed`] a switch also needs a simulated path: a plan into the new
+//! gait's target from which π0 walks on.
 
 use serde::Serialize;
 
@@ -294,7 +296,8 @@ impl GaitSwitching {
 
 impl GaitSwitching {
     /// The `Witnessed` policy's switch: onto `sel.beta` only when its plan search enters
-    /// its target and the active gait has no such plan (see [`SwitchPolicy::Witnessed`]).
+    /// its target and π0 walks on from the entry, and the active gait's plan does not do
+    /// both (see [`SwitchPolicy::Witnessed`]).
     fn check_witnessed(&mut self, obs: &Observation, sel: Selection, beta_star: f64) {
         let active = self.osp.beta();
         let x: [f64; 4] = obs.x.into();
