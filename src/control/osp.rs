@@ -524,9 +524,7 @@ impl Osp {
             // Looked within the replanning period: its answer stands (a search cut short
             // goes on here).
             if self.search.is_some() {
-                let per_call = std::mem::replace(&mut self.cfg.shooting_per_call, 0);
-                self.search_on(obs);
-                self.cfg.shooting_per_call = per_call;
+                self.search_uncapped(|osp| osp.search_on(obs));
             }
             return self.plan_enters();
         }
@@ -539,10 +537,16 @@ impl Osp {
                 return false;
             }
         }
-        let per_call = std::mem::replace(&mut self.cfg.shooting_per_call, 0);
-        self.replan(obs);
-        self.cfg.shooting_per_call = per_call;
+        self.search_uncapped(|osp| osp.replan(obs));
         self.plan_enters()
+    }
+
+    /// Runs `f` with the search budget per call lifted (a search started or continued in
+    /// it runs to its end).
+    fn search_uncapped(&mut self, f: impl FnOnce(&mut Self)) {
+        let per_call = std::mem::replace(&mut self.cfg.shooting_per_call, 0);
+        f(self);
+        self.cfg.shooting_per_call = per_call;
     }
 
     /// Whether the plan now followed, run from `obs`, enters the target and π0 then walks
@@ -836,7 +840,7 @@ impl Osp {
     /// The shooting law's torque, or `None` where the one-step rule (or π0) acts.
     fn shoot(&mut self, obs: &Observation) -> Option<f64> {
         let x: [f64; 4] = obs.x.into();
-        if self.index.value_capped(&x, 0.0) <= 0.0 {
+        if self.in_target(&x) {
             return None; // inside the target: π0
         }
         let due = obs.t >= self.shot_checked + self.cfg.shooting_period_s - 1e-9;
