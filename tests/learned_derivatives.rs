@@ -35,15 +35,14 @@ fn vec_of(t: Tensor<2>) -> Vec<f32> {
 }
 
 fn kernel(net: &SineNet, w0: f64) -> NetF32 {
-    NetF32 {
-        layers: net
-            .layers
+    NetF32::new(
+        net.layers
             .iter()
             .map(|l| dense_from_linear(l).expect("layer"))
             .collect(),
-        out: dense_from_linear(&net.out).expect("out"),
-        w0: w0 as f32,
-    }
+        dense_from_linear(&net.out).expect("out"),
+        w0 as f32,
+    )
 }
 
 #[test]

@@ -112,12 +112,7 @@ fn resumed_run_continues_the_same_schedule() {
     let na = nets_from_chain(&arch, &full.chain()).expect("a");
     let nb = nets_from_chain(&arch, &resumed.chain()).expect("b");
     for (x, y) in na.iter().zip(&nb) {
-        for (la, lb) in x
-            .layers
-            .iter()
-            .chain([&x.out])
-            .zip(y.layers.iter().chain([&y.out]))
-        {
+        for (la, lb) in x.dense_layers().zip(y.dense_layers()) {
             assert_eq!(
                 la.w_t, lb.w_t,
                 "resumed weights differ from the uninterrupted run"

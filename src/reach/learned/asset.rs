@@ -203,11 +203,7 @@ pub fn nets_from_chain(arch: &ValueArch, chain: &ChainModule) -> Result<Vec<NetF
             if out.n_in != arch.width || out.n_out != 1 {
                 return Err(bad("output shape"));
             }
-            Ok(NetF32 {
-                layers,
-                out,
-                w0: arch.w0 as f32,
-            })
+            Ok(NetF32::new(layers, out, arch.w0 as f32))
         })
         .collect()
 }

@@ -7,12 +7,39 @@ use super::network::DenseF32;
 /// One sine network in plain f32.
 #[derive(Clone, Debug)]
 pub struct NetF32 {
-    pub layers: Vec<DenseF32>,
-    pub out: DenseF32,
-    pub w0: f32,
+    layers: Vec<DenseF32>,
+    out: DenseF32,
+    w0: f32,
+    /// The first layer's weights by column (`[n_in][n_out]`), when it has fewer than 8
+    /// inputs: its dots are tails only, which AVX computes eight rows at a time.
+    first_cols: Option<Vec<f32>>,
 }
 
 impl NetF32 {
+    /// The network `out(sin(w0 (… sin(w0 (layers[0] z))…)))`.
+    pub fn new(layers: Vec<DenseF32>, out: DenseF32, w0: f32) -> Self {
+        let first_cols = layers.first().filter(|l| l.n_in < 8).map(|l| {
+            let mut cols = vec![0f32; l.n_in * l.n_out];
+            for (o, row) in l.w_t.chunks_exact(l.n_in).enumerate() {
+                for (i, w) in row.iter().enumerate() {
+                    cols[i * l.n_out + o] = *w;
+                }
+            }
+            cols
+        });
+        Self {
+            layers,
+            out,
+            w0,
+            first_cols,
+        }
+    }
+
+    /// The hidden layers, then the output layer.
+    pub fn dense_layers(&self) -> impl Iterator<Item = &DenseF32> {
+        self.layers.iter().chain([&self.out])
+    }
+
     fn width(&self) -> usize {
         self.layers.iter().map(|l| l.n_out).max().unwrap_or(0)
     }
@@ -20,7 +47,13 @@ impl NetF32 {
     /// `NN(z)`.
     pub fn forward(&self, z: &[f32; 6]) -> f32 {
         let w = self.width().max(6);
-        if w <= STACK_WIDTH {
+        // Scratch of the common width on the stack (zeroing 256 floats per pass cost 2 % of
+        // an evaluation), wider networks on the heap.
+        if w <= SMALL_WIDTH {
+            let mut a = [0f32; SMALL_WIDTH];
+            let mut b = [0f32; SMALL_WIDTH];
+            self.forward_in(z, &mut a, &mut b)
+        } else if w <= STACK_WIDTH {
             let mut a = [0f32; STACK_WIDTH];
             let mut b = [0f32; STACK_WIDTH];
             self.forward_in(z, &mut a, &mut b)
@@ -38,21 +71,43 @@ impl NetF32 {
     }
 
     /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], else
-    /// [`dot`] row by row; both perform the same IEEE operations in the same order per
-    /// row (no FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
+    /// [`dot`] row by row; a first layer of fewer than 8 inputs goes by columns
+    /// ([`tail_dots`]). All perform the same IEEE operations in the same order per row (no
+    /// FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
     fn forward_in(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {
             // SAFETY: the CPU supports AVX (checked just above).
             return unsafe { self.forward_avx(z, a, b) };
         }
-        self.forward_body(z, a, b, portable_dots)
+        self.forward_cols(z, a, b, portable_dots)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn forward_avx(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
-        self.forward_body(z, a, b, |w_t, h, out| dots_avx(w_t, h, out))
+        self.forward_cols(z, a, b, |w_t, h, out| dots_avx(w_t, h, out))
+    }
+
+    /// [`forward_body`](Self::forward_body) with the first layer from its columns, eight
+    /// rows at a time, where it has them.
+    #[inline(always)]
+    fn forward_cols(
+        &self,
+        z: &[f32; 6],
+        a: &mut [f32],
+        b: &mut [f32],
+        dots: impl Fn(&[f32], &[f32], &mut [f32]),
+    ) -> f32 {
+        let Some((first, cols)) = self.layers.first().zip(self.first_cols.as_deref()) else {
+            return self.forward_body(z, a, b, dots);
+        };
+        let out = &mut a[..first.n_out];
+        tail_dots(cols, &z[..first.n_in.min(6)], out);
+        for (v, bias) in out.iter_mut().zip(&first.b) {
+            *v = sin_f32(self.w0 * (*v + bias));
+        }
+        self.forward_rest(1, first.n_out, a, b, dots)
     }
 
     /// `dots(w_t, h, out)` sets `out[o]` to the dot of row `o` of `w_t` (rows of
@@ -65,10 +120,23 @@ impl NetF32 {
         b: &mut [f32],
         dots: impl Fn(&[f32], &[f32], &mut [f32]),
     ) -> f32 {
-        let (mut a, mut b) = (a, b);
         a[..6].copy_from_slice(z);
-        let mut n = 6;
-        for l in &self.layers {
+        self.forward_rest(0, 6, a, b, dots)
+    }
+
+    /// Layers `from..` and the output, from the `n` activations in `a`.
+    #[inline(always)]
+    fn forward_rest(
+        &self,
+        from: usize,
+        n: usize,
+        a: &mut [f32],
+        b: &mut [f32],
+        dots: impl Fn(&[f32], &[f32], &mut [f32]),
+    ) -> f32 {
+        let (mut a, mut b) = (a, b);
+        let mut n = n;
+        for l in self.layers.iter().skip(from) {
             // Pre-activations first, then one pass of sines the compiler can vectorise.
             let out = &mut b[..l.n_out];
             debug_assert_eq!(n, l.n_in);
@@ -126,6 +194,9 @@ impl NetF32 {
 /// Widths up to this use stack scratch buffers.
 const STACK_WIDTH: usize = 256;
 
+/// Widths up to this (the shipped networks' 64) use small stack scratch buffers.
+const SMALL_WIDTH: usize = 64;
+
 /// `sin(x)` in f32 without a libm call: Cody–Waite reduction by 2π to `[-π, π]`, folding
 /// to `[-π/2, π/2]`, then the odd Taylor polynomial to `x¹¹` (truncation < 6e-8 there).
 /// Absolute error ≤ 1e-6 for `|x| ≤ 1000` (tested against f64), where f32 `sin` itself is
@@ -143,12 +214,17 @@ pub fn sin_f32(x: f32) -> f32 {
     // in f32 anyway.
     const MAGIC: f32 = 12_582_912.0;
     let k = (x * INV_TAU + MAGIC) - MAGIC;
-    let mut r = (x - k * TAU_HI) - k * TAU_LO;
-    if r > HALF_PI {
-        r = PI - r;
+    let r = (x - k * TAU_HI) - k * TAU_LO;
+    // The fold as selects of values computed either way (the same results as branches),
+    // so that a loop of sines vectorises.
+    let (above, below) = (PI - r, -PI - r);
+    let r = if r > HALF_PI {
+        above
     } else if r < -HALF_PI {
-        r = -PI - r;
-    }
+        below
+    } else {
+        r
+    };
     let r2 = r * r;
     let p = -2.505_210_8e-8f32;
     let p = p * r2 + 2.755_731_9e-6;
@@ -214,14 +290,73 @@ fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
                 }
             }
         }
-        for (r, acc) in acc.iter().enumerate() {
+        let sums = finish4_avx(&acc);
+        for (r, s) in sums.into_iter().enumerate() {
             let row = &w_t[(o + r) * n..(o + r + 1) * n];
-            out[o + r] = finish_avx(*acc, row, h, 8 * chunks);
+            out[o + r] = tail(s, row, h, 8 * chunks);
         }
         o += 4;
     }
     for (k, y) in out.iter_mut().enumerate().take(rows).skip(o) {
         *y = dot_avx(&w_t[k * n..(k + 1) * n], h);
+    }
+}
+
+/// [`finish_avx`]'s pairwise combination for four rows at once, by horizontal adds:
+/// `hadd(a, b) = [a0 + a1, a2 + a3, b0 + b1, b2 + b3]`, so two rounds give each row
+/// `(p0 + p1) + (p2 + p3)` of its pairs `p_j = acc_j + acc_{j+4}`, the same additions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn finish4_avx(acc: &[std::arch::x86_64::__m256; 4]) -> [f32; 4] {
+    use std::arch::x86_64::{
+        _mm_add_ps, _mm_hadd_ps, _mm_storeu_ps, _mm256_castps256_ps128, _mm256_extractf128_ps,
+    };
+    let pairs = acc.map(|a| _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1)));
+    let sums = _mm_hadd_ps(
+        _mm_hadd_ps(pairs[0], pairs[1]),
+        _mm_hadd_ps(pairs[2], pairs[3]),
+    );
+    let mut s = [0f32; 4];
+    // SAFETY: `s` holds four f32.
+    unsafe { _mm_storeu_ps(s.as_mut_ptr(), sums) };
+    s
+}
+
+/// `s` plus the products of `a` and `b` from element `from` on, in order ([`dot`]'s tail).
+#[inline(always)]
+fn tail(mut s: f32, a: &[f32], b: &[f32], from: usize) -> f32 {
+    for i in from..a.len().min(b.len()) {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// Every row's [`dot`] for rows shorter than 8 (tails only: `+0` plus each product in
+/// order), from the weights by column (`cols[i * rows + o]`), eight rows side by side (one
+/// AVX register, or two 128-bit lanes on the web).
+#[inline(always)]
+fn tail_dots(cols: &[f32], h: &[f32], out: &mut [f32]) {
+    let rows = out.len();
+    debug_assert!(cols.len() >= h.len() * rows);
+    let mut groups = out.chunks_exact_mut(8);
+    for (g, y) in (&mut groups).enumerate() {
+        let mut s = [0f32; 8];
+        for (i, x) in h.iter().enumerate() {
+            let Some(w) = cols.get(i * rows + 8 * g..i * rows + 8 * g + 8) else {
+                continue;
+            };
+            for (s, w) in s.iter_mut().zip(w) {
+                *s += w * x;
+            }
+        }
+        y.copy_from_slice(&s);
+    }
+    let done = rows - groups.into_remainder().len();
+    for (o, y) in out.iter_mut().enumerate().skip(done) {
+        *y = h.iter().enumerate().fold(0.0, |s, (i, x)| {
+            s + cols.get(i * rows + o).copied().unwrap_or(0.0) * x
+        });
     }
 }
 
@@ -239,11 +374,7 @@ fn finish_avx(acc: std::arch::x86_64::__m256, a: &[f32], b: &[f32], from: usize)
     let mut p = [0f32; 4];
     // SAFETY: `p` holds four f32.
     unsafe { _mm_storeu_ps(p.as_mut_ptr(), pairs) };
-    let mut s = (p[0] + p[1]) + (p[2] + p[3]);
-    for i in from..a.len().min(b.len()) {
-        s += a[i] * b[i];
-    }
-    s
+    tail((p[0] + p[1]) + (p[2] + p[3]), a, b, from)
 }
 
 #[inline(always)]
@@ -257,11 +388,8 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
             acc[r] += ca[r] * cb[r];
         }
     }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for i in 8 * chunks..a.len().min(b.len()) {
-        s += a[i] * b[i];
-    }
-    s
+    let s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    tail(s, a, b, 8 * chunks)
 }
 
 #[cfg(test)]
@@ -303,6 +431,55 @@ mod tests {
                     let want = super::dot(&w[o * n..(o + 1) * n], &h);
                     assert_eq!(y.to_bits(), want.to_bits(), "{rows} rows of {n}, row {o}");
                 }
+            }
+        }
+    }
+
+    /// The dispatched pass (on x86-64 with AVX: the first layer by columns, the others
+    /// with the four-row horizontal finish) gives the portable pass's bits, for networks
+    /// whose widths are and are not multiples of 4 and 8.
+    #[test]
+    fn dispatched_forward_is_bit_identical_to_the_portable_pass() {
+        use super::{DenseF32, NetF32};
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        for (n_first, widths) in [
+            (6, vec![64, 64, 64]),
+            (6, vec![13, 27]),
+            (6, vec![8]),
+            (6, vec![3]),
+        ] {
+            let mut layers = Vec::new();
+            let mut n_in = n_first;
+            for &n_out in &widths {
+                layers.push(DenseF32 {
+                    n_in,
+                    n_out,
+                    w_t: (0..n_in * n_out).map(|_| next()).collect(),
+                    b: (0..n_out).map(|_| next()).collect(),
+                });
+                n_in = n_out;
+            }
+            let out = DenseF32 {
+                n_in,
+                n_out: 1,
+                w_t: (0..n_in).map(|_| next()).collect(),
+                b: vec![next()],
+            };
+            let net = NetF32::new(layers, out, 30.0);
+            for _ in 0..200 {
+                let z: [f32; 6] = std::array::from_fn(|_| next());
+                let (fast, portable) = (net.forward(&z), net.forward_portable(&z));
+                assert_eq!(
+                    fast.to_bits(),
+                    portable.to_bits(),
+                    "{n_first} -> {widths:?}"
+                );
             }
         }
     }
