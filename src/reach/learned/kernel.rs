@@ -71,7 +71,7 @@ impl NetF32 {
     }
 
     /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], else
-    /// [`four_row_dots`]; a first layer of fewer than 8 inputs goes by columns
+    /// [`dot`] row by row; a first layer of fewer than 8 inputs goes by columns
     /// ([`tail_dots`]). All perform the same IEEE operations in the same order per row (no
     /// FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
     fn forward_in(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
@@ -80,7 +80,7 @@ impl NetF32 {
             // SAFETY: the CPU supports AVX (checked just above).
             return unsafe { self.forward_avx(z, a, b) };
         }
-        self.forward_cols(z, a, b, four_row_dots)
+        self.forward_cols(z, a, b, portable_dots)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -238,40 +238,6 @@ pub fn sin_f32(x: f32) -> f32 {
 fn portable_dots(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     for (o, y) in out.iter_mut().enumerate() {
         *y = dot(&w_t[o * h.len()..(o + 1) * h.len()], h);
-    }
-}
-
-/// [`portable_dots`] four rows at a time, in plain arrays the compiler keeps in vector
-/// registers (two SIMD128 registers a row on the web): each chunk of `h` is read once for
-/// four rows, and per row the eight partial sums, their combination and the tail are
-/// [`dot`]'s, so the same bits.
-fn four_row_dots(w_t: &[f32], h: &[f32], out: &mut [f32]) {
-    let n = h.len();
-    if n == 0 {
-        out.fill(0.0);
-        return;
-    }
-    let chunks = n / 8;
-    let rows = out.len().min(w_t.len() / n);
-    let mut groups = w_t[..rows * n].chunks_exact(4 * n);
-    for (g, block) in (&mut groups).enumerate() {
-        let mut acc = [[0f32; 8]; 4];
-        for (c, hc) in h.chunks_exact(8).enumerate() {
-            for (r, acc) in acc.iter_mut().enumerate() {
-                let wc = &block[r * n + 8 * c..r * n + 8 * c + 8];
-                for ((a, w), x) in acc.iter_mut().zip(wc).zip(hc) {
-                    *a += w * x;
-                }
-            }
-        }
-        for (r, a) in acc.iter().enumerate() {
-            let s = ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]));
-            out[4 * g + r] = tail(s, &block[r * n..(r + 1) * n], h, 8 * chunks);
-        }
-    }
-    let done = rows - groups.remainder().len() / n;
-    for (o, y) in out.iter_mut().enumerate().take(rows).skip(done) {
-        *y = dot(&w_t[o * n..(o + 1) * n], h);
     }
 }
 
@@ -470,8 +436,7 @@ mod tests {
     }
 
     /// The dispatched pass (on x86-64 with AVX: the first layer by columns, the others
-    /// with the four-row horizontal finish) and the web's (columns, then four plain-array
-    /// rows at a time) give the portable pass's bits, for networks
+    /// with the four-row horizontal finish) gives the portable pass's bits, for networks
     /// whose widths are and are not multiples of 4 and 8.
     #[test]
     fn dispatched_forward_is_bit_identical_to_the_portable_pass() {
@@ -515,36 +480,6 @@ mod tests {
                     portable.to_bits(),
                     "{n_first} -> {widths:?}"
                 );
-                // The web's path (columns, then four rows at a time), here too.
-                let (mut a, mut b) = (vec![0f32; 64], vec![0f32; 64]);
-                let web = net.forward_cols(&z, &mut a, &mut b, super::four_row_dots);
-                assert_eq!(web.to_bits(), portable.to_bits(), "web: {widths:?}");
-            }
-        }
-    }
-
-    /// The four-row portable dots (the web's path) are [`dot`] row by row, bit for bit,
-    /// for every row count (the remainder rows too) and lengths with and without tails.
-    #[test]
-    fn four_row_dots_are_bit_identical_to_the_dot() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let m = (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
-            m * 10f32.powi((state % 7) as i32 - 3)
-        };
-        for rows in 0..=9 {
-            for n in [1, 6, 8, 13, 64, 67] {
-                let w: Vec<f32> = (0..rows * n).map(|_| next()).collect();
-                let h: Vec<f32> = (0..n).map(|_| next()).collect();
-                let mut out = vec![f32::NAN; rows];
-                super::four_row_dots(&w, &h, &mut out);
-                for (o, y) in out.iter().enumerate() {
-                    let want = super::dot(&w[o * n..(o + 1) * n], &h);
-                    assert_eq!(y.to_bits(), want.to_bits(), "{rows} rows of {n}, row {o}");
-                }
             }
         }
     }
