@@ -151,9 +151,10 @@ try {
     figures[`cpu_ms_median_${tag}`] = s0?.cpu_ms_median != null ? +s0.cpu_ms_median.toFixed(2) : null;
     figures[`cpu_ms_p95_${tag}`] = s0?.cpu_ms_p95 != null ? +s0.cpu_ms_p95.toFixed(2) : null;
     // Where the app's time goes (ms, median / p95 of recent frames): the simulation, the
-    // BRT slice, the plots' and the walker view's layout, and the whole egui frame (layout
-    // included; tessellation and painting are in cpu_ms).
-    for (const part of ['sim_ms', 'slice_ms', 'plots_ms', 'view_ms', 'show_ms']) {
+    // BRT slice, the plots' and the walker view's layout, the whole egui frame (layout
+    // included), the app's `ui` (that and the status line), and the rest of cpu_ms
+    // (eframe's end of the pass, tessellation and painting).
+    for (const part of ['sim_ms', 'slice_ms', 'plots_ms', 'view_ms', 'show_ms', 'ui_ms', 'egui_ms']) {
       const v = s0?.profile?.[part];
       figures[`${part}_p50_${tag}`] = v ? +v[0].toFixed(2) : null;
       figures[`${part}_p95_${tag}`] = v ? +v[1].toFixed(2) : null;

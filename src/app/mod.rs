@@ -140,6 +140,11 @@ pub struct GaitreachApp {
     pub frames: u64,
     /// CPU time of recent frames (s), as eframe reports it.
     pub cpu_times_s: VecDeque<f32>,
+    /// Recent frames' time in [`eframe::App::ui`] (ms): the app's layout and the status.
+    pub ui_ms: VecDeque<f64>,
+    /// Recent frames' CPU time outside it (ms): eframe's end of the pass, the
+    /// tessellation and the painting (a frame's CPU time less its `ui` time).
+    pub egui_ms: VecDeque<f64>,
 }
 
 impl GaitreachApp {
@@ -149,6 +154,8 @@ impl GaitreachApp {
             stage: Stage::Loading { frames: 0 },
             frames: 0,
             cpu_times_s: VecDeque::new(),
+            ui_ms: VecDeque::new(),
+            egui_ms: VecDeque::new(),
         }
     }
 
@@ -216,12 +223,18 @@ impl GaitreachApp {
 
 impl eframe::App for GaitreachApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        let t0 = brt_slice::now_ms();
+        // eframe reports the previous frame's CPU time, whose `ui` time is the last one.
         if let Some(s) = frame.info().cpu_usage {
             self.record_cpu_time(s);
+            if let Some(&last) = self.ui_ms.back() {
+                FrameProfile::push(&mut self.egui_ms, (s as f64 * 1e3 - last).max(0.0));
+            }
         }
         self.show(ui);
         #[cfg(target_arch = "wasm32")]
         web::report_status(self);
+        FrameProfile::push(&mut self.ui_ms, brt_slice::now_ms() - t0);
     }
 }
 

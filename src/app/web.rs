@@ -175,6 +175,8 @@ pub fn report_status(app: &GaitreachApp) {
             "plots_ms": super::p50_p95(live.profile.plots_ms.iter().copied()),
             "view_ms": super::p50_p95(live.profile.view_ms.iter().copied()),
             "show_ms": super::p50_p95(live.profile.show_ms.iter().copied()),
+            "ui_ms": super::p50_p95(app.ui_ms.iter().copied()),
+            "egui_ms": super::p50_p95(app.egui_ms.iter().copied()),
         },
         "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
     });

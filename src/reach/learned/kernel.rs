@@ -436,7 +436,8 @@ mod tests {
     }
 
     /// The dispatched pass (on x86-64 with AVX: the first layer by columns, the others
-    /// with the four-row horizontal finish) gives the portable pass's bits, for networks
+    /// with the four-row horizontal finish) and the web's (the first layer by columns,
+    /// then row by row) give the portable pass's bits, for networks
     /// whose widths are and are not multiples of 4 and 8.
     #[test]
     fn dispatched_forward_is_bit_identical_to_the_portable_pass() {
@@ -480,6 +481,10 @@ mod tests {
                     portable.to_bits(),
                     "{n_first} -> {widths:?}"
                 );
+                // The web's path (the first layer by columns, then row by row), here too.
+                let (mut a, mut b) = (vec![0f32; 64], vec![0f32; 64]);
+                let web = net.forward_cols(&z, &mut a, &mut b, super::portable_dots);
+                assert_eq!(web.to_bits(), portable.to_bits(), "web: {widths:?}");
             }
         }
     }
