@@ -106,6 +106,24 @@ pub fn osp_latency(n: u32) -> String {
     run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
 }
 
+/// The embedded value function at the fixed probe queries
+/// ([`gaitreach::reach::learned::probe_queries`]), each f64's bits in hex: the end-to-end
+/// test compares them with `tests/data/value_probe.json`, which `cargo test` checks
+/// natively, so the page's kernel (SIMD128) is held to the native bits. Returns a JSON
+/// array, or `{error}`.
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn value_probe() -> String {
+    use gaitreach::gait::Library;
+    use gaitreach::reach::learned::{LearnedValue, probe_bits};
+    let run = || -> Result<String, String> {
+        let lib = Library::embedded().map_err(|e| e.to_string())?;
+        let v = LearnedValue::embedded().map_err(|e| e.to_string())?;
+        serde_json::to_string(&probe_bits(&v, &lib)).map_err(|e| e.to_string())
+    };
+    run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
+}
+
 /// Browser measurement of OSP's closed-loop cost (the shooting law as the app runs it,
 /// [`OspConfig::interactive`](gaitreach::control::OspConfig::interactive)) from the
 /// first `n` test-grid states inside BRT(0.13), the same probe as `cargo bench --bench osp`;

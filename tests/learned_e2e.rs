@@ -275,3 +275,54 @@ fn cached_queries_equal_the_reference_evaluation() {
         "only {inside} states inside: the TTR check saw too few"
     );
 }
+
+/// The embedded value at the fixed probe queries has the bits stored in
+/// `tests/data/value_probe.json`, which the browser end-to-end test holds the page's
+/// kernel to as well (native and web must agree bit for bit). After an intended change of
+/// the values (a new value asset), regenerate it:
+/// `GAITREACH_REGEN=1 cargo test --release --test learned_e2e value_probe`.
+#[test]
+fn the_value_probe_matches_its_fixture() {
+    use gaitreach::reach::learned::probe_bits;
+    let v = LearnedValue::embedded().expect("embedded value asset");
+    let lib = Library::embedded().expect("library");
+    let bits = probe_bits(&v, &lib);
+    assert!(bits.len() >= 250, "only {} probe queries", bits.len());
+    let finite = bits
+        .iter()
+        .filter(|b| u64::from_str_radix(b, 16).is_ok_and(|u| f64::from_bits(u).is_finite()))
+        .count();
+    assert!(
+        finite == bits.len(),
+        "{finite} of {} probe values finite",
+        bits.len()
+    );
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/value_probe.json");
+    if std::env::var_os("GAITREACH_REGEN").is_some_and(|v| v == "1") {
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(&bits).expect("json") + "\n",
+        )
+        .expect("write the fixture");
+    }
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; create it with GAITREACH_REGEN=1 cargo test --release --test learned_e2e value_probe",
+            path.display()
+        )
+    });
+    let stored: Vec<String> = serde_json::from_str(&text).expect("the fixture is a JSON array");
+    assert_eq!(
+        stored.len(),
+        bits.len(),
+        "probe size changed: regenerate the fixture"
+    );
+    let differ: Vec<usize> = (0..bits.len()).filter(|&i| stored[i] != bits[i]).collect();
+    assert!(
+        differ.is_empty(),
+        "{} of {} probe values differ from the fixture (first at {:?}); after an intended change regenerate it with GAITREACH_REGEN=1",
+        differ.len(),
+        bits.len(),
+        differ.first()
+    );
+}

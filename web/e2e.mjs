@@ -229,6 +229,13 @@ try {
       figures.osp_step_ms_mean_wasm = lat.mean_ms != null ? +lat.mean_ms.toFixed(4) : null;
       figures.osp_step_ms_median_wasm = lat.median_ms ?? null;
       figures.osp_step_ms_p95_wasm = lat.p95_ms ?? null;
+      // The page's value kernel (SIMD128) gives the native bits at the fixed probe queries.
+      const probe = await page.evaluate(() => JSON.parse(window.wasmBindings.value_probe()));
+      const stored = JSON.parse(fs.readFileSync(path.join(path.dirname(new URL(import.meta.url).pathname),
+        '..', 'tests', 'data', 'value_probe.json'), 'utf8'));
+      const differ = Array.isArray(probe) ? probe.filter((b, i) => b !== stored[i]).length : -1;
+      check(Array.isArray(probe) && probe.length === stored.length && differ === 0,
+        `the page's values equal the native bits at ${stored.length} probe queries (${probe.error ?? `${differ} differ`})`);
       const shot = await page.evaluate(() => JSON.parse(window.wasmBindings.shooting_latency(40)));
       check(!shot.error && shot.states === 40 && shot.calls > 0 && shot.mean_ms >= 0,
         `shooting law closed loop ran in wasm (${shot.error ?? `mean ${shot.mean_ms?.toFixed(4)} ms per hold, max ${shot.max_ms?.toFixed(1)} ms`})`);

@@ -70,8 +70,8 @@ impl NetF32 {
         self.forward_body(z, &mut a, &mut b, portable_dots)
     }
 
-    /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], else
-    /// [`dot`] row by row; a first layer of fewer than 8 inputs goes by columns
+    /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], on the
+    /// web (SIMD128) `dots_simd128`, else [`dot`] row by row; a first layer of fewer than 8 inputs goes by columns
     /// ([`tail_dots`]). All perform the same IEEE operations in the same order per row (no
     /// FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
     fn forward_in(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
@@ -80,6 +80,9 @@ impl NetF32 {
             // SAFETY: the CPU supports AVX (checked just above).
             return unsafe { self.forward_avx(z, a, b) };
         }
+        #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+        return self.forward_cols(z, a, b, dots_simd128);
+        #[cfg(not(all(target_arch = "wasm32", target_feature = "simd128")))]
         self.forward_cols(z, a, b, portable_dots)
     }
 
@@ -104,9 +107,7 @@ impl NetF32 {
         };
         let out = &mut a[..first.n_out];
         tail_dots(cols, &z[..first.n_in.min(6)], out);
-        for (v, bias) in out.iter_mut().zip(&first.b) {
-            *v = sin_f32(self.w0 * (*v + bias));
-        }
+        self.activate(out, &first.b);
         self.forward_rest(1, first.n_out, a, b, dots)
     }
 
@@ -122,6 +123,14 @@ impl NetF32 {
     ) -> f32 {
         a[..6].copy_from_slice(z);
         self.forward_rest(0, 6, a, b, dots)
+    }
+
+    /// `sin(w0 (v + b))` over a layer's pre-activations: one pass the compiler vectorises.
+    #[inline(always)]
+    fn activate(&self, pre: &mut [f32], bias: &[f32]) {
+        for (v, b) in pre.iter_mut().zip(bias) {
+            *v = sin_f32(self.w0 * (*v + b));
+        }
     }
 
     /// Layers `from..` and the output, from the `n` activations in `a`.
@@ -141,9 +150,7 @@ impl NetF32 {
             let out = &mut b[..l.n_out];
             debug_assert_eq!(n, l.n_in);
             dots(&l.w_t, &a[..l.n_in], out);
-            for (v, bias) in out.iter_mut().zip(&l.b) {
-                *v = sin_f32(self.w0 * (*v + bias));
-            }
+            self.activate(out, &l.b);
             n = l.n_out;
             std::mem::swap(&mut a, &mut b);
         }
@@ -238,6 +245,52 @@ pub fn sin_f32(x: f32) -> f32 {
 fn portable_dots(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     for (o, y) in out.iter_mut().enumerate() {
         *y = dot(&w_t[o * h.len()..(o + 1) * h.len()], h);
+    }
+}
+
+/// [`dots_avx`] in SIMD128 (the web): four rows at a time, each row's eight accumulators
+/// in two registers (lanes 0–3 and 4–7), so each chunk of `h` is loaded once for four
+/// rows; the pairs `acc_j + acc_{j+4}` are one vector add, then `(p0 + p1) + (p2 + p3)`
+/// and the tail: per row [`dot`]'s operations in its order, so the same bits.
+#[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+fn dots_simd128(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+    use std::arch::wasm32::{
+        f32x4_add, f32x4_extract_lane, f32x4_mul, f32x4_splat, v128, v128_load,
+    };
+    let n = h.len();
+    let chunks = n / 8;
+    let rows = out.len().min(w_t.len() / n.max(1));
+    let mut o = 0;
+    while o + 4 <= rows {
+        let mut lo = [f32x4_splat(0.0); 4];
+        let mut hi = [f32x4_splat(0.0); 4];
+        for c in 0..chunks {
+            // SAFETY: 8 * c + 8 <= n: the loads stay within `h` and within each of the
+            // four rows of `w_t` (rows o..o + 4 < rows ≤ w_t.len() / n); v128_load has no
+            // alignment requirement.
+            unsafe {
+                let hp = h.as_ptr().add(8 * c);
+                let (h_lo, h_hi) = (
+                    v128_load(hp as *const v128),
+                    v128_load(hp.add(4) as *const v128),
+                );
+                for r in 0..4 {
+                    let wp = w_t.as_ptr().add((o + r) * n + 8 * c);
+                    lo[r] = f32x4_add(lo[r], f32x4_mul(v128_load(wp as *const v128), h_lo));
+                    hi[r] = f32x4_add(hi[r], f32x4_mul(v128_load(wp.add(4) as *const v128), h_hi));
+                }
+            }
+        }
+        for r in 0..4 {
+            let p = f32x4_add(lo[r], hi[r]);
+            let s = (f32x4_extract_lane::<0>(p) + f32x4_extract_lane::<1>(p))
+                + (f32x4_extract_lane::<2>(p) + f32x4_extract_lane::<3>(p));
+            out[o + r] = tail(s, &w_t[(o + r) * n..(o + r + 1) * n], h, 8 * chunks);
+        }
+        o += 4;
+    }
+    for (k, y) in out.iter_mut().enumerate().take(rows).skip(o) {
+        *y = dot(&w_t[k * n..(k + 1) * n], h);
     }
 }
 

@@ -248,6 +248,43 @@ impl LearnedValue {
     }
 }
 
+/// A fixed set of queries over the whole gait range, near the orbits and away from them,
+/// at times in every sub-interval and at its ends: the probe whose values native builds
+/// and the web page must give bit for bit (`tests/data/value_probe.json`, checked by
+/// `cargo test` and by the browser end-to-end test).
+pub fn probe_queries(lib: &Library) -> Vec<ValueQuery> {
+    let (lo, hi) = lib.range();
+    let mut queries = Vec::new();
+    for g in 0..12 {
+        let beta = lo + (hi - lo) * g as f64 / 11.0;
+        let Ok(gait) = lib.gait(beta) else { continue };
+        let n = gait.orbit.len();
+        for k in 0..4 {
+            let s = gait.orbit[(k * n / 4 + g) % n.max(1)];
+            let spread = [0.0, 0.03, 0.2, 0.6][k];
+            let sign = if (g + k) % 2 == 0 { 1.0 } else { -1.0 };
+            let x = [
+                s[0] + sign * 0.5 * spread,
+                s[1] - 0.7 * spread,
+                s[2] + sign * spread,
+                s[3] - 2.0 * spread,
+            ];
+            for t in [0.0, 0.07, 0.125, 0.2, 0.33, 0.5] {
+                queries.push(ValueQuery { t, x, beta });
+            }
+        }
+    }
+    queries
+}
+
+/// [`probe_queries`]' values as the bits of each f64 in hex (JSON numbers would round).
+pub fn probe_bits(value: &dyn ValueFunction, lib: &Library) -> Vec<String> {
+    probe_queries(lib)
+        .iter()
+        .map(|q| format!("{:016x}", value.value(q.t, &q.x, q.beta).to_bits()))
+        .collect()
+}
+
 /// The learned chain at one `(x, β)` with its anchors cached ([`LearnedValue::chain`]).
 struct Chain<'a> {
     value: &'a LearnedValue,
