@@ -4,7 +4,8 @@
 // (the #status line: pushes and velocities); that a touch drag pushes too; that the
 // layout fits 390x844, 1024x640 and 1920x1080 (no panel outside the viewport); that a far
 // beta* is taken or refused with a reason; that the overlay's achieved rate matches the
-// page's own clock; saves screenshots and prints the figures (wasm size, time to first
+// page's own clock; that the page's value kernel gives the native bits at the fixed probe
+// queries (tests/data/value_probe.json); saves screenshots and prints the figures (wasm size, time to first
 // frame, frame-time and app CPU-time median / p95, also with a current-velocities slice).
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
