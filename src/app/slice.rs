@@ -517,9 +517,10 @@ mod tests {
         assert_eq!(points, segs2.len());
     }
 
-    /// `V = q1 + q2` at every time and velocity.
-    struct Plane;
-    impl ValueFunction for Plane {
+    /// A value of the state alone: `V(t, x; β) = f(x)` at every time and gait.
+    struct Field(fn(&[f64; 4]) -> f64);
+
+    impl ValueFunction for Field {
         fn horizon(&self) -> f64 {
             0.5
         }
@@ -527,9 +528,12 @@ mod tests {
             (0.072, 0.145)
         }
         fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
-            queries.iter().map(|q| q.x[0] + q.x[1]).collect()
+            queries.iter().map(|q| (self.0)(&q.x)).collect()
         }
     }
+
+    /// `V = q1 + q2` at every time and velocity.
+    const PLANE: Field = Field(|x| x[0] + x[1]);
 
     fn spec(beta: f64, dq1: f64) -> SliceSpec {
         SliceSpec {
@@ -548,13 +552,13 @@ mod tests {
         let total: usize = LEVELS.iter().map(|n| n * n).sum();
         let mut c = SliceCache::default();
         c.request(spec(0.1, -0.5));
-        c.refine(&Plane, 1000);
+        c.refine(&PLANE, 1000);
         // The robot moved: the computation in progress goes on.
         c.request(spec(0.1, -0.2));
         assert!(c.has_waiting());
         assert_eq!(c.spec().map(|s| s.velocities[0]), Some(-0.5));
         c.request(spec(0.1, 0.1));
-        c.refine(&Plane, total - 1000);
+        c.refine(&PLANE, total - 1000);
         // Finished, then the newest velocities start at the finest level; the 96×96 grid of
         // the old ones stays shown meanwhile.
         assert_eq!(c.spec().map(|s| s.velocities[0]), Some(0.1));
@@ -563,7 +567,7 @@ mod tests {
             c.shown().map(|g| (g.n, g.spec.velocities[0])),
             Some((96, -0.5))
         );
-        c.refine(&Plane, 96 * 96);
+        c.refine(&PLANE, 96 * 96);
         assert!(c.is_finished());
         assert_eq!(
             c.shown().map(|g| (g.n, g.spec.velocities[0])),
@@ -572,37 +576,22 @@ mod tests {
         assert_eq!(c.abandoned, 0);
         // Another gait is a new slice: it restarts at the coarsest level.
         c.request(spec(0.12, 0.1));
-        c.refine(&Plane, 100);
+        c.refine(&PLANE, 100);
         c.request(spec(0.13, 0.1));
         assert_eq!(c.abandoned, 1);
         assert!(!c.is_refreshing());
         assert_eq!(c.progress(), 0.0);
     }
 
-    /// `V = sin(3 q1) + q2²` (values that differ from cell to cell).
-    struct Bowl;
-
-    impl ValueFunction for Bowl {
-        fn horizon(&self) -> f64 {
-            0.5
-        }
-        fn beta_range(&self) -> (f64, f64) {
-            (0.072, 0.145)
-        }
-        fn values(&self, queries: &[ValueQuery]) -> Vec<f64> {
-            queries
-                .iter()
-                .map(|q| (3.0 * q.x[0]).sin() + q.x[1] * q.x[1] - 0.3)
-                .collect()
-        }
-    }
+    /// `V = sin(3 q1) + q2² − 0.3` (values that differ from cell to cell).
+    const BOWL: Field = Field(|x| (3.0 * x[0]).sin() + x[1] * x[1] - 0.3);
 
     #[test]
     fn jobs_computed_elsewhere_give_the_grid_the_cache_computes_itself() {
         let mut own = SliceCache::default();
         own.request(spec(0.1, -0.5));
         while !own.is_finished() {
-            own.refine(&Bowl, 500);
+            own.refine(&BOWL, 500);
         }
         // A helper takes every job at once while the frame refines a little meanwhile:
         // the overlap is skipped, the rest is kept, and the grid is the same.
@@ -614,10 +603,10 @@ mod tests {
             jobs.iter().map(|j| j.count).sum::<usize>(),
             LEVELS.iter().map(|n| n * n).sum::<usize>()
         );
-        c.refine(&Bowl, 100);
+        c.refine(&BOWL, 100);
         let mut kept = 0;
         for job in &jobs {
-            kept += c.accept(job, &Bowl.values(&job.queries()));
+            kept += c.accept(job, &BOWL.values(&job.queries()));
         }
         assert_eq!(kept + 100, LEVELS.iter().map(|n| n * n).sum::<usize>());
         assert!(c.is_finished());
@@ -625,21 +614,21 @@ mod tests {
         // A job of other inputs, or of a level already done, is not taken.
         c.request(spec(0.12, -0.5));
         let stale = jobs[1];
-        assert_eq!(c.accept(&stale, &Bowl.values(&stale.queries())), 0);
+        assert_eq!(c.accept(&stale, &BOWL.values(&stale.queries())), 0);
         let fresh = c.jobs_to_finish();
         assert_eq!(
-            c.accept(&fresh[1], &Bowl.values(&fresh[1].queries())),
+            c.accept(&fresh[1], &BOWL.values(&fresh[1].queries())),
             0,
             "level 1 before level 0"
         );
-        assert_eq!(c.accept(&fresh[0], &Bowl.values(&fresh[0].queries())), 144);
+        assert_eq!(c.accept(&fresh[0], &BOWL.values(&fresh[0].queries())), 144);
         assert_eq!(
-            c.accept(&fresh[0], &Bowl.values(&fresh[0].queries())),
+            c.accept(&fresh[0], &BOWL.values(&fresh[0].queries())),
             0,
             "level 0 is done"
         );
         // A short answer is taken as far as it goes.
-        let part = &Bowl.values(&fresh[1].queries())[..100];
+        let part = &BOWL.values(&fresh[1].queries())[..100];
         assert_eq!(c.accept(&fresh[1], part), 100);
         assert_eq!(
             c.next_job(usize::MAX).map(|j| (j.start, j.count)),

@@ -11,7 +11,7 @@ pub struct NetF32 {
     out: DenseF32,
     w0: f32,
     /// The first layer's weights by column (`[n_in][n_out]`), when it has fewer than 8
-    /// inputs: its dots are tails only, which AVX computes eight rows at a time.
+    /// inputs: its dots are tails only, which [`tail_dots`] computes eight rows at a time.
     first_cols: Option<Vec<f32>>,
 }
 
@@ -71,9 +71,10 @@ impl NetF32 {
     }
 
     /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], on the
-    /// web (SIMD128) `dots_simd128`, else [`dot`] row by row; a first layer of fewer than 8 inputs goes by columns
-    /// ([`tail_dots`]). All perform the same IEEE operations in the same order per row (no
-    /// FMA: Rust never fuses `a * b + c`), so every target returns the same bits.
+    /// web (SIMD128) `dots_simd128`, else [`dot`] row by row; a first layer of fewer than 8
+    /// inputs goes by columns ([`tail_dots`]). All perform the same IEEE operations in the
+    /// same order per row (no FMA: Rust never fuses `a * b + c`), so every target returns
+    /// the same bits.
     fn forward_in(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {
