@@ -78,7 +78,7 @@ fn main() {
             }
         }
         let live = app.live().expect("the app loaded");
-        let p = &live.profile;
+        let p = live.profile.borrow();
         let show = |name: &str, xs: &mut dyn Iterator<Item = f64>| {
             let (a, b) = p50_p95(xs).unwrap_or((f64::NAN, f64::NAN));
             println!("  {name:<28} p50 {a:6.2} ms  p95 {b:6.2} ms");

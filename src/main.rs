@@ -106,6 +106,32 @@ pub fn osp_latency(n: u32) -> String {
     run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
 }
 
+/// The app's frame profile since the page started or since `reset_profile()`: JSON
+/// `{frames, cpu_ms, sim_ms, slice_ms, plots_ms, view_ms, show_ms, ui_ms, egui_ms}`, each
+/// part `[median, p95]` in ms (`null` before the app runs). The end-to-end test's
+/// `window.wasmBindings.frame_profile()`.
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn frame_profile() -> String {
+    gaitreach::app::web::frame_profile_json()
+}
+
+/// The app's frame profile frame by frame: JSON `{cpu_ms: [...], sim_ms: [...], …}`, each
+/// part's recorded frames in order (ms); `window.wasmBindings.frame_series()`.
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn frame_series() -> String {
+    gaitreach::app::web::frame_series_json()
+}
+
+/// Starts a frame-profile window (`window.wasmBindings.reset_profile()`): the frames
+/// recorded so far are forgotten.
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn reset_profile() {
+    gaitreach::app::web::reset_profile();
+}
+
 /// The embedded value function at the fixed probe queries
 /// ([`gaitreach::reach::learned::probe_queries`]), each f64's bits in hex: the end-to-end
 /// test compares them with `tests/data/value_probe.json`, which `cargo test` checks

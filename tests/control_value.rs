@@ -136,6 +136,33 @@ fn osp_hands_over_to_pi0_inside_the_target() {
     assert_eq!(osp.control(&later), u0);
 }
 
+/// A value noted by the caller (the switching check's `V(T, x; β)`) stands in for the
+/// query only when it is that query bit for bit: the same instant, state and gait.
+#[test]
+fn a_noted_value_answers_only_its_own_query() {
+    let lib = lib();
+    let targets = Arc::new(TargetFamily::new(lib.clone()));
+    let vf: gaitreach::control::SharedValue = Arc::new(Synthetic {
+        f: |x: &[f64; 4], _| x[3],
+        rate: 0.0,
+    });
+    let mut osp = Osp::new(vf, targets, 0.13, OspConfig::default()).unwrap();
+    let x: [f64; 4] = lib.gait(0.13).unwrap().fixed_point.into();
+    let fresh = osp.value_at_horizon(0.01, &x, 0.13);
+    assert_eq!(fresh, x[3]);
+    osp.note_value(0.01, x, 0.13, -7.0);
+    assert_eq!(osp.value_at_horizon(0.01, &x, 0.13), -7.0);
+    // Another instant, gait or state (one ulp away) is queried afresh.
+    assert_eq!(osp.value_at_horizon(0.011, &x, 0.13), fresh);
+    assert_eq!(osp.value_at_horizon(0.01, &x, 0.12), fresh);
+    let mut y = x;
+    y[0] = f64::from_bits(y[0].to_bits() + 1);
+    assert_eq!(osp.value_at_horizon(0.01, &y, 0.13), fresh);
+    // Inside the target, the decision at the noted instant records the noted value.
+    let obs = Observation::at(0.01, 0.0, 0, State::from(x));
+    assert_eq!(osp.decide(&obs).value_at_horizon, -7.0);
+}
+
 /// `V(T, x; β) = |β - q1| - 0.01`: feasible only for gaits near the current stance angle.
 fn step_length_value() -> impl ValueFunction + Send + Sync {
     Synthetic {

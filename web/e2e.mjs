@@ -145,18 +145,26 @@ try {
         `the slice worker computed ${sb?.worker?.cells_kept} cells; 96x96 after ${figures.slice_96_by_s_current} s`);
     }
     await page.waitForTimeout(1500);
+    // The CPU profile covers the same frames as the frame intervals: the window starts
+    // here (the startup frames, while the wasm is still tiering up, are not in it).
+    await page.evaluate(() => window.wasmBindings.reset_profile());
     const intervals = await frameIntervals(page, 301);
     figures[`frame_ms_median_${tag}`] = +quantile(intervals, 0.5).toFixed(2);
     figures[`frame_ms_p95_${tag}`] = +quantile(intervals, 0.95).toFixed(2);
+    const prof = JSON.parse(await page.evaluate(() => window.wasmBindings.frame_profile()));
+    // Every frame of the window, for looking at the outliers (not a figure).
+    fs.writeFileSync(path.join(outDir, `profile-${tag}.json`),
+      await page.evaluate(() => window.wasmBindings.frame_series()));
     const s0 = await status(page);
-    figures[`cpu_ms_median_${tag}`] = s0?.cpu_ms_median != null ? +s0.cpu_ms_median.toFixed(2) : null;
-    figures[`cpu_ms_p95_${tag}`] = s0?.cpu_ms_p95 != null ? +s0.cpu_ms_p95.toFixed(2) : null;
-    // Where the app's time goes (ms, median / p95 of recent frames): the simulation, the
-    // BRT slice, the plots' and the walker view's layout, the whole egui frame (layout
-    // included), the app's `ui` (that and the status line), and the rest of cpu_ms
-    // (eframe's end of the pass, tessellation and painting).
+    figures[`profile_frames_${tag}`] = prof?.frames ?? null;
+    figures[`cpu_ms_median_${tag}`] = prof?.cpu_ms ? +prof.cpu_ms[0].toFixed(2) : null;
+    figures[`cpu_ms_p95_${tag}`] = prof?.cpu_ms ? +prof.cpu_ms[1].toFixed(2) : null;
+    // Where the app's time goes (ms, median / p95 over the window's frames): the
+    // simulation, the BRT slice, the plots' and the walker view's layout, the whole egui
+    // frame (layout included), the app's `ui` (that and the status line), and the rest of
+    // cpu_ms (eframe's end of the pass, tessellation and painting).
     for (const part of ['sim_ms', 'slice_ms', 'plots_ms', 'view_ms', 'show_ms', 'ui_ms', 'egui_ms']) {
-      const v = s0?.profile?.[part];
+      const v = prof?.[part];
       figures[`${part}_p50_${tag}`] = v ? +v[0].toFixed(2) : null;
       figures[`${part}_p95_${tag}`] = v ? +v[1].toFixed(2) : null;
     }

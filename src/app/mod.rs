@@ -24,7 +24,9 @@ pub mod walker_view;
 pub mod web;
 pub mod wiring;
 
+use std::cell::RefCell;
 use std::collections::VecDeque;
+use std::rc::Rc;
 
 pub use error::{ControllerError, EmbeddedError, LoaderError, StartError, WeightsError};
 pub use harness::{Action, PushPreview, PushRecord, PushSpec, RunMode, Sample, SimHarness};
@@ -87,12 +89,14 @@ pub struct Live {
     /// The top-level panels of the last frame and the walker view (screen rects), for the
     /// layout checks.
     pub panel_rects: Vec<(&'static str, egui::Rect)>,
-    /// Where the frames' CPU time goes (ms): simulation, BRT slice, the whole `show`.
-    pub profile: FrameProfile,
+    /// Where the frames' CPU time goes (ms): shared with the app, which records the whole
+    /// frame's parts into the same profile.
+    pub profile: SharedProfile,
 }
 
-/// Recent per-frame times (ms) of the app's parts, for the profile the web status reports.
-#[derive(Clone, Debug, Default)]
+/// Recent per-frame times (ms) of the app's parts: what the web page's `frame_profile()`
+/// reports and `cargo bench --bench app` prints. The last [`FrameProfile::FRAMES`] frames.
+#[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct FrameProfile {
     pub sim_ms: VecDeque<f64>,
     pub slice_ms: VecDeque<f64>,
@@ -101,6 +105,31 @@ pub struct FrameProfile {
     /// The walker view's layout (the robot, the B_feas strip, the push tool).
     pub view_ms: VecDeque<f64>,
     pub show_ms: VecDeque<f64>,
+    /// The frame's CPU time as eframe reports it.
+    pub cpu_ms: VecDeque<f64>,
+    /// Time in [`eframe::App::ui`]: the app's layout and, on the web, the status line.
+    pub ui_ms: VecDeque<f64>,
+    /// The frame's CPU time outside it: eframe's end of the pass, the tessellation and the
+    /// painting (a frame's CPU time less its `ui` time).
+    pub egui_ms: VecDeque<f64>,
+}
+
+/// The profile the app and its panels record into (one thread: the UI's).
+pub type SharedProfile = Rc<RefCell<FrameProfile>>;
+
+/// Median and 95th percentile (ms) of each part of a [`FrameProfile`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ProfileSummary {
+    /// Frames in the profile (the CPU-time series' length).
+    pub frames: usize,
+    pub cpu_ms: Option<(f64, f64)>,
+    pub sim_ms: Option<(f64, f64)>,
+    pub slice_ms: Option<(f64, f64)>,
+    pub plots_ms: Option<(f64, f64)>,
+    pub view_ms: Option<(f64, f64)>,
+    pub show_ms: Option<(f64, f64)>,
+    pub ui_ms: Option<(f64, f64)>,
+    pub egui_ms: Option<(f64, f64)>,
 }
 
 /// Median and 95th percentile of `xs`.
@@ -115,10 +144,34 @@ pub fn p50_p95(xs: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 impl FrameProfile {
+    /// Frames kept.
+    pub const FRAMES: usize = 600;
+
     fn push(q: &mut VecDeque<f64>, ms: f64) {
         q.push_back(ms);
-        while q.len() > 600 {
+        while q.len() > Self::FRAMES {
             q.pop_front();
+        }
+    }
+
+    /// Forgets every recorded frame (a measurement window starts).
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Median and 95th percentile of each part.
+    pub fn summary(&self) -> ProfileSummary {
+        let s = |q: &VecDeque<f64>| p50_p95(q.iter().copied());
+        ProfileSummary {
+            frames: self.cpu_ms.len(),
+            cpu_ms: s(&self.cpu_ms),
+            sim_ms: s(&self.sim_ms),
+            slice_ms: s(&self.slice_ms),
+            plots_ms: s(&self.plots_ms),
+            view_ms: s(&self.view_ms),
+            show_ms: s(&self.show_ms),
+            ui_ms: s(&self.ui_ms),
+            egui_ms: s(&self.egui_ms),
         }
     }
 }
@@ -138,13 +191,8 @@ pub struct GaitreachApp {
     stage: Stage,
     /// Frames shown so far.
     pub frames: u64,
-    /// CPU time of recent frames (s), as eframe reports it.
-    pub cpu_times_s: VecDeque<f32>,
-    /// Recent frames' time in [`eframe::App::ui`] (ms): the app's layout and the status.
-    pub ui_ms: VecDeque<f64>,
-    /// Recent frames' CPU time outside it (ms): eframe's end of the pass, the
-    /// tessellation and the painting (a frame's CPU time less its `ui` time).
-    pub egui_ms: VecDeque<f64>,
+    /// Where recent frames' CPU time went (the live panels record into it too).
+    pub profile: SharedProfile,
 }
 
 impl GaitreachApp {
@@ -153,9 +201,7 @@ impl GaitreachApp {
             config,
             stage: Stage::Loading { frames: 0 },
             frames: 0,
-            cpu_times_s: VecDeque::new(),
-            ui_ms: VecDeque::new(),
-            egui_ms: VecDeque::new(),
+            profile: SharedProfile::default(),
         }
     }
 
@@ -183,19 +229,6 @@ impl GaitreachApp {
         }
     }
 
-    /// Records a frame's CPU time (s) for the performance readout.
-    pub fn record_cpu_time(&mut self, s: f32) {
-        self.cpu_times_s.push_back(s);
-        while self.cpu_times_s.len() > 600 {
-            self.cpu_times_s.pop_front();
-        }
-    }
-
-    /// Median and 95th percentile of the recorded frame CPU times (ms).
-    pub fn cpu_time_stats_ms(&self) -> Option<(f64, f64)> {
-        p50_p95(self.cpu_times_s.iter().map(|s| *s as f64 * 1e3))
-    }
-
     /// Draws one frame into `ui` (the whole window).
     pub fn show(&mut self, ui: &mut egui::Ui) {
         self.frames += 1;
@@ -205,7 +238,10 @@ impl GaitreachApp {
                 loading_screen(ui);
                 if *frames >= 2 {
                     self.stage = match assets::load_live(&self.config) {
-                        Ok(live) => Stage::Ready(Box::new(live)),
+                        Ok(mut live) => {
+                            live.profile = self.profile.clone();
+                            Stage::Ready(Box::new(live))
+                        }
                         Err(e) => Stage::Failed(e.to_string()),
                     };
                 }
@@ -224,17 +260,24 @@ impl GaitreachApp {
 impl eframe::App for GaitreachApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let t0 = brt_slice::now_ms();
-        // eframe reports the previous frame's CPU time, whose `ui` time is the last one.
+        // eframe reports the previous frame's CPU time, whose `ui` time is the last one
+        // (none on the first frame and on the first after a reset: that frame is not in
+        // the profile).
         if let Some(s) = frame.info().cpu_usage {
-            self.record_cpu_time(s);
-            if let Some(&last) = self.ui_ms.back() {
-                FrameProfile::push(&mut self.egui_ms, (s as f64 * 1e3 - last).max(0.0));
+            let mut p = self.profile.borrow_mut();
+            if let Some(&last) = p.ui_ms.back() {
+                let cpu_ms = s as f64 * 1e3;
+                FrameProfile::push(&mut p.cpu_ms, cpu_ms);
+                FrameProfile::push(&mut p.egui_ms, (cpu_ms - last).max(0.0));
             }
         }
         self.show(ui);
         #[cfg(target_arch = "wasm32")]
         web::report_status(self);
-        FrameProfile::push(&mut self.ui_ms, brt_slice::now_ms() - t0);
+        FrameProfile::push(
+            &mut self.profile.borrow_mut().ui_ms,
+            brt_slice::now_ms() - t0,
+        );
     }
 }
 
@@ -324,7 +367,7 @@ impl Live {
         }
 
         let sim_ms = brt_slice::now_ms() - t_show;
-        FrameProfile::push(&mut self.profile.sim_ms, sim_ms);
+        FrameProfile::push(&mut self.profile.borrow_mut().sim_ms, sim_ms);
         if self.slice.frame_budget_ms.is_some() {
             self.slice.frame_budget_ms = Some(brt_slice::slice_frame_ms(sim_ms));
         }
@@ -353,9 +396,12 @@ impl Live {
         if let Some(r) = self.view.last_rect {
             self.panel_rects.push(("walker", r));
         }
-        FrameProfile::push(&mut self.profile.slice_ms, self.slice.last_step_ms);
+        {
+            let mut p = self.profile.borrow_mut();
+            FrameProfile::push(&mut p.slice_ms, self.slice.last_step_ms);
+            FrameProfile::push(&mut p.show_ms, brt_slice::now_ms() - t_show);
+        }
         self.slice.last_step_ms = 0.0;
-        FrameProfile::push(&mut self.profile.show_ms, brt_slice::now_ms() - t_show);
         if self.harness.mode() == RunMode::Running || !self.slice.is_idle() {
             ui.ctx().request_repaint();
         }
@@ -364,13 +410,19 @@ impl Live {
     fn plots(&mut self, ui: &mut egui::Ui, columns: usize) {
         let t0 = brt_slice::now_ms();
         self.phase.ui(ui, &mut self.harness, columns);
-        FrameProfile::push(&mut self.profile.plots_ms, brt_slice::now_ms() - t0);
+        FrameProfile::push(
+            &mut self.profile.borrow_mut().plots_ms,
+            brt_slice::now_ms() - t0,
+        );
     }
 
     fn walker(&mut self, ui: &mut egui::Ui) {
         let t0 = brt_slice::now_ms();
         self.view.ui(ui, &mut self.harness, &mut self.push);
-        FrameProfile::push(&mut self.profile.view_ms, brt_slice::now_ms() - t0);
+        FrameProfile::push(
+            &mut self.profile.borrow_mut().view_ms,
+            brt_slice::now_ms() - t0,
+        );
     }
 
     fn controls_ui(&mut self, ui: &mut egui::Ui) {

@@ -7,7 +7,40 @@ use std::rc::Rc;
 use wasm_bindgen::JsCast;
 use wasm_bindgen::prelude::Closure;
 
-use super::{AppConfig, GaitreachApp};
+use super::{AppConfig, GaitreachApp, SharedProfile};
+
+thread_local! {
+    /// The running app's frame profile, for [`frame_profile_json`] and [`reset_profile`].
+    static PROFILE: RefCell<Option<SharedProfile>> = const { RefCell::new(None) };
+}
+
+/// The running app's frame profile (median and 95th percentile of each part, ms, over the
+/// frames since the page started or since [`reset_profile`]) as JSON; `null` before the app
+/// runs. Computed when asked, so the measurement costs the frames nothing.
+pub fn frame_profile_json() -> String {
+    PROFILE.with_borrow(|p| {
+        let summary = p.as_ref().map(|p| p.borrow().summary());
+        serde_json::to_string(&summary).unwrap_or_else(|_| "null".into())
+    })
+}
+
+/// The running app's frame profile, every recorded frame of each part (ms), as JSON (for
+/// looking at the outliers); `null` before the app runs.
+pub fn frame_series_json() -> String {
+    PROFILE.with_borrow(|p| match p {
+        Some(p) => serde_json::to_string(&*p.borrow()).unwrap_or_else(|_| "null".into()),
+        None => "null".into(),
+    })
+}
+
+/// Starts a measurement window: forgets the frames recorded so far.
+pub fn reset_profile() {
+    PROFILE.with_borrow(|p| {
+        if let Some(p) = p {
+            p.borrow_mut().clear();
+        }
+    });
+}
 
 /// A file the browser is reading: `(name, bytes or error)` once done.
 pub type FileSlot = Rc<RefCell<Option<(String, Result<Vec<u8>, WebError>)>>>;
@@ -101,17 +134,42 @@ async fn run(config: AppConfig) -> Result<(), WebError> {
         .ok_or(WebError::NoCanvas)?
         .dyn_into::<web_sys::HtmlCanvasElement>()
         .map_err(|_| WebError::NotACanvas)?;
+    create_gl_context(&canvas);
     eframe::WebRunner::new()
         .start(
             canvas,
             eframe::WebOptions::default(),
-            Box::new(move |_cc| Ok(Box::new(GaitreachApp::new(config)))),
+            Box::new(move |_cc| {
+                let app = GaitreachApp::new(config);
+                PROFILE.set(Some(app.profile.clone()));
+                Ok(Box::new(app))
+            }),
         )
         .await
         .map_err(|e| WebError::Eframe(format!("{e:?}")))
 }
 
-/// Writes the status line `#status` (JSON) every frame; removes the loading note.
+/// Creates the canvas's WebGL context before eframe asks for it, without multisampling and
+/// without depth or stencil buffers: eframe then gets this context (a canvas hands out one
+/// context per kind). egui anti-aliases its shapes itself (feathering), as the desktop app
+/// does with no multisampling; the browser's default 4× MSAA only multiplies the fill and
+/// resolve work, which under software WebGL (SwiftShader) costs the page's two cores. WebGL2
+/// first, WebGL1 where it is missing, as eframe's `BestFirst`; where neither can be made,
+/// eframe reports it.
+fn create_gl_context(canvas: &web_sys::HtmlCanvasElement) {
+    let attrs = js_sys::Object::new();
+    for (key, value) in [("antialias", false), ("depth", false), ("stencil", false)] {
+        let _ = js_sys::Reflect::set(&attrs, &key.into(), &value.into());
+    }
+    for kind in ["webgl2", "webgl"] {
+        if let Ok(Some(_)) = canvas.get_context_with_context_options(kind, &attrs) {
+            return;
+        }
+    }
+}
+
+/// Writes the status line `#status` (JSON) every frame; removes the loading note. The frame
+/// profile is not in it: [`frame_profile_json`] computes that when asked.
 pub fn report_status(app: &GaitreachApp) {
     let Some(doc) = document() else {
         return;
@@ -126,7 +184,6 @@ pub fn report_status(app: &GaitreachApp) {
     let h = &live.harness;
     let x: Vec<f64> = h.state().iter().copied().collect();
     let hip = live.view.hip_on_screen(h).map(|p| [p.x, p.y]);
-    let cpu = app.cpu_time_stats_ms();
     let slice = serde_json::json!({
         "n": live.slice.cache().shown().map(|g| g.n),
         "finished": live.slice.cache().is_finished(),
@@ -154,8 +211,6 @@ pub fn report_status(app: &GaitreachApp) {
         "beta_active": h.active_beta(),
         "beta_star": h.desired_beta(),
         "controller": h.controller_kind().label(),
-        "cpu_ms_median": cpu.map(|c| c.0),
-        "cpu_ms_p95": cpu.map(|c| c.1),
         "speed": h.speed(),
         "achieved_rate": h.achieved_rate(),
         "speed_line": super::walker_view::speed_line(h),
@@ -169,15 +224,6 @@ pub fn report_status(app: &GaitreachApp) {
         "beta_star_margin": h.feasibility().map(|f| f.desired.1),
         "reason": super::feasibility::reason(h).1,
         "slice": slice,
-        "profile": {
-            "sim_ms": super::p50_p95(live.profile.sim_ms.iter().copied()),
-            "slice_ms": super::p50_p95(live.profile.slice_ms.iter().copied()),
-            "plots_ms": super::p50_p95(live.profile.plots_ms.iter().copied()),
-            "view_ms": super::p50_p95(live.profile.view_ms.iter().copied()),
-            "show_ms": super::p50_p95(live.profile.show_ms.iter().copied()),
-            "ui_ms": super::p50_p95(app.ui_ms.iter().copied()),
-            "egui_ms": super::p50_p95(app.egui_ms.iter().copied()),
-        },
         "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
     });
     if let Some(el) = doc.get_element_by_id("status") {

@@ -402,6 +402,18 @@ pub struct Osp {
     rng: Pcg64Mcg,
     /// The last plan rollout's trace (reused between rollouts).
     scratch: RunTrace,
+    /// `V(T, x; β)` that a caller computed at an instant (see [`Osp::note_value`]).
+    noted: Option<NotedValue>,
+}
+
+/// A value `V(T, x; β)` known at time `t`: the same query, bit for bit, is not computed
+/// again.
+#[derive(Clone, Copy, Debug)]
+struct NotedValue {
+    t: f64,
+    x: [f64; 4],
+    beta: f64,
+    v: f64,
 }
 
 /// The best plan so far: `(cost, parameterisation, segments, start time, trace)`; the
@@ -479,6 +491,7 @@ impl Osp {
             shot_checked: f64::NEG_INFINITY,
             rng: Pcg64Mcg::seed_from_u64(0x05ee_d0f5_4007),
             scratch: RunTrace::default(),
+            noted: None,
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
             sim: lib.sim_config(),
@@ -561,6 +574,30 @@ impl Osp {
         shooting::plan_walks(self.start_at(obs), &self.index, plan, horizon, strikes, 2.0)
     }
 
+    /// Tells the controller `v = V(T, x; beta)` at time `t` (the switching check computes it
+    /// at each control instant): a decision at that instant, state and gait uses it instead
+    /// of querying the value function again. The same query gives the same bits, so this
+    /// changes no decision.
+    pub fn note_value(&mut self, t: f64, x: [f64; 4], beta: f64, v: f64) {
+        self.noted = Some(NotedValue { t, x, beta, v });
+    }
+
+    /// `V(T, x; beta)` at time `t`: the noted value where it is that query, else a fresh
+    /// one.
+    pub fn value_at_horizon(&self, t: f64, x: &[f64; 4], beta: f64) -> f64 {
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        match self.noted {
+            Some(n)
+                if same(n.t, t)
+                    && same(n.beta, beta)
+                    && n.x.iter().zip(x).all(|(a, b)| same(*a, *b)) =>
+            {
+                n.v
+            }
+            _ => self.vf.value(self.vf.horizon(), x, beta),
+        }
+    }
+
     /// Changes the gait (takes effect at the next control instant).
     pub fn set_beta(&mut self, beta: f64) -> Result<(), crate::gait::LibraryError> {
         if beta != self.beta {
@@ -588,7 +625,7 @@ impl Osp {
         let (value_at_horizon, ttr) = if l > 0.0 {
             vf.value_and_time_to_reach(&x, self.beta, self.cfg.ttr_tol_s)
         } else {
-            (vf.value(horizon, &x, self.beta), None)
+            (self.value_at_horizon(obs.t, &x, self.beta), None)
         };
         let mut d = OspDecision {
             t: obs.t,
@@ -852,7 +889,7 @@ impl Osp {
         // V(T, x) once per replanning: the gate, then the decision record.
         let mut value_at_horizon = None;
         if due && !following {
-            let v = self.vf.value(horizon, &x, self.beta);
+            let v = self.value_at_horizon(obs.t, &x, self.beta);
             if v > self.cfg.shooting_below {
                 // Outside the value's claim: the one-step rule; try again next period.
                 self.plan = None;
@@ -881,7 +918,7 @@ impl Osp {
                 t: obs.t,
                 beta: self.beta,
                 value_at_horizon: value_at_horizon
-                    .unwrap_or_else(|| self.vf.value(horizon, &x, self.beta)),
+                    .unwrap_or_else(|| self.value_at_horizon(obs.t, &x, self.beta)),
                 ttr: (1.0 + cost) * horizon,
                 target_value: self.index.value(&x),
                 handed_to_pi0: false,

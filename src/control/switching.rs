@@ -275,7 +275,8 @@ impl GaitSwitching {
         }
         if !at_strike && to != active {
             // Mid-step: only leave the active gait for a clearly better one.
-            let active_margin = vf.value(vf.horizon(), &x, active) - self.calib.delta(active);
+            let active_margin =
+                self.osp.value_at_horizon(obs.t, &x, active) - self.calib.delta(active);
             // ... and never for an infeasible one (that only chatters).
             if !sel.feasible || sel.margin > active_margin - self.hysteresis {
                 to = active;
@@ -362,8 +363,13 @@ impl Controller for GaitSwitching {
                 };
                 // A followed plan into the active target is never left (`Witnessed`).
                 let keep = self.policy == SwitchPolicy::Witnessed && self.osp.plan_enters();
-                if !keep && vf.value(vf.horizon(), &x, active) > exit {
-                    self.check(obs, false);
+                if !keep {
+                    let v = vf.value(vf.horizon(), &x, active);
+                    // OSP's decision at this instant needs the same value.
+                    self.osp.note_value(obs.t, x, active, v);
+                    if v > exit {
+                        self.check(obs, false);
+                    }
                 }
             }
         }

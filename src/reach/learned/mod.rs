@@ -243,8 +243,7 @@ impl LearnedValue {
     /// [`crate::reach::first_time_inside`]), `None` if `V(T) > 0` or β is out of range.
     /// `tol` is the time resolution (s).
     pub fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol: f64) -> Option<f64> {
-        let v_end = self.try_value(self.meta.arch.horizon, x, beta)?;
-        (v_end <= 0.0).then(|| ValueFunction::time_to_reach(self, x, beta, tol))
+        ValueFunction::value_and_time_to_reach(self, x, beta, tol).1
     }
 }
 
@@ -302,6 +301,14 @@ impl Chain<'_> {
     fn value(&self, t: f64) -> f64 {
         let arch = &self.value.meta.arch;
         let k = arch.interval_of(t).min(self.anchors.len() - 1);
+        // At the end of its sub-interval (bit for bit) `V(t)` is the next anchor: the same
+        // network, input and coefficient the chain summed there (a bisection's midpoints
+        // often land on `t_k`).
+        if let Some(&next) = self.anchors.get(k + 1)
+            && t.to_bits() == arch.interval_start(k + 1).to_bits()
+        {
+            return next;
+        }
         let t = t.clamp(0.0, arch.horizon);
         let y = self.value.nets[k].forward(&arch.normalise(k, t, &self.x, self.beta));
         self.anchors[k] + arch.coeff(k, t).0 * y as f64
@@ -349,8 +356,15 @@ impl ValueFunction for LearnedValue {
         if !v.is_finite() {
             return (f64::INFINITY, None);
         }
-        let ttr =
-            (v <= 0.0).then(|| crate::reach::first_time_inside(|t| chain.value(t), horizon, tol_s));
+        // The bisection asks for `V(T)` first: that is `v`.
+        let at = |t: f64| {
+            if t.to_bits() == horizon.to_bits() {
+                v
+            } else {
+                chain.value(t)
+            }
+        };
+        let ttr = (v <= 0.0).then(|| crate::reach::first_time_inside(at, horizon, tol_s));
         (v, ttr)
     }
 }
