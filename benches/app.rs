@@ -20,7 +20,7 @@ fn main() {
     for (label, dt) in [("60 fps", 1.0 / 60.0), ("7.5 fps", 0.1333)] {
         let ctx = egui::Context::default();
         let mut app = GaitreachApp::new(default_config());
-        let mut parts: [Vec<f64>; 4] = Default::default();
+        let mut parts: [Vec<f64>; 5] = Default::default();
         let mut t = 0.0;
         for frame in 0..660 {
             t += dt;
@@ -68,6 +68,7 @@ fn main() {
                     println!("    clip {k}: {n} vertices");
                 }
             }
+            let n_prims = prims.len();
             std::hint::black_box(prims);
             if frame >= 60 {
                 let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
@@ -75,6 +76,7 @@ fn main() {
                 parts[1].push(ms(t1, t2));
                 parts[2].push(ms(t0, t2));
                 parts[3].push(vertices as f64);
+                parts[4].push(n_prims as f64);
             }
         }
         let live = app.live().expect("the app loaded");
@@ -99,5 +101,8 @@ fn main() {
         show("run_ui + tessellate", &mut parts[2].iter().copied());
         let (v50, v95) = p50_p95(parts[3].iter().copied()).unwrap_or_default();
         println!("  vertices tessellated        p50 {v50:.0}  p95 {v95:.0}");
+        // Each primitive is a draw call with its own buffer uploads (WebGL on the web).
+        let (p50, p95) = p50_p95(parts[4].iter().copied()).unwrap_or_default();
+        println!("  clipped primitives          p50 {p50:.0}  p95 {p95:.0}");
     }
 }

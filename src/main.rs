@@ -124,6 +124,14 @@ pub fn frame_series() -> String {
     gaitreach::app::web::frame_series_json()
 }
 
+/// Asks the page for its status line: the next frame writes `#status` (JSON: the state,
+/// pushes, gaits, layout, slice; `window.wasmBindings.request_status()`).
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn request_status() {
+    gaitreach::app::web::request_status();
+}
+
 /// Starts a frame-profile window (`window.wasmBindings.reset_profile()`): the frames
 /// recorded so far are forgotten.
 #[cfg(all(target_arch = "wasm32", feature = "app"))]

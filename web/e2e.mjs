@@ -95,7 +95,13 @@ async function frameIntervals(page, n) {
   return ts.slice(1).map((t, i) => t - ts[i]);
 }
 
+// The page writes #status when asked (`request_status()`), at its next frame: ask, let two
+// frames pass, read. Polling predicates ask on every poll and read the last one written.
 const status = async (page) => {
+  await page.evaluate(() => new Promise((resolve) => {
+    window.wasmBindings.request_status();
+    requestAnimationFrame(() => requestAnimationFrame(resolve));
+  }));
   const s = await page.textContent('#status');
   return s ? JSON.parse(s) : null;
 };
@@ -127,7 +133,7 @@ try {
     if (variant === '?current') {
       // How long the current-velocities slice takes to reach 96x96 while the robot walks,
       // from the first frame (polled every 100 ms, before anything else is measured).
-      await page.waitForFunction(() => JSON.parse(document.getElementById('status').textContent).slice?.n === 96,
+      await page.waitForFunction(() => (window.wasmBindings.request_status(), JSON.parse(document.getElementById('status').textContent)).slice?.n === 96,
         null, { timeout: 60000, polling: 100 }).catch(() => {});
       figures.slice_96_by_s_current = +(((await page.evaluate(() => performance.now())) - firstFrameMs) / 1000).toFixed(2);
       // The slice's work off the frames until then: the page's slice worker (a second
@@ -173,7 +179,7 @@ try {
     if (variant) await page.screenshot({ path: path.join(outDir, `screenshot-${tag}.png`) });
     if (variant === '?current') {
       // The current-velocities slice reaches 96x96 and keeps refreshing instead of restarting.
-      await page.waitForFunction(() => JSON.parse(document.getElementById('status').textContent).slice?.n === 96,
+      await page.waitForFunction(() => (window.wasmBindings.request_status(), JSON.parse(document.getElementById('status').textContent)).slice?.n === 96,
         null, { timeout: 60000, polling: 500 }).catch(() => {});
       const sl = (await status(page)).slice;
       check(sl?.n === 96 && sl.current_velocities && sl.abandoned === 0,
@@ -193,7 +199,7 @@ try {
       await page.focus('#gaitreach_canvas');
       for (let k = 0; k < 11; k++) { await page.keyboard.press('ArrowLeft'); await page.waitForTimeout(50); }
       const g0 = await status(page);
-      await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).steps >= n + 3,
+      await page.waitForFunction((n) => (window.wasmBindings.request_status(), JSON.parse(document.getElementById('status').textContent)).steps >= n + 3,
         g0.steps, { timeout: 30000, polling: 200 }).catch(() => {});
       const g1 = await status(page);
       figures.beta_star_asked = +g1.beta_star.toFixed(4);
@@ -223,7 +229,7 @@ try {
       for (let k = 1; k <= 10; k++) { await page.mouse.move(hx + 9 * k, hy - 2 * k); await page.waitForTimeout(30); }
       await page.screenshot({ path: path.join(outDir, 'drag.png') });
       await page.mouse.up();
-      await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).pushes > n,
+      await page.waitForFunction((n) => (window.wasmBindings.request_status(), JSON.parse(document.getElementById('status').textContent)).pushes > n,
         still.pushes, { timeout: 10000, polling: 'raf' }).catch(() => {});
       const after = await status(page);
       check(after.pushes === still.pushes + 1, `the drag applied one push (${still.pushes} → ${after.pushes})`);
@@ -297,7 +303,7 @@ try {
     await touch('touchStart', [{ x: hx, y: hy }]);
     for (let k = 1; k <= 10; k++) { await touch('touchMove', [{ x: hx + 8 * k, y: hy - 2 * k }]); await page.waitForTimeout(30); }
     await touch('touchEnd', []);
-    await page.waitForFunction((n) => JSON.parse(document.getElementById('status').textContent).pushes > n,
+    await page.waitForFunction((n) => (window.wasmBindings.request_status(), JSON.parse(document.getElementById('status').textContent)).pushes > n,
       s0.pushes, { timeout: 10000, polling: 'raf' }).catch(() => {});
     const s1 = await status(page);
     check(s1.pushes === s0.pushes + 1, `${w}x${hgt}: a touch drag applied one push (${s0.pushes} → ${s1.pushes})`);

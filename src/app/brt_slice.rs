@@ -171,7 +171,8 @@ impl BrtSlicePanel {
         let velocities = match self.velocities {
             Velocities::Current => [x[2], x[3]],
             Velocities::Gait => {
-                let fp = h.library().gait(beta).ok()?.fixed_point;
+                // The harness's cached gait: the library interpolates a whole orbit.
+                let fp = h.gait(beta)?.fixed_point;
                 [fp[2], fp[3]]
             }
         };

@@ -1,7 +1,7 @@
 //! The browser side (wasm32 only): starting eframe on the canvas, the error page, the
 //! status line the browser test reads, and the weights file upload.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 use wasm_bindgen::JsCast;
@@ -12,6 +12,11 @@ use super::{AppConfig, GaitreachApp, SharedProfile};
 thread_local! {
     /// The running app's frame profile, for [`frame_profile_json`] and [`reset_profile`].
     static PROFILE: RefCell<Option<SharedProfile>> = const { RefCell::new(None) };
+    /// Whether the next live frame writes the status line (the first one always does).
+    static STATUS_WANTED: Cell<bool> = const { Cell::new(true) };
+    /// The app's egui context: a status request must bring a frame even when the app is
+    /// idle (paused), where egui paints only on input.
+    static CONTEXT: RefCell<Option<egui::Context>> = const { RefCell::new(None) };
 }
 
 /// The running app's frame profile (median and 95th percentile of each part, ms, over the
@@ -139,9 +144,10 @@ async fn run(config: AppConfig) -> Result<(), WebError> {
         .start(
             canvas,
             eframe::WebOptions::default(),
-            Box::new(move |_cc| {
+            Box::new(move |cc| {
                 let app = GaitreachApp::new(config);
                 PROFILE.set(Some(app.profile.clone()));
+                CONTEXT.set(Some(cc.egui_ctx.clone()));
                 Ok(Box::new(app))
             }),
         )
@@ -168,13 +174,28 @@ fn create_gl_context(canvas: &web_sys::HtmlCanvasElement) {
     }
 }
 
-/// Writes the status line `#status` (JSON) every frame; removes the loading note. The frame
-/// profile is not in it: [`frame_profile_json`] computes that when asked.
+/// Asks for the status line: the next frame, which this schedules, writes `#status`.
+pub fn request_status() {
+    STATUS_WANTED.set(true);
+    CONTEXT.with_borrow(|c| {
+        if let Some(ctx) = c {
+            ctx.request_repaint();
+        }
+    });
+}
+
+/// Writes the status line `#status` (JSON) at the first live frame, which also removes the
+/// loading note, and then at each frame after [`request_status`]: the page's users do not
+/// pay for the tests' readout every frame. The frame profile is not in it:
+/// [`frame_profile_json`] computes that when asked.
 pub fn report_status(app: &GaitreachApp) {
-    let Some(doc) = document() else {
+    let Some(live) = app.live() else {
         return;
     };
-    let Some(live) = app.live() else {
+    if !STATUS_WANTED.replace(false) {
+        return;
+    }
+    let Some(doc) = document() else {
         return;
     };
     if let Some(el) = doc.get_element_by_id("loading") {

@@ -99,7 +99,9 @@ pub struct SimHarness {
     last_push: Option<PushRecord>,
     pushes_applied: usize,
     notice: Option<Notice>,
-    gait_cache: Option<Gait>,
+    /// The last two gaits asked for (the plots' active β and the slice's β*, which may
+    /// differ), newest first.
+    gait_cache: [Option<Gait>; 2],
     feasibility: Option<Feasibility>,
     samples_since_feasibility: usize,
     segment: u64,
@@ -140,7 +142,7 @@ impl SimHarness {
             last_push: None,
             pushes_applied: 0,
             notice: None,
-            gait_cache: Some(gait),
+            gait_cache: [Some(gait), None],
             feasibility: None,
             samples_since_feasibility: 0,
             segment: 0,
@@ -251,13 +253,19 @@ impl SimHarness {
         self.notice.as_ref()
     }
 
-    /// The gait `β` (cached for the last β asked), for orbit overlays.
+    /// The gait `β` (the last two asked for are cached: the library interpolates a whole
+    /// orbit), for orbit overlays and the slice's velocities.
     pub fn gait(&mut self, beta: f64) -> Option<&Gait> {
-        let stale = self.gait_cache.as_ref().is_none_or(|g| g.beta != beta);
-        if stale {
-            self.gait_cache = self.library.gait(beta).ok();
+        let hit = |g: &Option<Gait>| g.as_ref().is_some_and(|g| g.beta == beta);
+        if !hit(&self.gait_cache[0]) {
+            if hit(&self.gait_cache[1]) {
+                self.gait_cache.swap(0, 1);
+            } else {
+                let gait = self.library.gait(beta).ok()?;
+                self.gait_cache[1] = self.gait_cache[0].replace(gait);
+            }
         }
-        self.gait_cache.as_ref()
+        self.gait_cache[0].as_ref()
     }
 
     // ---- acting --------------------------------------------------------------------
@@ -377,7 +385,7 @@ impl SimHarness {
         self.beta_star = beta;
         let x0 = x0.map_or(gait.fixed_point, State::from);
         self.sim = Sim::new(self.library.params(), self.library.sim_config(), x0);
-        self.gait_cache = Some(gait);
+        self.gait_cache = [Some(gait), None];
         self.accumulator_s = 0.0;
         self.rate_window.clear();
         self.holds_since_sample = 0;
