@@ -345,11 +345,17 @@ impl BrtSlicePanel {
             return;
         }
         self.step(h);
-        let Some(grid) = self.cache.borrow().shown().cloned() else {
+        let Some((level, spec)) = self.cache.borrow().shown_key() else {
             ui.label("computing…");
             return;
         };
-        self.upload(ui.ctx(), &grid);
+        // The texture and contours change only with the grid (not copied every frame).
+        if self.texture_of != Some((level, spec)) || self.texture.is_none() {
+            let cache = self.cache.clone();
+            if let Some(grid) = cache.borrow().shown() {
+                self.upload(ui.ctx(), grid);
+            }
+        }
         let side = ui
             .available_width()
             .min(ui.available_height() - 40.0)
@@ -364,7 +370,6 @@ impl BrtSlicePanel {
                 Color32::WHITE,
             );
         }
-        let spec = grid.spec;
         let to_screen = |q: [f64; 2]| {
             let u = ((q[0] - spec.q1.0) / (spec.q1.1 - spec.q1.0)) as f32;
             let v = ((q[1] - spec.q2.0) / (spec.q2.1 - spec.q2.0)) as f32;
@@ -404,7 +409,7 @@ impl BrtSlicePanel {
                 painter.circle_filled(p, 3.0, Color32::from_rgb(255, 240, 0));
             }
         }
-        let n = LEVELS[grid.level];
+        let n = LEVELS[level];
         let cache = self.cache.borrow();
         let status = if cache.is_finished() {
             format!("{n}×{n}, done")
