@@ -483,10 +483,12 @@ fn the_feasible_set_is_refreshed_at_strikes_and_follows_beta_star() {
     assert_eq!(f.steps, h.sim().steps, "taken at the strike");
     let vm = h.value_model().unwrap();
     let x: [f64; 4] = h.state().into();
-    // Between strikes it is at most 50 ms old; its margins are V(T, x; β) − δ(β).
+    // Between strikes it is at most one period old (FEASIBILITY_EVERY_SAMPLES samples of
+    // 10 ms); its margins are V(T, x; β) − δ(β).
     let (b, m) = f.margins[3];
     let v = gaitreach::reach::ValueFunction::value(vm.function.as_ref(), vm.horizon(), &x, b);
-    assert!((h.sim().t - f.t) <= 0.051, "{} {}", h.sim().t, f.t);
+    let period = gaitreach::app::harness::FEASIBILITY_EVERY_SAMPLES as f64 * 0.01;
+    assert!((h.sim().t - f.t) <= period + 1e-3, "{} {}", h.sim().t, f.t);
     if h.sim().t == f.t {
         assert!((m - (v - vm.delta(b))).abs() < 1e-12);
     }

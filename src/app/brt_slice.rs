@@ -384,7 +384,11 @@ impl BrtSlicePanel {
         ];
         for (lines, stroke) in self.contours.iter().zip(strokes) {
             for line in lines {
-                painter.line(line.iter().map(|&q| to_screen(q)).collect(), stroke);
+                // One point per crossed cell edge, 1-2 px apart at this size: thinned.
+                painter.line(
+                    thin_polyline(line.iter().map(|&q| to_screen(q)), 1.5),
+                    stroke,
+                );
             }
         }
         if let Some(g) = h.gait(spec.beta) {

@@ -124,7 +124,8 @@ fn draw_trail(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
             Color32::from_rgba_unmultiplied(200, 200, 200, a),
         );
     }
-    let pts: Vec<Pos2> = w.hip_trail.iter().map(|p| tf.to_screen(*p)).collect();
+    // Thinned to 2 px: its 300 samples are 1-2 px apart, and each point is tessellated.
+    let pts = super::brt_slice::thin_polyline(w.hip_trail.iter().map(|p| tf.to_screen(*p)), 2.0);
     if pts.len() >= 2 {
         painter.line(
             pts,

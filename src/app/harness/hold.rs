@@ -47,7 +47,7 @@ impl SimHarness {
         }
         // Events refresh the snapshot at once (it then shows what switching saw); the
         // periodic refresh waits for the end of the frame's holds (`update_within`), so a
-        // slow frame that simulates many holds computes one snapshot, not one per 50 ms.
+        // slow frame that simulates many holds computes one snapshot, not one per 100 ms.
         if struck || after != before || pushes != self.pushes_applied {
             self.refresh_feasibility();
         }

@@ -337,7 +337,7 @@ impl SimHarness {
             .as_ref()
             .is_some_and(|f| f.desired.0 != self.beta_star)
         {
-            // β* moved: its margin at the snapshot's state, without waiting 50 ms.
+            // β* moved: its margin at the snapshot's state, without waiting for the periodic one.
             self.refresh_feasibility();
         }
     }
