@@ -142,9 +142,12 @@ fn legend_height(ui: &egui::Ui) -> f32 {
 }
 
 /// A plot that does not scroll, drag or zoom (the panel redraws it live), with axis names.
+/// Grid lines closer than 16 px are left out (egui_plot's default fades them in from 8 px):
+/// in plots about 170 px wide they were barely visible, and each one is tessellated.
 fn static_plot<'a>(id: &'a str, height: f32, axes: (&'a str, &'a str)) -> Plot<'a> {
     Plot::new(id)
         .height(height)
+        .grid_spacing(16.0..=300.0)
         .allow_scroll(false)
         .allow_drag(false)
         .allow_zoom(false)
