@@ -112,15 +112,20 @@ fn osp_picks_the_minimiser_of_the_predicted_value() {
     assert_eq!(u, 2.0);
 }
 
-#[test]
-fn osp_hands_over_to_pi0_inside_the_target() {
-    let lib = lib();
+/// OSP on gait 0.13 over `V(t, x; β) = dq2` (no decay in `t`).
+fn osp_on_dq2(lib: &Library) -> Osp {
     let targets = Arc::new(TargetFamily::new(lib.clone()));
     let vf: gaitreach::control::SharedValue = Arc::new(Synthetic {
         f: |x: &[f64; 4], _| x[3],
         rate: 0.0,
     });
-    let mut osp = Osp::new(vf, targets, 0.13, OspConfig::default()).unwrap();
+    Osp::new(vf, targets, 0.13, OspConfig::default()).unwrap()
+}
+
+#[test]
+fn osp_hands_over_to_pi0_inside_the_target() {
+    let lib = lib();
+    let mut osp = osp_on_dq2(&lib);
     let g = lib.gait(0.13).unwrap();
     let obs = Observation::at(0.0, 0.0, 0, g.fixed_point);
     let d = osp.decide(&obs);
@@ -141,12 +146,7 @@ fn osp_hands_over_to_pi0_inside_the_target() {
 #[test]
 fn a_noted_value_answers_only_its_own_query() {
     let lib = lib();
-    let targets = Arc::new(TargetFamily::new(lib.clone()));
-    let vf: gaitreach::control::SharedValue = Arc::new(Synthetic {
-        f: |x: &[f64; 4], _| x[3],
-        rate: 0.0,
-    });
-    let mut osp = Osp::new(vf, targets, 0.13, OspConfig::default()).unwrap();
+    let mut osp = osp_on_dq2(&lib);
     let x: [f64; 4] = lib.gait(0.13).unwrap().fixed_point.into();
     let fresh = osp.value_at_horizon(0.01, &x, 0.13);
     assert_eq!(fresh, x[3]);
