@@ -1,7 +1,9 @@
 //! Walker benchmark (a bench binary, not a timed test): dynamics evaluations per second
 //! (with the ratio of the two-lane `sin_cos` pair over the scalar reference, measured
 //! alternately in the same run) and simulated seconds per wall second under π0, single
-//! thread. Median of 9 runs.
+//! thread. Median of 9 runs. Then where a closed-loop hold's time goes: one dynamics
+//! evaluation and one RK4 step each fed its own output (latency, as in the loop, where
+//! RK4's stages run in sequence, unlike the throughput figure above), and π0's torque.
 //!
 //! `cargo bench --bench walker`
 
@@ -12,7 +14,7 @@ use std::time::Instant;
 
 use gaitreach::control::{IoLin, RolloutOptions, rollout};
 use gaitreach::gait::Library;
-use gaitreach::walker::{Sim, State};
+use gaitreach::walker::{Sim, State, rk4};
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -80,4 +82,40 @@ fn main() {
         .collect();
     let (m, lo, hi) = median(runs);
     println!("closed loop under π0 (1 ms hold): {m:.0}x real time (min {lo:.0}x, max {hi:.0}x)");
+
+    // Latency: each call fed the last one's output, so nothing overlaps. A tiny step keeps
+    // the state near the fixed point for all calls.
+    let n = 1_000_000;
+    let per_call_ns = |f: &dyn Fn(State) -> State| {
+        let mut x = gait.fixed_point;
+        let t0 = Instant::now();
+        for _ in 0..n {
+            x = f(black_box(x));
+        }
+        black_box(x);
+        t0.elapsed().as_secs_f64() * 1e9 / n as f64
+    };
+    let pi0 = IoLin::new(params, gait.vc, lib.gains());
+    let a0 = params.accel_split(&gait.fixed_point);
+    let (mut eval_ns, mut rk4_ns, mut pi0_ns) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..9 {
+        eval_ns.push(per_call_ns(&|x| {
+            let d = params.accel_split(&x).derivative(&x, 0.1);
+            State::new(x[0], x[1] + d[2] * 1e-15, x[2], x[3])
+        }));
+        rk4_ns.push(per_call_ns(&|x| rk4(&params, &x, 0.1, 1e-9)));
+        pi0_ns.push(per_call_ns(&|x| {
+            let u = pi0.torque_from(&x, &a0);
+            State::new(x[0], x[1], x[2] + u * 1e-15, x[3])
+        }));
+    }
+    let hold_ns = 1e6 / m;
+    let (e, _, _) = median(eval_ns);
+    let (r, _, _) = median(rk4_ns);
+    let (p, _, _) = median(pi0_ns);
+    println!(
+        "one closed-loop hold {hold_ns:.0} ns: a dynamics evaluation {e:.1} ns in sequence, \
+         an RK4 step {r:.1} ns, π0's torque {p:.1} ns; the rest {:.0} ns",
+        hold_ns - r - p
+    );
 }
