@@ -349,12 +349,10 @@ impl BrtSlicePanel {
             ui.label("computing…");
             return;
         };
-        // The texture and contours change only with the grid (not copied every frame).
-        if self.texture_of != Some((level, spec)) || self.texture.is_none() {
-            let cache = self.cache.clone();
-            if let Some(grid) = cache.borrow().shown() {
-                self.upload(ui.ctx(), grid);
-            }
+        // Read in place (not copied every frame); `upload` rebuilds only for a new grid.
+        let cache = self.cache.clone();
+        if let Some(grid) = cache.borrow().shown() {
+            self.upload(ui.ctx(), grid);
         }
         let side = ui
             .available_width()

@@ -337,13 +337,11 @@ impl ValueFunction for LearnedValue {
     }
 
     /// One chain per call: `l` and the anchors once, then one network pass per bisection
-    /// step (the same values as fresh evaluations).
+    /// step (the same values as fresh evaluations); `T` where `V(T)` is not inside.
     fn time_to_reach(&self, x: &[f64; 4], beta: f64, tol_s: f64) -> f64 {
-        let horizon = self.meta.arch.horizon;
-        match self.chain(x, beta, usize::MAX) {
-            Some(chain) => crate::reach::first_time_inside(|t| chain.value(t), horizon, tol_s),
-            None => horizon,
-        }
+        self.value_and_time_to_reach(x, beta, tol_s)
+            .1
+            .unwrap_or(self.meta.arch.horizon)
     }
 
     /// One chain for both: `V(T)` from its last network, then the bisection on it.
