@@ -9,7 +9,9 @@ use std::sync::Arc;
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use gaitreach::app::{AppConfig, GaitreachApp, RunMode, SyntheticValue, ValueModel};
+use gaitreach::app::{
+    AppConfig, GaitreachApp, RunMode, SyntheticValue, VALUE_EVERY_SAMPLES, ValueModel,
+};
 use gaitreach::gait::Library;
 
 fn app_harness(config: AppConfig) -> Harness<'static, GaitreachApp> {
@@ -194,9 +196,17 @@ fn the_slice_panel_finishes_refining_with_a_synthetic_value_function() {
     // The zero level set exists (the gait's own orbit lies inside its target).
     assert!(!grid.contour(0.0).is_empty());
     assert!(h.query_by_label_contains("96×96, done").is_some());
-    // V and TTR are recorded while walking.
-    let s = live.harness.history().back().unwrap();
-    assert!(s.value.is_some_and(f64::is_finite));
+    // V and TTR are recorded while walking, on one sample of every VALUE_EVERY_SAMPLES.
+    let recent: Vec<_> = live
+        .harness
+        .history()
+        .iter()
+        .rev()
+        .take(2 * VALUE_EVERY_SAMPLES)
+        .collect();
+    let valued = recent.iter().filter(|s| s.value.is_some()).count();
+    assert!(valued >= 1 && valued < recent.len(), "{recent:?}");
+    assert!(recent.iter().all(|s| s.value.is_none_or(f64::is_finite)));
 }
 
 fn app_at(config: AppConfig, size: egui::Vec2) -> Harness<'static, GaitreachApp> {

@@ -31,13 +31,25 @@ pub fn slice_frame_ms(sim_ms: f64) -> f64 {
 /// Fewest queries a frame refines, whatever they cost.
 pub const MIN_QUERIES_PER_FRAME: usize = 16;
 
-/// Milliseconds since some fixed instant (the page's `performance.now()` on the web).
+/// The global scope's `performance` (the page's or a worker's), looked up once per thread:
+/// the clock is read at every hold, and `window().performance()` costs two more calls into
+/// JavaScript and an externref slot each time.
+#[cfg(target_arch = "wasm32")]
+thread_local! {
+    static PERFORMANCE: Option<web_sys::Performance> = {
+        use wasm_bindgen::JsCast;
+        js_sys::Reflect::get(&js_sys::global(), &"performance".into())
+            .ok()
+            .and_then(|p| p.dyn_into::<web_sys::Performance>().ok())
+    };
+}
+
+/// Milliseconds since some fixed instant (`performance.now()` on the web, in the page and
+/// in its workers).
 pub fn now_ms() -> f64 {
     #[cfg(target_arch = "wasm32")]
     {
-        web_sys::window()
-            .and_then(|w| w.performance())
-            .map_or(0.0, |p| p.now())
+        PERFORMANCE.with(|p| p.as_ref().map_or(0.0, |p| p.now()))
     }
     #[cfg(not(target_arch = "wasm32"))]
     {

@@ -6,6 +6,7 @@ use egui::Key;
 use super::Layout;
 use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness, speed_step};
 use super::plugins::ControllerKind;
+use super::readout::{self, Readout};
 
 /// The theme menu's words.
 fn theme_label(t: egui::ThemePreference) -> &'static str {
@@ -45,7 +46,40 @@ pub fn fixed_height(
 pub const SHORTCUTS: &str = "Space play/pause · S step · R reset · +/− speed · Left/Right β*";
 
 #[derive(Clone, Debug, Default)]
-pub struct ControlsPanel;
+pub struct ControlsPanel {
+    /// The State grid's numbers (see [`Readout`]).
+    state: Readout<Vec<String>>,
+}
+
+/// The State grid's rows: the four coordinates, the torque, steps, pushes, then `V` and the
+/// time to reach from the newest sample that has them.
+const STATE_ROWS: [&str; 9] = [
+    "q1 (rad)",
+    "q2 (rad)",
+    "dq1 (rad/s)",
+    "dq2 (rad/s)",
+    "u (N m)",
+    "steps",
+    "pushes",
+    "V(T, x; β) (−)",
+    "TTR (s)",
+];
+
+/// The State grid's numbers, one per [`STATE_ROWS`] row it shows.
+fn state_numbers(h: &SimHarness) -> Vec<String> {
+    let x = h.state();
+    let mut out: Vec<String> = x.iter().map(|v| format!("{v:+.4}")).collect();
+    out.push(format!("{:+.3}", h.last_torque()));
+    out.push(format!("{}", h.sim().steps));
+    out.push(format!("{}", h.pushes_applied()));
+    // The newest sample with a value (the plain ones at strikes carry none).
+    let valued = h.history().iter().rev().find(|s| s.value.is_some());
+    if let Some(s) = valued.or(h.history().back()) {
+        out.push(s.value.map_or("—".into(), |v| format!("{v:+.3}")));
+        out.push(s.ttr.map_or("—".into(), |v| format!("{v:.3}")));
+    }
+    out
+}
 
 /// Applies the keyboard shortcuts.
 pub fn keyboard(ui: &egui::Ui, h: &mut SimHarness) {
@@ -210,33 +244,12 @@ impl ControlsPanel {
 
         ui.separator();
         ui.heading("State");
-        let x = h.state();
+        let now = ui.input(|i| i.time);
+        let numbers = self.state.get(now, readout::still(h), || state_numbers(h));
         egui::Grid::new("state").num_columns(2).show(ui, |ui| {
-            for (name, v) in ["q1 (rad)", "q2 (rad)", "dq1 (rad/s)", "dq2 (rad/s)"]
-                .iter()
-                .zip(x.iter())
-            {
+            for (name, v) in STATE_ROWS.iter().zip(numbers) {
                 ui.label(*name);
-                ui.monospace(format!("{v:+.4}"));
-                ui.end_row();
-            }
-            ui.label("u (N m)");
-            ui.monospace(format!("{:+.3}", h.last_torque()));
-            ui.end_row();
-            ui.label("steps");
-            ui.monospace(format!("{}", h.sim().steps));
-            ui.end_row();
-            ui.label("pushes");
-            ui.monospace(format!("{}", h.pushes_applied()));
-            ui.end_row();
-            // The newest sample with a value (the plain ones at strikes carry none).
-            let valued = h.history().iter().rev().find(|s| s.value.is_some());
-            if let Some(s) = valued.or(h.history().back()) {
-                ui.label("V(T, x; β) (−)");
-                ui.monospace(s.value.map_or("—".into(), |v| format!("{v:+.3}")));
-                ui.end_row();
-                ui.label("TTR (s)");
-                ui.monospace(s.ttr.map_or("—".into(), |v| format!("{v:.3}")));
+                ui.monospace(v.as_str());
                 ui.end_row();
             }
         });

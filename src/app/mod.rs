@@ -15,6 +15,7 @@ pub mod harness;
 pub mod phase;
 pub mod plugins;
 pub mod push;
+pub mod readout;
 pub mod slice;
 #[cfg(target_arch = "wasm32")]
 pub mod slice_worker;
@@ -29,7 +30,9 @@ use std::collections::VecDeque;
 use std::rc::Rc;
 
 pub use error::{ControllerError, EmbeddedError, LoaderError, StartError, WeightsError};
-pub use harness::{Action, PushPreview, PushRecord, PushSpec, RunMode, Sample, SimHarness};
+pub use harness::{
+    Action, PushPreview, PushRecord, PushSpec, RunMode, Sample, SimHarness, VALUE_EVERY_SAMPLES,
+};
 pub use plugins::{
     ControllerFactory, ControllerKind, ControllerSetup, LiveController, Pi0Live, SharedValue,
     SwitchDecision, ValueModel, WeightLoader,

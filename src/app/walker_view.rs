@@ -7,6 +7,7 @@ use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
 use super::feasibility;
 use super::harness::{RunMode, SimHarness, speed_text};
 use super::push::PushTool;
+use super::readout::{self, Readout};
 
 const STANCE: Color32 = Color32::from_rgb(70, 140, 230);
 const SWING: Color32 = Color32::from_rgb(240, 150, 50);
@@ -41,6 +42,8 @@ impl ViewTransform {
 /// The last frame's transform.
 #[derive(Clone, Debug, Default)]
 pub struct WalkerView {
+    /// The overlay's text (see [`Readout`]).
+    overlay: Readout<String>,
     /// The transform used for the last frame (tests and the web status line read it).
     pub last_transform: Option<ViewTransform>,
     /// The view's rect in the last frame.
@@ -79,7 +82,11 @@ impl WalkerView {
         draw_ground(&painter, rect, &tf);
         draw_trail(&painter, h, &tf);
         draw_robot(&painter, h, &tf);
-        draw_overlay(&painter, rect, h);
+        let now = ui.input(|i| i.time);
+        let overlay = self
+            .overlay
+            .get(now, readout::still(h), || overlay_lines(h).join("\n"));
+        draw_overlay(&painter, rect, h, overlay);
         // The push preview replaces the live strip while a drag is in progress.
         if !push.paint(&painter, rect, h, &tf) {
             feasibility::paint_live(&painter, rect, h);
@@ -204,10 +211,11 @@ pub fn overlay_lines(h: &SimHarness) -> Vec<String> {
     lines
 }
 
-fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness) {
+/// The overlay's `text` (the [`overlay_lines`] of a recent frame), the notice and a fall.
+fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness, text: &str) {
     let wrap = (rect.width() - 20.0).max(40.0);
     let galley = painter.layout(
-        overlay_lines(h).join("\n"),
+        text.to_owned(),
         egui::FontId::monospace(12.0),
         Color32::from_gray(220),
         wrap,

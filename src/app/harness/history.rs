@@ -9,6 +9,10 @@ use super::SimHarness;
 pub const HISTORY_S: f64 = 6.0;
 /// A history sample every this many holds.
 pub const SAMPLE_EVERY_HOLDS: usize = 10;
+/// Every this many samples, one carries `V(T)` and the time to reach (50 Hz): the time to
+/// reach is a bisection of a dozen network passes, and at every sample it was half of the
+/// live loop's value queries; the plot of a 6 s window keeps 300 points of each.
+pub const VALUE_EVERY_SAMPLES: usize = 2;
 /// Footprints kept for drawing.
 const FOOTPRINTS: usize = 40;
 /// Hip trail samples kept for drawing.
@@ -24,7 +28,8 @@ pub struct Sample {
     pub u: f64,
     pub beta_active: f64,
     pub beta_star: f64,
-    /// `V(T, x; β_active)`.
+    /// `V(T, x; β_active)`, on every [`VALUE_EVERY_SAMPLES`]-th sample (none on the others
+    /// and on the plain samples at strikes).
     pub value: Option<f64>,
     /// Time to reach at `β_active`, as OSP computes it: the least `t ∈ [0, T]` with
     /// `V(t, x; β) ≤ 0` (see [`SimHarness::value_and_ttr`]).
@@ -111,12 +116,15 @@ impl SimHarness {
         });
     }
 
-    /// A history sample of the current state with its value and time to reach; drops what
-    /// is older than [`HISTORY_S`] and extends the hip trail.
+    /// A history sample of the current state, with its value and time to reach on every
+    /// [`VALUE_EVERY_SAMPLES`]-th (the first after a reset included); drops what is older
+    /// than [`HISTORY_S`] and extends the hip trail.
     pub(super) fn record_sample(&mut self) {
         let x: [f64; 4] = self.sim.x.into();
         let beta = self.active_beta();
-        let (value, ttr) = match self.value_and_ttr(&x, beta) {
+        let valued = self.samples_since_value == 0;
+        self.samples_since_value = (self.samples_since_value + 1) % VALUE_EVERY_SAMPLES;
+        let (value, ttr) = match valued.then(|| self.value_and_ttr(&x, beta)).flatten() {
             Some((v, t)) => (Some(v), t),
             None => (None, None),
         };

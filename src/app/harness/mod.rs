@@ -21,7 +21,7 @@ pub use clock::{
     MAX_FRAME_DT_S, MAX_HOLDS_PER_UPDATE, RATE_WINDOW_S, SIM_FRAME_MS, SINGLE_STEP_S, SPEED_RANGE,
     SPEED_STEPS, clean_speed, speed_step, speed_text,
 };
-pub use history::{GaitChange, HISTORY_S, SAMPLE_EVERY_HOLDS, Sample, World};
+pub use history::{GaitChange, HISTORY_S, SAMPLE_EVERY_HOLDS, Sample, VALUE_EVERY_SAMPLES, World};
 pub use pushes::{PushPreview, PushRecord, PushSpec};
 pub use scenario::ScenarioProgress;
 pub use value::{FEASIBILITY_EVERY_SAMPLES, Feasibility};
@@ -88,6 +88,8 @@ pub struct SimHarness {
     /// `(real s, simulated s)` of recent running updates, for [`Self::achieved_rate`].
     rate_window: VecDeque<(f64, f64)>,
     holds_since_sample: usize,
+    /// Samples since the last one with a value (see [`VALUE_EVERY_SAMPLES`]).
+    samples_since_value: usize,
     reset_beta: f64,
     beta_star: f64,
     last_u: f64,
@@ -131,6 +133,7 @@ impl SimHarness {
             accumulator_s: 0.0,
             rate_window: VecDeque::new(),
             holds_since_sample: 0,
+            samples_since_value: 0,
             reset_beta: beta,
             beta_star: beta,
             last_u: 0.0,
@@ -389,6 +392,7 @@ impl SimHarness {
         self.accumulator_s = 0.0;
         self.rate_window.clear();
         self.holds_since_sample = 0;
+        self.samples_since_value = 0;
         self.last_u = 0.0;
         self.history.clear();
         self.world = World::default();
