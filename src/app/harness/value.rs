@@ -5,15 +5,17 @@ use super::SimHarness;
 use crate::control::OspConfig;
 use crate::control::switching::values_at_horizon;
 
-/// History samples between two feasibility snapshots while walking (100 ms: the strip
-/// refreshes at 10 Hz, and a slow frame computes one snapshot at most).
-pub const FEASIBILITY_EVERY_SAMPLES: usize = 10;
+/// History samples between two feasibility snapshots while walking (200 ms: the strip and
+/// its reason line refresh at 5 Hz between strikes, like the other readouts
+/// (`app::readout`), and a slow frame computes one snapshot at most). A snapshot is 23
+/// value queries, a third of the live loop's network passes at 10 Hz.
+pub const FEASIBILITY_EVERY_SAMPLES: usize = 20;
 
 /// The feasible gait set at one state: every library gait's calibrated margin
 /// `V(T, x; β) − δ(β)` (feasible where ≤ 0), refreshed at every foot strike (where gait
 /// switching decides), after a push or reset, and at the end of a frame's holds once
 /// [`FEASIBILITY_EVERY_SAMPLES`] history samples have passed since the last one (so about
-/// every 100 ms of simulation, and at most once a frame when frames are longer).
+/// every 200 ms of simulation, and at most once a frame when frames are longer).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Feasibility {
     pub t: f64,
