@@ -214,6 +214,16 @@ try {
       const png = decodePng(await page.screenshot({ path: path.join(outDir, 'screenshot.png') }));
       const colours = distinctColours(png);
       check(colours > 30, `canvas not blank (${colours} distinct colours)`);
+      // The context the page made before eframe asked (app::web): no multisampling, depth or
+      // stencil (with the default 4x MSAA, software WebGL's frames took twice as long).
+      // getContext with the context's own type returns that context.
+      const attrs = await page.evaluate(() => {
+        const c = document.getElementById('gaitreach_canvas');
+        const gl = c.getContext('webgl2') ?? c.getContext('webgl');
+        return gl ? gl.getContextAttributes() : null;
+      });
+      check(attrs && attrs.antialias === false && attrs.depth === false && attrs.stencil === false,
+        `WebGL context without MSAA, depth or stencil (${JSON.stringify(attrs)})`);
 
       // Pause (Space on the focused canvas), then drag from the hip forward.
       await page.focus('#gaitreach_canvas');
