@@ -188,6 +188,64 @@ fn an_unknown_scenario_is_refused_with_a_notice() {
 }
 
 #[test]
+fn while_paused_every_push_and_single_step_records_its_own_value() {
+    let mut h = harness(0.13);
+    let lib = (**h.library()).clone();
+    h.set_value_model(Some(synthetic(&lib)));
+    h.update(0.1);
+    h.queue(Action::Pause);
+    h.update(0.0);
+    let fam = gaitreach::reach::TargetFamily::new(lib);
+    let spec = PushSpec {
+        on_stance_leg: true,
+        along_m: 0.0,
+        impulse_ns: [0.2, 0.0],
+    };
+    for k in 0..6 {
+        // Pushes and single steps (one sample's worth of holds) alternate.
+        let t0 = h.sim().t;
+        h.queue(if k % 2 == 0 {
+            Action::Push(spec)
+        } else {
+            Action::Step
+        });
+        h.update(0.0);
+        let s = if k % 2 == 0 {
+            // The push's sample is of the state after it, and carries its value.
+            let s = h.history().back().unwrap();
+            assert_eq!(s.x, <[f64; 4]>::from(h.state()), "push {k}");
+            assert!(s.value.is_some(), "push {k}: its sample has no value");
+            s
+        } else {
+            // The step's own sample (it advances the clock) carries its value.
+            let s = h.history().iter().rev().find(|s| s.value.is_some());
+            let s = s.unwrap();
+            assert!(
+                s.t > t0,
+                "step {k}: the newest value is from t = {} ≤ {t0}",
+                s.t
+            );
+            s
+        };
+        // Its V(T) is the synthetic l(x) − 0.2 of its own state.
+        let l = fam.value(&s.x, s.beta_active).unwrap();
+        let v = s.value.unwrap();
+        assert!(
+            (v - (l - 0.2)).abs() < 1e-12,
+            "action {k}: {v} vs {}",
+            l - 0.2
+        );
+    }
+    // Running, one sample in VALUE_EVERY_SAMPLES carries it.
+    h.queue(Action::Play);
+    h.update(0.2);
+    let recent: Vec<_> = h.history().iter().rev().take(8).collect();
+    let valued = recent.iter().filter(|s| s.value.is_some()).count();
+    let least = 8 / gaitreach::app::VALUE_EVERY_SAMPLES - 1;
+    assert!((least..8).contains(&valued), "{valued}");
+}
+
+#[test]
 fn push_preview_reports_value_and_feasible_set_without_changing_the_state() {
     let mut h = harness(0.13);
     let lib = (**h.library()).clone();

@@ -9,7 +9,8 @@ use super::SimHarness;
 pub const HISTORY_S: f64 = 6.0;
 /// A history sample every this many holds.
 pub const SAMPLE_EVERY_HOLDS: usize = 10;
-/// Every this many samples, one carries `V(T)` and the time to reach (50 Hz): the time to
+/// While running, every this many samples one carries `V(T)` and the time to reach (50 Hz;
+/// paused, every sample does: a push or a single step is one sample): the time to
 /// reach is a bisection of a dozen network passes, and at every sample it was half of the
 /// live loop's value queries; the plot of a 6 s window keeps 300 points of each.
 pub const VALUE_EVERY_SAMPLES: usize = 2;
@@ -117,12 +118,13 @@ impl SimHarness {
     }
 
     /// A history sample of the current state, with its value and time to reach on every
-    /// [`VALUE_EVERY_SAMPLES`]-th (the first after a reset included); drops what is older
-    /// than [`HISTORY_S`] and extends the hip trail.
+    /// [`VALUE_EVERY_SAMPLES`]-th while running (the first after a reset included) and on
+    /// every one while paused (a push or a single step shows its own `V` at once); drops
+    /// what is older than [`HISTORY_S`] and extends the hip trail.
     pub(super) fn record_sample(&mut self) {
         let x: [f64; 4] = self.sim.x.into();
         let beta = self.active_beta();
-        let valued = self.samples_since_value == 0;
+        let valued = self.samples_since_value == 0 || self.mode != super::RunMode::Running;
         self.samples_since_value = (self.samples_since_value + 1) % VALUE_EVERY_SAMPLES;
         let (value, ttr) = match valued.then(|| self.value_and_ttr(&x, beta)).flatten() {
             Some((v, t)) => (Some(v), t),

@@ -47,7 +47,8 @@ impl SimHarness {
         }
         // Events refresh the snapshot at once (it then shows what switching saw); the
         // periodic refresh waits for the end of the frame's holds (`update_within`), so a
-        // slow frame that simulates many holds computes one snapshot, not one per 100 ms.
+        // slow frame that simulates many holds computes one snapshot, not one per period
+        // (`FEASIBILITY_EVERY_SAMPLES`).
         if struck || after != before || pushes != self.pushes_applied {
             self.refresh_feasibility();
         }
