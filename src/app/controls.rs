@@ -6,7 +6,7 @@ use egui::Key;
 use super::Layout;
 use super::harness::{Action, RunMode, SPEED_RANGE, SimHarness, speed_step};
 use super::plugins::ControllerKind;
-use super::readout::{self, Readout};
+use super::readout::Readout;
 
 /// The theme menu's words.
 fn theme_label(t: egui::ThemePreference) -> &'static str {
@@ -245,7 +245,9 @@ impl ControlsPanel {
         ui.separator();
         ui.heading("State");
         let now = ui.input(|i| i.time);
-        let numbers = self.state.get(now, readout::still(h), || state_numbers(h));
+        let numbers = self
+            .state
+            .get(now, h.clock_stands_still(), || state_numbers(h));
         egui::Grid::new("state").num_columns(2).show(ui, |ui| {
             for (name, v) in STATE_ROWS.iter().zip(numbers) {
                 ui.label(*name);

@@ -5,15 +5,7 @@
 //! text shaping (about a tenth of the page's frame in the e2e profile). A [`Readout`]
 //! keeps its text for [`READOUT_PERIOD_S`] of the UI's clock while the simulation runs;
 //! unchanged text is then laid out from egui's galley cache. While the clock stands still
-//! (paused, fallen) it follows every frame, so a single step or a push shows at once.
-
-use super::harness::{RunMode, SimHarness};
-
-/// Whether the simulation's clock stands still (paused or fallen): readouts then follow
-/// every frame.
-pub fn still(h: &SimHarness) -> bool {
-    h.mode() != RunMode::Running || h.fall().is_some()
-}
+//! (paused, fallen: `SimHarness::clock_stands_still`) it follows every frame, so a single step or a push shows at once.
 
 /// How long a running readout keeps its text (s of the UI's clock: 5 Hz).
 pub const READOUT_PERIOD_S: f64 = 0.2;

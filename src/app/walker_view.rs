@@ -7,7 +7,7 @@ use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
 use super::feasibility;
 use super::harness::{RunMode, SimHarness, speed_text};
 use super::push::PushTool;
-use super::readout::{self, Readout};
+use super::readout::Readout;
 
 const STANCE: Color32 = Color32::from_rgb(70, 140, 230);
 const SWING: Color32 = Color32::from_rgb(240, 150, 50);
@@ -85,7 +85,7 @@ impl WalkerView {
         let now = ui.input(|i| i.time);
         let overlay = self
             .overlay
-            .get(now, readout::still(h), || overlay_lines(h).join("\n"));
+            .get(now, h.clock_stands_still(), || overlay_lines(h).join("\n"));
         draw_overlay(&painter, rect, h, overlay);
         // The push preview replaces the live strip while a drag is in progress.
         if !push.paint(&painter, rect, h, &tf) {

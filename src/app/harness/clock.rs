@@ -58,12 +58,17 @@ impl SimHarness {
         self.speed
     }
 
+    /// Whether the simulation's clock stands still: paused, or fallen.
+    pub fn clock_stands_still(&self) -> bool {
+        self.mode != RunMode::Running || self.sim.fall.is_some()
+    }
+
     /// Simulated seconds per real second over the last [`RATE_WINDOW_S`] of running
     /// updates; `None` while paused or before a quarter second has been measured. Below
     /// [`Self::speed`] when frames are slower than [`MAX_FRAME_DT_S`] or the simulation
     /// cannot keep up.
     pub fn achieved_rate(&self) -> Option<f64> {
-        if self.mode != RunMode::Running || self.sim.fall.is_some() {
+        if self.clock_stands_still() {
             return None;
         }
         let (real, sim) = self
