@@ -8,8 +8,8 @@ use std::sync::Arc;
 use gaitreach::control::calibration::{Z_95, required_samples, scenario_levels, wilson};
 use gaitreach::control::osp::{control_set, osp_choose};
 use gaitreach::control::{
-    Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, feasible_gaits,
-    select_gait,
+    Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, Selection,
+    feasible_gaits, select_gait,
 };
 use gaitreach::gait::Library;
 use gaitreach::reach::{TargetFamily, ValueFunction, ValueQuery};
@@ -161,6 +161,16 @@ fn a_noted_value_answers_only_its_own_query() {
     // Inside the target, the decision at the noted instant records the noted value.
     let obs = Observation::at(0.01, 0.0, 0, State::from(x));
     assert_eq!(osp.decide(&obs).value_at_horizon, -7.0);
+    // Outside the target, a noted value outside the BRT answers the decision (no time to
+    // reach: T); one inside it does not spare the chain, which the time to reach needs.
+    let far = [0.1, -0.1, -0.2, 1.0];
+    let obs = Observation::at(0.02, 0.0, 0, State::from(far));
+    osp.note_value(0.02, far, 0.13, 3.0);
+    let d = osp.decide(&obs);
+    assert!(d.target_value > 0.0);
+    assert_eq!((d.value_at_horizon, d.ttr), (3.0, osp.vf.horizon()));
+    osp.note_value(0.02, far, 0.13, -2.0);
+    assert_eq!(osp.decide(&obs).value_at_horizon, far[3]);
 }
 
 /// `V(T, x; β) = |β - q1| - 0.01`: feasible only for gaits near the current stance angle.
@@ -408,6 +418,105 @@ fn nearest_feasible_policy_approaches_the_desired_gait() {
         let s = select_gait_with(&vf, &calib, &far, 0.072, &betas, p);
         assert!(!s.feasible && s.beta == 0.145);
     }
+}
+
+/// A value function that counts the queries it answers.
+struct Counting<V> {
+    inner: V,
+    queries: std::sync::atomic::AtomicUsize,
+}
+
+impl<V: ValueFunction> ValueFunction for Counting<V> {
+    fn horizon(&self) -> f64 {
+        self.inner.horizon()
+    }
+    fn beta_range(&self) -> (f64, f64) {
+        self.inner.beta_range()
+    }
+    fn values(&self, q: &[ValueQuery]) -> Vec<f64> {
+        self.queries
+            .fetch_add(q.len(), std::sync::atomic::Ordering::Relaxed);
+        self.inner.values(q)
+    }
+}
+
+/// Algorithm 1 given the active gait's value (which the switching check computes at every
+/// control instant) selects what it selects without it, and queries neither that gait nor
+/// β* again; a known value is taken at its word.
+#[test]
+fn algorithm_1_reuses_the_known_values() {
+    use gaitreach::control::{SwitchPolicy, select_gait_known, select_gait_with};
+    use std::sync::atomic::Ordering::Relaxed;
+    let lib = lib();
+    let betas = lib.betas();
+    let n = betas.len();
+    let vf = Counting {
+        inner: step_length_value(),
+        queries: Default::default(),
+    };
+    let calib = Calibration::uncalibrated(0.5);
+    let count = |f: &dyn Fn() -> Selection| {
+        vf.queries.store(0, Relaxed);
+        let s = f();
+        (s, vf.queries.load(Relaxed))
+    };
+    let t = vf.horizon();
+    let mut switched = 0;
+    for x in [
+        [0.1, -0.2, -0.7, 0.3],
+        [0.3, -0.6, -0.7, 0.3],
+        [0.08, -0.1, 0.2, 1.0],
+    ] {
+        // β* = the active gait (the usual case), then another library gait.
+        for (star, active) in [
+            (betas[16], betas[16]),
+            (betas[20], betas[2]),
+            (0.105, betas[9]),
+        ] {
+            for policy in [SwitchPolicy::SmallestMargin, SwitchPolicy::NearestFeasible] {
+                let (fresh, q_fresh) =
+                    count(&|| select_gait_with(&vf, &calib, &x, star, &betas, policy));
+                let v = vf.inner.value(t, &x, active);
+                let (reused, q_reused) = count(&|| {
+                    select_gait_known(&vf, &calib, &x, star, &betas, policy, Some((active, v)))
+                });
+                assert_eq!(fresh, reused, "x {x:?}, β* {star}, active {active}");
+                if fresh.kept_desired && fresh.feasible {
+                    assert_eq!(q_fresh, 1);
+                    assert_eq!(q_reused, usize::from(star != active));
+                } else {
+                    switched += 1;
+                    // β* is asked once (not again as a candidate); with the known value,
+                    // only where it is not the active gait, and neither again among the
+                    // candidates.
+                    let in_lib = usize::from(betas.contains(&star));
+                    let known = betas
+                        .iter()
+                        .filter(|b| **b == star || **b == active)
+                        .count();
+                    assert_eq!(q_fresh, 1 + n - in_lib, "β* {star}");
+                    assert_eq!(
+                        q_reused,
+                        usize::from(star != active) + n - known,
+                        "β* {star}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(switched > 0, "no case left β*");
+    // Taken at its word: a (false) deep value for 0.145 at a state far from it selects it.
+    let far = [0.3, -0.6, -0.7, 0.3];
+    let s = select_gait_known(
+        &vf,
+        &calib,
+        &far,
+        0.072,
+        &betas,
+        SwitchPolicy::SmallestMargin,
+        Some((betas[n - 1], -1.0)),
+    );
+    assert!(s.feasible && s.beta == betas[n - 1], "{s:?}");
 }
 
 /// The plan search spread over control calls (the app's law) still finds the plans: from

@@ -21,7 +21,7 @@ pub use osp::{Osp, OspConfig, OspConfigError, OspDecision, SharedValue};
 pub use registry::{BuildError, ControllerSpec, SPECS};
 pub use switching::{
     Desired, GaitSwitching, Selection, SwitchEvent, SwitchPolicy, feasible_gaits, select_gait,
-    select_gait_with,
+    select_gait_known, select_gait_with,
 };
 
 use nalgebra::Vector2;

@@ -585,17 +585,18 @@ impl Osp {
     /// `V(T, x; beta)` at time `t`: the noted value where it is that query, else a fresh
     /// one.
     pub fn value_at_horizon(&self, t: f64, x: &[f64; 4], beta: f64) -> f64 {
+        self.noted_value(t, x, beta)
+            .unwrap_or_else(|| self.vf.value(self.vf.horizon(), x, beta))
+    }
+
+    /// The noted `V(T, x; beta)` at time `t`, where it is that query bit for bit.
+    fn noted_value(&self, t: f64, x: &[f64; 4], beta: f64) -> Option<f64> {
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
-        match self.noted {
-            Some(n)
-                if same(n.t, t)
-                    && same(n.beta, beta)
-                    && n.x.iter().zip(x).all(|(a, b)| same(*a, *b)) =>
-            {
-                n.v
-            }
-            _ => self.vf.value(self.vf.horizon(), x, beta),
-        }
+        self.noted
+            .filter(|n| {
+                same(n.t, t) && same(n.beta, beta) && n.x.iter().zip(x).all(|(a, b)| same(*a, *b))
+            })
+            .map(|n| n.v)
     }
 
     /// Changes the gait (takes effect at the next control instant).
@@ -621,9 +622,15 @@ impl Osp {
         let u_pi0 = super::pi0_torque(&self.pi0, obs);
         let vf = self.vf.as_ref();
         let horizon = vf.horizon();
-        // Outside the target the time to reach is needed too: one chain for both.
+        // Outside the target the time to reach is needed too: one chain for both, unless
+        // a noted `V(T)` is already outside the BRT (then there is no time to reach, and
+        // `value_and_time_to_reach` would return that value and `None`).
+        let noted = self.noted_value(obs.t, &x, self.beta);
         let (value_at_horizon, ttr) = if l > 0.0 {
-            vf.value_and_time_to_reach(&x, self.beta, self.cfg.ttr_tol_s)
+            match noted {
+                Some(v) if !(v.is_finite() && v <= 0.0) => (v, None),
+                _ => vf.value_and_time_to_reach(&x, self.beta, self.cfg.ttr_tol_s),
+            }
         } else {
             (self.value_at_horizon(obs.t, &x, self.beta), None)
         };

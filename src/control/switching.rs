@@ -29,6 +29,33 @@ pub fn values_at_horizon(vf: &dyn ValueFunction, x: &[f64; 4], betas: &[f64]) ->
     vf.values(&queries)
 }
 
+/// [`values_at_horizon`], where the values in `known` (`(β, V(T, x; β))` at this `x`) are
+/// taken for the candidates of those β (bit-equal) and only the others are queried.
+fn values_at_horizon_reusing(
+    vf: &dyn ValueFunction,
+    x: &[f64; 4],
+    betas: &[f64],
+    known: &[Option<(f64, f64)>],
+) -> Vec<f64> {
+    let lookup = |beta: f64| {
+        known
+            .iter()
+            .flatten()
+            .find(|(b, _)| b.to_bits() == beta.to_bits())
+            .map(|(_, v)| *v)
+    };
+    let missing: Vec<f64> = betas
+        .iter()
+        .copied()
+        .filter(|&b| lookup(b).is_none())
+        .collect();
+    let mut fresh = values_at_horizon(vf, x, &missing).into_iter();
+    betas
+        .iter()
+        .map(|&b| lookup(b).or_else(|| fresh.next()).unwrap_or(f64::INFINITY))
+        .collect()
+}
+
 /// Result of Algorithm 1.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Selection {
@@ -104,8 +131,29 @@ pub fn select_gait_with(
     candidates: &[f64],
     policy: SwitchPolicy,
 ) -> Selection {
+    select_gait_known(vf, calib, x, beta_star, candidates, policy, None)
+}
+
+/// [`select_gait_with`], given `known = (β, V(T, x; β))` that the caller already computed
+/// at this `x`: that value, and `V(T, x; β*)`, are not queried again (the same query gives
+/// the same bits, so the selection is the same).
+pub fn select_gait_known(
+    vf: &dyn ValueFunction,
+    calib: &Calibration,
+    x: &[f64; 4],
+    beta_star: f64,
+    candidates: &[f64],
+    policy: SwitchPolicy,
+    known: Option<(f64, f64)>,
+) -> Selection {
     let horizon = vf.horizon();
-    let margin_star = vf.value(horizon, x, beta_star) - calib.delta(beta_star);
+    let known_at = |beta: f64| {
+        known
+            .filter(|(b, _)| b.to_bits() == beta.to_bits())
+            .map(|(_, v)| v)
+    };
+    let v_star = known_at(beta_star).unwrap_or_else(|| vf.value(horizon, x, beta_star));
+    let margin_star = v_star - calib.delta(beta_star);
     if margin_star <= 0.0 {
         return Selection {
             beta: beta_star,
@@ -114,7 +162,8 @@ pub fn select_gait_with(
             kept_desired: true,
         };
     }
-    let margins: Vec<f64> = values_at_horizon(vf, x, candidates)
+    let known = [Some((beta_star, v_star)), known];
+    let margins: Vec<f64> = values_at_horizon_reusing(vf, x, candidates, &known)
         .iter()
         .zip(candidates)
         .map(|(v, &beta)| v - calib.delta(beta))
@@ -248,17 +297,20 @@ impl GaitSwitching {
         self.osp.last
     }
 
-    fn check(&mut self, obs: &Observation, at_strike: bool) {
+    /// Algorithm 1 at this instant; `v_active` is `V(T, x; β_active)`, computed by the
+    /// caller at this state.
+    fn check(&mut self, obs: &Observation, at_strike: bool, v_active: f64) {
         let x: [f64; 4] = obs.x.into();
         let beta_star = self.beta_star();
         let vf = self.osp.vf.clone();
-        let sel = select_gait_with(
+        let sel = select_gait_known(
             vf.as_ref(),
             &self.calib,
             &x,
             beta_star,
             &self.candidates,
             self.policy,
+            Some((self.osp.beta(), v_active)),
         );
         self.infeasible = !sel.feasible;
         let active = self.osp.beta();
@@ -275,8 +327,7 @@ impl GaitSwitching {
         }
         if !at_strike && to != active {
             // Mid-step: only leave the active gait for a clearly better one.
-            let active_margin =
-                self.osp.value_at_horizon(obs.t, &x, active) - self.calib.delta(active);
+            let active_margin = v_active - self.calib.delta(active);
             // ... and never for an infeasible one (that only chatters).
             if !sel.feasible || sel.margin > active_margin - self.hysteresis {
                 to = active;
@@ -348,27 +399,29 @@ impl Controller for GaitSwitching {
         let decision_due =
             self.osp.last.t.le(&(obs.t - self.osp.cfg.period_s + 1e-9)) || self.check_pending;
         if decision_due {
-            if self.check_pending {
-                self.check(obs, true);
-                self.check_pending = false;
-            } else {
-                let x: [f64; 4] = obs.x.into();
-                let active = self.osp.beta();
+            let x: [f64; 4] = obs.x.into();
+            let active = self.osp.beta();
+            // A followed plan into the active target is never left mid-step (`Witnessed`).
+            let keep = !self.check_pending
+                && self.policy == SwitchPolicy::Witnessed
+                && self.osp.plan_enters();
+            if !keep {
                 let vf = self.osp.vf.as_ref();
-                let exit = match self.policy {
-                    SwitchPolicy::SmallestMargin | SwitchPolicy::Witnessed => {
-                        self.calib.delta(active)
-                    }
-                    SwitchPolicy::NearestFeasible => 0.0,
-                };
-                // A followed plan into the active target is never left (`Witnessed`).
-                let keep = self.policy == SwitchPolicy::Witnessed && self.osp.plan_enters();
-                if !keep {
-                    let v = vf.value(vf.horizon(), &x, active);
-                    // OSP's decision at this instant needs the same value.
-                    self.osp.note_value(obs.t, x, active, v);
+                let v = vf.value(vf.horizon(), &x, active);
+                // OSP's decision at this instant needs the same value, and the check too.
+                self.osp.note_value(obs.t, x, active, v);
+                if self.check_pending {
+                    self.check(obs, true, v);
+                    self.check_pending = false;
+                } else {
+                    let exit = match self.policy {
+                        SwitchPolicy::SmallestMargin | SwitchPolicy::Witnessed => {
+                            self.calib.delta(active)
+                        }
+                        SwitchPolicy::NearestFeasible => 0.0,
+                    };
                     if v > exit {
-                        self.check(obs, false);
+                        self.check(obs, false, v);
                     }
                 }
             }
