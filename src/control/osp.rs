@@ -897,6 +897,8 @@ impl Osp {
         let mut value_at_horizon = None;
         if due && !following {
             let v = self.value_at_horizon(obs.t, &x, self.beta);
+            // The one-step rule's decision at this instant needs it too.
+            self.note_value(obs.t, x, self.beta, v);
             if v > self.cfg.shooting_below {
                 // Outside the value's claim: the one-step rule; try again next period.
                 self.plan = None;
