@@ -519,6 +519,46 @@ fn algorithm_1_reuses_the_known_values() {
     assert!(s.feasible && s.beta == betas[n - 1], "{s:?}");
 }
 
+/// Under switching, a decision asks `V(T)` of each gait once: the active gait's value
+/// serves the exit check, Algorithm 1 (β* = the active gait) and OSP's own decision (outside
+/// every BRT, so no time to reach), at a strike and mid-step alike; the rest is Algorithm 1's
+/// candidates (the library's gaits; the paper's β* = 0.13 is not one of them, 0.1304 is)
+/// and the one-step rule's 17 predictions.
+#[test]
+fn a_switching_decision_asks_each_gait_once() {
+    use std::sync::atomic::Ordering::Relaxed;
+    let lib = lib();
+    let betas = lib.betas();
+    let n = betas.len();
+    for star in [0.13, betas[16]] {
+        let counting = Arc::new(Counting {
+            inner: step_length_value(),
+            queries: Default::default(),
+        });
+        let vf: gaitreach::control::SharedValue = counting.clone();
+        let targets = Arc::new(TargetFamily::new(lib.clone()));
+        let osp = Osp::new(vf, targets, star, OspConfig::default()).unwrap();
+        let mut sw = GaitSwitching::new(osp, Desired::Fixed(star), Calibration::uncalibrated(0.5));
+        // q1 = 0.25: 0.1 or more from every gait, infeasible for all (|β − q1| − 0.01 > 0).
+        let x = State::new(0.25, -0.3, -0.5, 0.3);
+        let candidates = n - usize::from(betas.contains(&star));
+        for (t, what) in [
+            (0.0, "the first decision (a strike check)"),
+            (0.005, "mid-step"),
+        ] {
+            counting.queries.store(0, Relaxed);
+            sw.control(&Observation::at(t, t, 0, x));
+            assert_eq!(
+                counting.queries.load(Relaxed),
+                1 + candidates + 17,
+                "β* {star}, {what}"
+            );
+            assert!(sw.no_feasible_gait() && sw.events.is_empty(), "{what}");
+            assert!(!sw.last_decision().handed_to_pi0, "{what}");
+        }
+    }
+}
+
 /// The plan search spread over control calls (the app's law) still finds the plans: from
 /// test-grid states the shipped value calls inside BRT(0.13), it reaches the target within
 /// T about as often as the search that runs to its end in one call.

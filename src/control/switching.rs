@@ -297,9 +297,9 @@ impl GaitSwitching {
         self.osp.last
     }
 
-    /// Algorithm 1 at this instant; `v_active` is `V(T, x; β_active)`, computed by the
-    /// caller at this state.
-    fn check(&mut self, obs: &Observation, at_strike: bool, v_active: f64) {
+    /// Algorithm 1 at this instant; `v_active` is `V(T, x; β_active)` where the caller
+    /// computed it at this state (always mid-step).
+    fn check(&mut self, obs: &Observation, at_strike: bool, v_active: Option<f64>) {
         let x: [f64; 4] = obs.x.into();
         let beta_star = self.beta_star();
         let vf = self.osp.vf.clone();
@@ -310,7 +310,7 @@ impl GaitSwitching {
             beta_star,
             &self.candidates,
             self.policy,
-            Some((self.osp.beta(), v_active)),
+            v_active.map(|v| (self.osp.beta(), v)),
         );
         self.infeasible = !sel.feasible;
         let active = self.osp.beta();
@@ -327,6 +327,7 @@ impl GaitSwitching {
         }
         if !at_strike && to != active {
             // Mid-step: only leave the active gait for a clearly better one.
+            let v_active = v_active.unwrap_or_else(|| self.osp.value_at_horizon(obs.t, &x, active));
             let active_margin = v_active - self.calib.delta(active);
             // ... and never for an infeasible one (that only chatters).
             if !sel.feasible || sel.margin > active_margin - self.hysteresis {
@@ -401,28 +402,33 @@ impl Controller for GaitSwitching {
         if decision_due {
             let x: [f64; 4] = obs.x.into();
             let active = self.osp.beta();
-            // A followed plan into the active target is never left mid-step (`Witnessed`).
-            let keep = !self.check_pending
-                && self.policy == SwitchPolicy::Witnessed
-                && self.osp.plan_enters();
-            if !keep {
+            if self.check_pending {
+                // At a strike the check asks β* first: the active gait's value is worth
+                // computing here only when it is that one (otherwise the check asks it
+                // among the candidates if β* is infeasible, and not at all if not).
+                let v = (active == self.beta_star()).then(|| {
+                    let vf = self.osp.vf.as_ref();
+                    let v = vf.value(vf.horizon(), &x, active);
+                    self.osp.note_value(obs.t, x, active, v);
+                    v
+                });
+                self.check(obs, true, v);
+                self.check_pending = false;
+            } else if !(self.policy == SwitchPolicy::Witnessed && self.osp.plan_enters()) {
+                // (A followed plan into the active target is never left mid-step under
+                // `Witnessed`.)
                 let vf = self.osp.vf.as_ref();
                 let v = vf.value(vf.horizon(), &x, active);
                 // OSP's decision at this instant needs the same value, and the check too.
                 self.osp.note_value(obs.t, x, active, v);
-                if self.check_pending {
-                    self.check(obs, true, v);
-                    self.check_pending = false;
-                } else {
-                    let exit = match self.policy {
-                        SwitchPolicy::SmallestMargin | SwitchPolicy::Witnessed => {
-                            self.calib.delta(active)
-                        }
-                        SwitchPolicy::NearestFeasible => 0.0,
-                    };
-                    if v > exit {
-                        self.check(obs, false, v);
+                let exit = match self.policy {
+                    SwitchPolicy::SmallestMargin | SwitchPolicy::Witnessed => {
+                        self.calib.delta(active)
                     }
+                    SwitchPolicy::NearestFeasible => 0.0,
+                };
+                if v > exit {
+                    self.check(obs, false, Some(v));
                 }
             }
         }
