@@ -5,7 +5,8 @@
 //! text shaping (about a tenth of the page's frame in the e2e profile). A [`Readout`]
 //! keeps its text for [`READOUT_PERIOD_S`] of the UI's clock while the simulation runs;
 //! unchanged text is then laid out from egui's galley cache. While the clock stands still
-//! (paused, fallen: `SimHarness::clock_stands_still`) it follows every frame, so a single step or a push shows at once.
+//! (paused, fallen: `SimHarness::clock_stands_still`) it follows every frame, so a single
+//! step or a push shows at once.
 
 /// How long a running readout keeps its text (s of the UI's clock: 5 Hz).
 pub const READOUT_PERIOD_S: f64 = 0.2;

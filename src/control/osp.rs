@@ -632,7 +632,8 @@ impl Osp {
                 _ => vf.value_and_time_to_reach(&x, self.beta, self.cfg.ttr_tol_s),
             }
         } else {
-            (self.value_at_horizon(obs.t, &x, self.beta), None)
+            let v = noted.unwrap_or_else(|| vf.value(horizon, &x, self.beta));
+            (v, None)
         };
         let mut d = OspDecision {
             t: obs.t,

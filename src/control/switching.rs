@@ -37,13 +37,7 @@ fn values_at_horizon_reusing(
     betas: &[f64],
     known: &[Option<(f64, f64)>],
 ) -> Vec<f64> {
-    let lookup = |beta: f64| {
-        known
-            .iter()
-            .flatten()
-            .find(|(b, _)| b.to_bits() == beta.to_bits())
-            .map(|(_, v)| *v)
-    };
+    let lookup = |beta: f64| known_value(known, beta);
     let missing: Vec<f64> = betas
         .iter()
         .copied()
@@ -54,6 +48,15 @@ fn values_at_horizon_reusing(
         .iter()
         .map(|&b| lookup(b).or_else(|| fresh.next()).unwrap_or(f64::INFINITY))
         .collect()
+}
+
+/// The value `known` holds for `beta` (bit-equal β), if any.
+fn known_value(known: &[Option<(f64, f64)>], beta: f64) -> Option<f64> {
+    known
+        .iter()
+        .flatten()
+        .find(|(b, _)| b.to_bits() == beta.to_bits())
+        .map(|(_, v)| *v)
 }
 
 /// Result of Algorithm 1.
@@ -146,13 +149,8 @@ pub fn select_gait_known(
     policy: SwitchPolicy,
     known: Option<(f64, f64)>,
 ) -> Selection {
-    let horizon = vf.horizon();
-    let known_at = |beta: f64| {
-        known
-            .filter(|(b, _)| b.to_bits() == beta.to_bits())
-            .map(|(_, v)| v)
-    };
-    let v_star = known_at(beta_star).unwrap_or_else(|| vf.value(horizon, x, beta_star));
+    let v_star =
+        known_value(&[known], beta_star).unwrap_or_else(|| vf.value(vf.horizon(), x, beta_star));
     let margin_star = v_star - calib.delta(beta_star);
     if margin_star <= 0.0 {
         return Selection {
@@ -348,6 +346,15 @@ impl GaitSwitching {
 }
 
 impl GaitSwitching {
+    /// `V(T, x; β_active)` at time `t`, noted in OSP: its decision at this instant needs
+    /// the same value, and the check too.
+    fn active_value(&mut self, t: f64, x: [f64; 4]) -> f64 {
+        let (vf, beta) = (self.osp.vf.as_ref(), self.osp.beta());
+        let v = vf.value(vf.horizon(), &x, beta);
+        self.osp.note_value(t, x, beta, v);
+        v
+    }
+
     /// The `Witnessed` policy's switch: onto `sel.beta` only when its plan search enters
     /// its target and π0 walks on from the entry, and the active gait's plan does not do
     /// both (see [`SwitchPolicy::Witnessed`]).
@@ -406,21 +413,13 @@ impl Controller for GaitSwitching {
                 // At a strike the check asks β* first: the active gait's value is worth
                 // computing here only when it is that one (otherwise the check asks it
                 // among the candidates if β* is infeasible, and not at all if not).
-                let v = (active == self.beta_star()).then(|| {
-                    let vf = self.osp.vf.as_ref();
-                    let v = vf.value(vf.horizon(), &x, active);
-                    self.osp.note_value(obs.t, x, active, v);
-                    v
-                });
+                let v = (active == self.beta_star()).then(|| self.active_value(obs.t, x));
                 self.check(obs, true, v);
                 self.check_pending = false;
             } else if !(self.policy == SwitchPolicy::Witnessed && self.osp.plan_enters()) {
                 // (A followed plan into the active target is never left mid-step under
                 // `Witnessed`.)
-                let vf = self.osp.vf.as_ref();
-                let v = vf.value(vf.horizon(), &x, active);
-                // OSP's decision at this instant needs the same value, and the check too.
-                self.osp.note_value(obs.t, x, active, v);
+                let v = self.active_value(obs.t, x);
                 let exit = match self.policy {
                     SwitchPolicy::SmallestMargin | SwitchPolicy::Witnessed => {
                         self.calib.delta(active)
