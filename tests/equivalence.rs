@@ -20,7 +20,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use gaitreach::control::{Calibration, SharedValue};
+use gaitreach::control::{Calibration, Controller, Observation, SharedValue};
 use gaitreach::eval::{
     ControllerEntry, EntryPhase, Grid, GridSpec, Outcome, SuccessSpec, builtin_controller,
     evaluate_state, value_controller,
@@ -28,6 +28,7 @@ use gaitreach::eval::{
 use gaitreach::gait::Library;
 use gaitreach::reach::TargetFamily;
 use gaitreach::reach::learned::LearnedValue;
+use gaitreach::walker::State;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -195,4 +196,85 @@ fn evaluation_outcomes_match_the_stored_fixture() {
         path.display(),
         diffs.join("\n")
     );
+}
+
+/// A controller that logs every torque it returns and passes everything else through.
+struct Logged {
+    inner: Box<dyn Controller>,
+    torques: Vec<u64>,
+}
+
+impl Controller for Logged {
+    fn control(&mut self, obs: &Observation) -> f64 {
+        let u = self.inner.control(obs);
+        self.torques.push(u.to_bits());
+        u
+    }
+    fn on_impact(&mut self, post: &State, step: usize) {
+        self.inner.on_impact(post, step);
+    }
+    fn active_beta(&self) -> Option<f64> {
+        self.inner.active_beta()
+    }
+    fn ran_as_base(&self) -> bool {
+        self.inner.ran_as_base()
+    }
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+}
+
+/// What lets the suite take a base controller's outcome from its wrapper
+/// (`SuiteOptions::share_base`): a switching run that says it ran as its base returned the
+/// base's torques, bit for bit, at every hold, with the same outcome.
+#[test]
+fn a_switching_run_that_ran_as_its_base_is_the_base_bit_for_bit() {
+    let lib = Library::embedded().unwrap();
+    let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
+    let calib = Calibration::embedded().unwrap();
+    let (params, cfg, gains) = (lib.params(), lib.sim_config(), lib.gains());
+    let fam = TargetFamily::new(lib.clone());
+    let spec = SuccessSpec::paper();
+    let grid = Grid::new(GridSpec::paper(), &params);
+    let n = grid.states.len();
+    // 25 states spread over the grid (every 8th of the fixture's 200; ≈ 2 s in release).
+    let indices: Vec<usize> = (0..STATES).step_by(8).map(|k| k * n / STATES).collect();
+    for wrapper in ["osp-switch-paper", "osp-switch"] {
+        let w = entry(wrapper, &lib, &vf, &calib);
+        let base = w.base.clone().unwrap();
+        let b = entry(&base, &lib, &vf, &calib);
+        let runs: Vec<(bool, bool)> = indices
+            .par_iter()
+            .map(|&i| {
+                let run = |e: &ControllerEntry| {
+                    let mut c = Logged {
+                        inner: (e.make)(spec.beta).unwrap(),
+                        torques: Vec::new(),
+                    };
+                    let o =
+                        evaluate_state(params, cfg, &fam, gains, &spec, &mut c, &grid.states[i]);
+                    let as_base = c.ran_as_base();
+                    (record(i, &o), c.torques, as_base)
+                };
+                let (rw, tw, as_base) = run(&w);
+                let (rb, tb, _) = run(&b);
+                if as_base {
+                    assert_eq!(
+                        tw, tb,
+                        "{wrapper} at state {i}: torques differ from {base}'s"
+                    );
+                    assert_eq!(rw, rb, "{wrapper} at state {i}");
+                }
+                (as_base, rw == rb)
+            })
+            .collect();
+        let as_base = runs.iter().filter(|r| r.0).count();
+        eprintln!(
+            "{wrapper}: ran as {base} on {as_base} of {} states",
+            runs.len()
+        );
+        // Both kinds occur, so the claim is exercised and can be wrong.
+        assert!(as_base > 0, "{wrapper} never ran as {base}");
+        assert!(as_base < runs.len(), "{wrapper} never switched");
+    }
 }

@@ -461,3 +461,53 @@ fn scenarios_hand_commands_to_switching_controllers_and_rebuild_fixed_ones() {
     let changes = r.beta_cmd.windows(2).filter(|w| w[1] != w[0]).count();
     assert_eq!(n.load(std::sync::atomic::Ordering::SeqCst), changes + 1);
 }
+
+/// The suite takes `osp-paper`'s outcome from `osp-switch-paper` wherever that ran as it;
+/// the results are those of simulating every state again.
+#[test]
+fn shared_base_outcomes_equal_simulating_them_again() {
+    let lib = lib();
+    let vf: gaitreach::control::SharedValue =
+        Arc::new(gaitreach::reach::learned::LearnedValue::embedded().unwrap());
+    let calib = gaitreach::control::Calibration::embedded().unwrap();
+    // The base first in the list: the suite still runs the wrapper before it.
+    let entries: Vec<ControllerEntry> = ["osp-paper", "osp-switch-paper"]
+        .iter()
+        .map(|n| gaitreach::eval::value_controller(n, &lib, vf.clone(), calib.clone()).unwrap())
+        .collect();
+    let opts = SuiteOptions {
+        subsample: Some(24),
+        seed: 4,
+        ..SuiteOptions::default()
+    };
+    let shared = run_suite(&lib, &entries, Some(vf.as_ref()), &opts).unwrap();
+    let alone = SuiteOptions {
+        share_base: false,
+        ..opts.clone()
+    };
+    let again = run_suite(&lib, &entries, Some(vf.as_ref()), &alone).unwrap();
+    let names = |r: &gaitreach::eval::SuiteResult| {
+        r.controllers
+            .iter()
+            .map(|c| c.name.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names(&shared), ["osp-paper", "osp-switch-paper"]);
+    assert_eq!(names(&again), names(&shared));
+    let s = shared.controllers[0].shared.as_ref().unwrap();
+    assert_eq!(s.from, ["osp-switch-paper"]);
+    assert!(s.states > 0 && s.states < 24, "{} of 24 shared", s.states);
+    assert!(again.controllers.iter().all(|c| c.shared.is_none()));
+    assert!(shared.controllers[1].shared.is_none());
+    for (a, b) in shared.controllers.iter().zip(&again.controllers) {
+        assert_eq!(a.outcomes.len(), b.outcomes.len());
+        for (x, y) in a.outcomes.iter().zip(&b.outcomes) {
+            assert_eq!(x.phase, y.phase, "{}", a.name);
+            assert_eq!(x.entry, y.entry, "{}", a.name);
+            assert_eq!(x.fall, y.fall, "{}", a.name);
+            assert_eq!(x.sim_time.to_bits(), y.sim_time.to_bits(), "{}", a.name);
+            assert_eq!(x.final_l.map(f64::to_bits), y.final_l.map(f64::to_bits));
+        }
+        assert_eq!(a.success, b.success);
+    }
+}

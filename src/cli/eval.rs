@@ -49,6 +49,12 @@ pub struct Args {
     /// Skip the experiment scenarios.
     #[arg(long)]
     no_experiments: bool,
+    /// Simulate every controller on every state. By default a controller's outcome on a
+    /// state is taken from a run of a wrapper that ran as it there (`osp` from `osp-switch`
+    /// wherever it never switched, `osp-paper` from `osp-switch-paper`): the same closed
+    /// loop, so the same outcome
+    #[arg(long)]
+    no_share: bool,
     /// Also report io's success with entry allowed by these later strikes (sensitivity).
     #[arg(long, value_delimiter = ',', default_value = "3,4")]
     sensitivity: Vec<usize>,
@@ -187,6 +193,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         seed: a.seed,
         delta,
         progress: true,
+        share_base: !a.no_share,
         ..SuiteOptions::default()
     };
     let vf_ref: Option<&dyn ValueFunction> = vf.as_deref().map(|v| v as &dyn ValueFunction);

@@ -92,6 +92,13 @@ pub trait Controller {
     fn no_feasible_gait(&self) -> bool {
         false
     }
+    /// Whether every call so far reached the controller's base (its registry spec's
+    /// [`ControllerSpec::base`]) as that base alone would have received it, so that the
+    /// closed loop so far is the base's, bit for bit. Only a wrapper can say `true`: gait
+    /// switching that has not left its gait and never searched a witness path.
+    fn ran_as_base(&self) -> bool {
+        false
+    }
     /// Takes a commanded gait β* as its desired gait (gait switching: Algorithm 1 decides
     /// at the next check whether to adopt it); `false` for controllers that track one fixed
     /// gait, which the caller then rebuilds for the new gait.

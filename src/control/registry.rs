@@ -203,6 +203,22 @@ impl ControllerSpec {
         matches!(self.law, Law::Osp { .. } | Law::Switch { .. })
     }
 
+    /// The controller this one runs as until it departs from it ([`Controller::ran_as_base`]):
+    /// gait switching without witness searches runs as its OSP on β* until its first
+    /// switch. The evaluation takes the base's outcome from such runs instead of repeating
+    /// them ([`crate::eval::SuiteOptions::share_base`]).
+    pub fn base(&self) -> Option<&'static str> {
+        match self.law {
+            Law::Switch {
+                policy: SwitchPolicy::Witnessed,
+                ..
+            } => None,
+            Law::Switch { paper: true, .. } => Some("osp-paper"),
+            Law::Switch { paper: false, .. } => Some("osp"),
+            _ => None,
+        }
+    }
+
     /// Its own OSP settings (`None` for controllers without OSP).
     pub fn osp_config(&self) -> Option<OspConfig> {
         match self.law {
@@ -322,6 +338,20 @@ mod tests {
             assert!(spec(name).is_some(), "{name}");
         }
         assert!(matches!(require("zero"), Err(BuildError::Unknown(_))));
+    }
+
+    #[test]
+    fn a_base_is_the_same_osp_without_switching() {
+        for s in SPECS {
+            let Some(b) = s.base() else { continue };
+            let base = spec(b).unwrap();
+            assert!(matches!(base.law, Law::Osp { .. }), "{}", s.name);
+            assert!(base.base().is_none());
+            assert_eq!(base.osp_config(), s.osp_config(), "{}", s.name);
+        }
+        assert_eq!(spec("osp-switch").unwrap().base(), Some("osp"));
+        assert_eq!(spec("osp-switch-paper").unwrap().base(), Some("osp-paper"));
+        assert_eq!(spec("osp-switch-witness").unwrap().base(), None);
     }
 
     #[test]

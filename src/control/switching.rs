@@ -457,6 +457,14 @@ impl Controller for GaitSwitching {
         self.infeasible
     }
 
+    /// Without a switch the inner OSP received exactly the standalone OSP's calls:
+    /// `control` and `on_impact` unchanged, and noted values, which are the bits OSP would
+    /// compute itself. The `Witnessed` policy plans on the inner OSP while it searches, so
+    /// it never claims this.
+    fn ran_as_base(&self) -> bool {
+        self.events.is_empty() && self.policy != SwitchPolicy::Witnessed
+    }
+
     fn name(&self) -> &'static str {
         "osp-switch"
     }

@@ -10,12 +10,15 @@ use crate::control::{Calibration, ControllerSpec, NmpcLog, NmpcStats, SharedValu
 use crate::gait::Library;
 use crate::reach::TargetFamily;
 
-/// A named controller factory. `nmpc_log`, when set, collects solver statistics.
+/// A named controller factory. `nmpc_log`, when set, collects solver statistics. `base`
+/// names the controller this one runs as until it departs from it
+/// ([`crate::control::ControllerSpec::base`]).
 #[derive(Clone)]
 pub struct ControllerEntry {
     pub name: String,
     pub make: Factory,
     pub nmpc_log: Option<NmpcLog>,
+    pub base: Option<String>,
 }
 
 impl ControllerEntry {
@@ -24,6 +27,7 @@ impl ControllerEntry {
             name: name.into(),
             make,
             nmpc_log: None,
+            base: None,
         }
     }
 
@@ -39,6 +43,7 @@ impl ControllerEntry {
             name: spec.name.into(),
             make,
             nmpc_log,
+            base: spec.base().map(Into::into),
         }
     }
 }

@@ -375,6 +375,19 @@ fn report_md(
             c.wall_s
         );
     }
+    for c in &res.controllers {
+        if let Some(sh) = &c.shared {
+            let _ = writeln!(
+                s,
+                "\n{}: {} of its {} outcomes are taken from the runs of {}, which ran as it on those states (the same closed loop, bit for bit); its wall time counts the other {}. `--no-share` simulates them again.",
+                c.name,
+                sh.states,
+                c.outcomes.len(),
+                sh.from.join(", "),
+                c.outcomes.len() - sh.states
+            );
+        }
+    }
     let _ = writeln!(s, "\nFalls by reason:\n");
     for c in &res.controllers {
         let r: Vec<String> = c

@@ -41,6 +41,11 @@ pub struct SuiteOptions {
     /// BRT level δ: coverage is reported for `V <= 0` and `V <= δ`.
     pub delta: f64,
     pub progress: bool,
+    /// Take a controller's outcome on a state from a run of a wrapper of it (its entry's
+    /// `base`) that ran as it there ([`crate::control::Controller::ran_as_base`]), instead
+    /// of simulating the same closed loop again. The outcomes are the same either way;
+    /// `false` simulates every controller on every state.
+    pub share_base: bool,
 }
 
 impl Default for SuiteOptions {
@@ -52,6 +57,7 @@ impl Default for SuiteOptions {
             seed: 1,
             delta: 0.05,
             progress: false,
+            share_base: true,
         }
     }
 }
@@ -91,11 +97,23 @@ pub struct ControllerResult {
     pub entered_betas: Vec<(f64, usize)>,
     pub success_inside_brt: Option<Rate>,
     pub success_outside_brt: Option<Rate>,
+    /// Wall time of its own runs (not of the states taken from `shared`).
     pub wall_s: f64,
     pub simulated_s: f64,
     pub nmpc: Option<NmpcSummary>,
+    /// States whose outcome came from a wrapper's run ([`SuiteOptions::share_base`]).
+    pub shared: Option<SharedOutcomes>,
     #[serde(skip)]
     pub outcomes: Vec<Outcome>,
+}
+
+/// A controller's outcomes taken from runs of its wrappers, which ran as it on those states.
+#[derive(Clone, Debug, Serialize)]
+pub struct SharedOutcomes {
+    /// The wrappers, in the order they were asked.
+    pub from: Vec<String>,
+    /// States taken from them (the controller itself ran on the rest).
+    pub states: usize,
 }
 
 /// BRT coverage of the evaluated states.
@@ -142,6 +160,8 @@ fn pick(grid: &Grid, opts: &SuiteOptions) -> Vec<usize> {
 }
 
 /// Runs every controller on the grid (rayon over states, one controller after another).
+/// With [`SuiteOptions::share_base`] a wrapper runs before its base, and the base then
+/// runs only on the states where no wrapper ran as it.
 pub fn run_suite(
     lib: &Library,
     entries: &[ControllerEntry],
@@ -150,8 +170,6 @@ pub fn run_suite(
 ) -> Result<SuiteResult, SuiteError> {
     let t_all = Instant::now();
     let params = lib.params();
-    let cfg = lib.sim_config();
-    let gains = lib.gains();
     let fam = TargetFamily::new(lib.clone());
     let grid = Grid::new(opts.grid, &params);
     let indices = pick(&grid, opts);
@@ -174,54 +192,61 @@ pub fn run_suite(
             values,
         }
     });
-    let mut controllers = Vec::new();
-    for e in entries {
+    // Wrappers run before their base, so that the base runs only where none ran as it.
+    let is_shared_base = |e: &ControllerEntry| {
+        opts.share_base
+            && entries
+                .iter()
+                .any(|w| w.base.as_deref() == Some(e.name.as_str()))
+    };
+    let order: Vec<usize> = (0..entries.len())
+        .filter(|&k| !is_shared_base(&entries[k]))
+        .chain((0..entries.len()).filter(|&k| is_shared_base(&entries[k])))
+        .collect();
+    // Per base name: the wrappers that ran, and per state the outcome of one that ran as it.
+    let mut known: Vec<(String, Vec<String>, Vec<Option<Outcome>>)> = Vec::new();
+    let mut results: Vec<Option<ControllerResult>> = vec![None; entries.len()];
+    for k in order {
+        let e = &entries[k];
         if let Some(log) = &e.nmpc_log
             && let Ok(mut g) = log.lock()
         {
             *g = NmpcStats::default();
         }
+        let given = known.iter().position(|(b, ..)| *b == e.name);
+        let reuse: Option<&[Option<Outcome>]> = given.map(|g| known[g].2.as_slice());
         let t0 = Instant::now();
-        let bar = if opts.progress {
-            ProgressBar::new(indices.len() as u64)
-        } else {
-            ProgressBar::hidden()
-        };
-        if let Ok(style) = ProgressStyle::with_template(
-            "{prefix:>6} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})",
-        ) {
-            bar.set_style(style);
-        }
-        bar.set_prefix(e.name.clone());
-        let beta = opts.spec.beta;
-        let build_error = |source| SuiteError::Controller {
-            name: e.name.clone(),
-            beta,
-            source,
-        };
-        // Refuse before the run rather than in the middle of it.
-        (e.make)(beta).map_err(build_error)?;
-        let outcomes: Vec<Outcome> = indices
-            .par_iter()
-            .map(|&i| {
-                let mut ctrl = (e.make)(beta).map_err(build_error)?;
-                let o = evaluate_state(
-                    params,
-                    cfg,
-                    &fam,
-                    gains,
-                    &opts.spec,
-                    ctrl.as_mut(),
-                    &grid.states[i],
-                );
-                bar.inc(1);
-                Ok(o)
-            })
-            .collect::<Result<_, SuiteError>>()?;
-        bar.finish_and_clear();
+        let runs = run_one(lib, &fam, &grid, &indices, e, opts, reuse)?;
         let wall_s = t0.elapsed().as_secs_f64();
-        controllers.push(summarise(e, outcomes, brt.as_ref(), wall_s));
+        let shared = given.map(|g| SharedOutcomes {
+            from: known[g].1.clone(),
+            states: known[g].2.iter().filter(|o| o.is_some()).count(),
+        });
+        if opts.share_base
+            && let Some(b) = e.base.as_deref()
+            && entries.iter().any(|x| x.name == b)
+        {
+            let slot = match known.iter().position(|(n, ..)| n == b) {
+                Some(p) => p,
+                None => {
+                    known.push((b.to_string(), Vec::new(), vec![None; indices.len()]));
+                    known.len() - 1
+                }
+            };
+            let (_, from, outcomes) = &mut known[slot];
+            from.push(e.name.clone());
+            for (o, (r, as_base)) in outcomes.iter_mut().zip(&runs) {
+                if *as_base && o.is_none() {
+                    *o = Some(*r);
+                }
+            }
+        }
+        let outcomes = runs.into_iter().map(|(o, _)| o).collect();
+        let mut c = summarise(e, outcomes, brt.as_ref(), wall_s);
+        c.shared = shared;
+        results[k] = Some(c);
     }
+    let controllers = results.into_iter().flatten().collect();
     Ok(SuiteResult {
         options: opts.clone(),
         grid_total: grid.total,
@@ -235,6 +260,62 @@ pub fn run_suite(
         grid,
         indices,
     })
+}
+
+/// One controller on every evaluated state (rayon over states): per state the outcome and
+/// whether it ran as its base. A state with an outcome in `reuse` is not simulated.
+fn run_one(
+    lib: &Library,
+    fam: &TargetFamily,
+    grid: &Grid,
+    indices: &[usize],
+    e: &ControllerEntry,
+    opts: &SuiteOptions,
+    reuse: Option<&[Option<Outcome>]>,
+) -> Result<Vec<(Outcome, bool)>, SuiteError> {
+    let bar = if opts.progress {
+        ProgressBar::new(indices.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "{prefix:>6} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar.set_prefix(e.name.clone());
+    let beta = opts.spec.beta;
+    let build_error = |source| SuiteError::Controller {
+        name: e.name.clone(),
+        beta,
+        source,
+    };
+    // Refuse before the run rather than in the middle of it.
+    (e.make)(beta).map_err(build_error)?;
+    let runs = indices
+        .par_iter()
+        .enumerate()
+        .map(|(j, &i)| {
+            if let Some(o) = reuse.and_then(|r| r.get(j).copied().flatten()) {
+                bar.inc(1);
+                return Ok((o, false));
+            }
+            let mut ctrl = (e.make)(beta).map_err(build_error)?;
+            let o = evaluate_state(
+                lib.params(),
+                lib.sim_config(),
+                fam,
+                lib.gains(),
+                &opts.spec,
+                ctrl.as_mut(),
+                &grid.states[i],
+            );
+            bar.inc(1);
+            Ok((o, ctrl.ran_as_base()))
+        })
+        .collect::<Result<_, SuiteError>>()?;
+    bar.finish_and_clear();
+    Ok(runs)
 }
 
 fn summarise(
@@ -315,6 +396,7 @@ fn summarise(
         wall_s,
         simulated_s: outcomes.iter().map(|o| o.sim_time).sum(),
         nmpc,
+        shared: None,
         outcomes,
     }
 }
