@@ -237,9 +237,9 @@ fn a_switching_run_that_ran_as_its_base_is_the_base_bit_for_bit() {
     let spec = SuccessSpec::paper();
     let grid = Grid::new(GridSpec::paper(), &params);
     let n = grid.states.len();
-    // 25 states spread over the grid (every 8th of the fixture's 200; ≈ 2 s in release).
+    // 25 states spread over the grid (every 8th of the fixture's 200; ≈ 3 s in release).
     let indices: Vec<usize> = (0..STATES).step_by(8).map(|k| k * n / STATES).collect();
-    for wrapper in ["osp-switch-paper", "osp-switch"] {
+    for wrapper in ["osp-switch-paper", "osp-switch", "osp-switch-witness"] {
         let w = entry(wrapper, &lib, &vf, &calib);
         let base = w.base.clone().unwrap();
         let b = entry(&base, &lib, &vf, &calib);

@@ -204,15 +204,11 @@ impl ControllerSpec {
     }
 
     /// The controller this one runs as until it departs from it ([`Controller::ran_as_base`]):
-    /// gait switching without witness searches runs as its OSP on β* until its first
-    /// switch. The evaluation takes the base's outcome from such runs instead of repeating
-    /// them ([`crate::eval::SuiteOptions::share_base`]).
+    /// gait switching runs as its OSP on β* until its first switch or witness search. The
+    /// evaluation takes the base's outcome from such runs instead of repeating them
+    /// ([`crate::eval::SuiteOptions::share_base`]).
     pub fn base(&self) -> Option<&'static str> {
         match self.law {
-            Law::Switch {
-                policy: SwitchPolicy::Witnessed,
-                ..
-            } => None,
             Law::Switch { paper: true, .. } => Some("osp-paper"),
             Law::Switch { paper: false, .. } => Some("osp"),
             _ => None,
@@ -351,7 +347,8 @@ mod tests {
         }
         assert_eq!(spec("osp-switch").unwrap().base(), Some("osp"));
         assert_eq!(spec("osp-switch-paper").unwrap().base(), Some("osp-paper"));
-        assert_eq!(spec("osp-switch-witness").unwrap().base(), None);
+        assert_eq!(spec("osp-switch-witness").unwrap().base(), Some("osp"));
+        assert_eq!(spec("io").unwrap().base(), None);
     }
 
     #[test]

@@ -266,6 +266,8 @@ pub struct GaitSwitching {
     step: usize,
     /// The last candidate whose witness search failed, and when (`Witnessed` only).
     witness_failed: Option<(f64, f64)>,
+    /// Whether a witness search has planned on the active gait's OSP (`Witnessed` only).
+    searched: bool,
 }
 
 impl GaitSwitching {
@@ -283,6 +285,7 @@ impl GaitSwitching {
             check_pending: true,
             step: 0,
             witness_failed: None,
+            searched: false,
         }
     }
 
@@ -373,6 +376,7 @@ impl GaitSwitching {
             return;
         }
         let walks = |osp: &mut Osp| osp.plan_now(obs) && osp.plan_walks(obs, WITNESS_WALK_STRIKES);
+        self.searched = true;
         if walks(&mut self.osp) {
             return; // the active gait's own path into its target, and on
         }
@@ -459,10 +463,10 @@ impl Controller for GaitSwitching {
 
     /// Without a switch the inner OSP received exactly the standalone OSP's calls:
     /// `control` and `on_impact` unchanged, and noted values, which are the bits OSP would
-    /// compute itself. The `Witnessed` policy plans on the inner OSP while it searches, so
-    /// it never claims this.
+    /// compute itself. A witness search plans on the inner OSP (`Witnessed`), so a run
+    /// with one does not claim it either.
     fn ran_as_base(&self) -> bool {
-        self.events.is_empty() && self.policy != SwitchPolicy::Witnessed
+        self.events.is_empty() && !self.searched
     }
 
     fn name(&self) -> &'static str {
