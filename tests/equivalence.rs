@@ -241,8 +241,8 @@ fn a_switching_run_that_ran_as_its_base_is_the_base_bit_for_bit() {
     let indices: Vec<usize> = (0..STATES).step_by(8).map(|k| k * n / STATES).collect();
     for wrapper in ["osp-switch-paper", "osp-switch", "osp-switch-witness"] {
         let w = entry(wrapper, &lib, &vf, &calib);
-        let base = w.base.clone().unwrap();
-        let b = entry(&base, &lib, &vf, &calib);
+        let base = w.base_name().unwrap();
+        let b = entry(base, &lib, &vf, &calib);
         let runs: Vec<(bool, bool)> = indices
             .par_iter()
             .map(|&i| {

@@ -510,4 +510,17 @@ fn shared_base_outcomes_equal_simulating_them_again() {
         }
         assert_eq!(a.success, b.success);
     }
+    // A wrapper built on another value function is another closed loop: nothing shared.
+    let other: gaitreach::control::SharedValue =
+        Arc::new(gaitreach::reach::learned::LearnedValue::embedded().unwrap());
+    let mixed = [
+        entries[0].clone(),
+        gaitreach::eval::value_controller("osp-switch-paper", &lib, other, calib).unwrap(),
+    ];
+    let few = SuiteOptions {
+        subsample: Some(4),
+        ..opts
+    };
+    let res = run_suite(&lib, &mixed, Some(vf.as_ref()), &few).unwrap();
+    assert!(res.controllers.iter().all(|c| c.shared.is_none()));
 }

@@ -6,19 +6,45 @@ use std::sync::{Arc, Mutex};
 
 use super::Factory;
 use crate::control::registry::{self, Setup};
-use crate::control::{Calibration, ControllerSpec, NmpcLog, NmpcStats, SharedValue};
+use crate::control::{Calibration, ControllerSpec, NmpcLog, NmpcStats, OspConfig, SharedValue};
 use crate::gait::Library;
 use crate::reach::TargetFamily;
 
-/// A named controller factory. `nmpc_log`, when set, collects solver statistics. `base`
-/// names the controller this one runs as until it departs from it
-/// ([`crate::control::ControllerSpec::base`]).
+/// A named controller factory. `nmpc_log`, when set, collects solver statistics.
 #[derive(Clone)]
 pub struct ControllerEntry {
     pub name: String,
     pub make: Factory,
     pub nmpc_log: Option<NmpcLog>,
-    pub base: Option<String>,
+    /// The closed loop this entry's controller is (registry entries only).
+    pub(crate) key: Option<LoopKey>,
+    /// The closed loop it runs as until it departs from it
+    /// ([`crate::control::ControllerSpec::base`]; registry wrappers only).
+    pub(crate) base: Option<LoopKey>,
+}
+
+/// A registry controller as a closed loop: its name, the value function it was built on
+/// (by identity) and the OSP settings that replace the spec's. A wrapper's runs that
+/// [`crate::control::Controller::ran_as_base`] stand in for the entry whose key equals
+/// the wrapper's base ([`crate::eval::SuiteOptions::share_base`]).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct LoopKey {
+    name: &'static str,
+    value: Option<usize>,
+    osp: Option<OspConfig>,
+}
+
+impl LoopKey {
+    fn of(name: &'static str, s: &Setup) -> Self {
+        Self {
+            name,
+            value: s
+                .value
+                .as_ref()
+                .map(|v| Arc::as_ptr(v) as *const () as usize),
+            osp: s.osp,
+        }
+    }
 }
 
 impl ControllerEntry {
@@ -27,13 +53,21 @@ impl ControllerEntry {
             name: name.into(),
             make,
             nmpc_log: None,
+            key: None,
             base: None,
         }
+    }
+
+    /// The registry name of the controller this one runs as until it departs from it.
+    pub fn base_name(&self) -> Option<&'static str> {
+        self.base.as_ref().map(|b| b.name)
     }
 
     /// `spec` as a factory of β: `base` with its `beta` set to the one asked for.
     pub fn from_spec(spec: &'static ControllerSpec, base: Setup) -> Self {
         let nmpc_log = base.nmpc_log.clone();
+        let key = Some(LoopKey::of(spec.name, &base));
+        let runs_as = spec.base().map(|b| LoopKey::of(b, &base));
         let make: Factory = Arc::new(move |beta: f64| {
             let mut s = base.clone();
             s.beta = beta;
@@ -43,7 +77,8 @@ impl ControllerEntry {
             name: spec.name.into(),
             make,
             nmpc_log,
-            base: spec.base().map(Into::into),
+            key,
+            base: runs_as,
         }
     }
 }

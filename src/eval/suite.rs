@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::registry::ControllerEntry;
+use super::registry::{ControllerEntry, LoopKey};
 use super::{
     EntryPhase, Grid, GridSpec, Outcome, Rate, Scenario, ScenarioRun, SuccessSpec, evaluate_state,
     run_scenario,
@@ -195,16 +195,15 @@ pub fn run_suite(
     // Wrappers run before their base, so that the base runs only where none ran as it.
     let is_shared_base = |e: &ControllerEntry| {
         opts.share_base
-            && entries
-                .iter()
-                .any(|w| w.base.as_deref() == Some(e.name.as_str()))
+            && e.key.is_some()
+            && entries.iter().any(|w| w.base.is_some() && w.base == e.key)
     };
     let order: Vec<usize> = (0..entries.len())
         .filter(|&k| !is_shared_base(&entries[k]))
         .chain((0..entries.len()).filter(|&k| is_shared_base(&entries[k])))
         .collect();
-    // Per base name: the wrappers that ran, and per state the outcome of one that ran as it.
-    let mut known: Vec<(String, Vec<String>, Vec<Option<Outcome>>)> = Vec::new();
+    // Per base: the wrappers that ran, and per state the outcome of one that ran as it.
+    let mut known: Vec<(LoopKey, Vec<String>, Vec<Option<Outcome>>)> = Vec::new();
     let mut results: Vec<Option<ControllerResult>> = vec![None; entries.len()];
     for k in order {
         let e = &entries[k];
@@ -213,7 +212,10 @@ pub fn run_suite(
         {
             *g = NmpcStats::default();
         }
-        let given = known.iter().position(|(b, ..)| *b == e.name);
+        let given = e
+            .key
+            .as_ref()
+            .and_then(|key| known.iter().position(|(b, ..)| b == key));
         let reuse: Option<&[Option<Outcome>]> = given.map(|g| known[g].2.as_slice());
         let t0 = Instant::now();
         let runs = run_one(lib, &fam, &grid, &indices, e, opts, reuse)?;
@@ -223,13 +225,13 @@ pub fn run_suite(
             states: known[g].2.iter().filter(|o| o.is_some()).count(),
         });
         if opts.share_base
-            && let Some(b) = e.base.as_deref()
-            && entries.iter().any(|x| x.name == b)
+            && let Some(b) = &e.base
+            && entries.iter().any(|x| x.key.as_ref() == Some(b))
         {
             let slot = match known.iter().position(|(n, ..)| n == b) {
                 Some(p) => p,
                 None => {
-                    known.push((b.to_string(), Vec::new(), vec![None; indices.len()]));
+                    known.push((b.clone(), Vec::new(), vec![None; indices.len()]));
                     known.len() - 1
                 }
             };
