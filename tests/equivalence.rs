@@ -96,38 +96,69 @@ fn entry(name: &str, lib: &Library, vf: &SharedValue, calib: &Calibration) -> Co
         .unwrap_or_else(|| panic!("unknown controller {name}"))
 }
 
-fn run_all() -> Fixture {
+/// What every test here runs on: the embedded assets, as `gaitreach eval` loads them, and
+/// the paper's grid and success definition.
+struct Embedded {
+    lib: Library,
+    vf: SharedValue,
+    calib: Calibration,
+    fam: TargetFamily,
+    spec: SuccessSpec,
+    grid: Grid,
+}
+
+fn embedded() -> Embedded {
     let lib = Library::embedded().unwrap();
-    let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
-    let calib = Calibration::embedded().unwrap();
-    let (params, cfg, gains) = (lib.params(), lib.sim_config(), lib.gains());
-    let fam = TargetFamily::new(lib.clone());
-    let spec = SuccessSpec::paper();
-    let grid = Grid::new(GridSpec::paper(), &params);
-    let n = grid.states.len();
-    let indices: Vec<usize> = (0..STATES).map(|k| k * n / STATES).collect();
+    Embedded {
+        vf: Arc::new(LearnedValue::embedded().unwrap()),
+        calib: Calibration::embedded().unwrap(),
+        fam: TargetFamily::new(lib.clone()),
+        spec: SuccessSpec::paper(),
+        grid: Grid::new(GridSpec::paper(), &lib.params()),
+        lib,
+    }
+}
+
+impl Embedded {
+    /// The registry controller `name` as `gaitreach eval` builds it.
+    fn entry(&self, name: &str) -> ControllerEntry {
+        entry(name, &self.lib, &self.vf, &self.calib)
+    }
+
+    /// The success test of `ctrl` from grid state `i`.
+    fn outcome(&self, ctrl: &mut dyn Controller, i: usize) -> Outcome {
+        let l = &self.lib;
+        evaluate_state(
+            l.params(),
+            l.sim_config(),
+            &self.fam,
+            l.gains(),
+            &self.spec,
+            ctrl,
+            &self.grid.states[i],
+        )
+    }
+
+    /// Every `step`-th state of the fixture's subsample.
+    fn states(&self, step: usize) -> Vec<usize> {
+        let n = self.grid.states.len();
+        (0..STATES).step_by(step).map(|k| k * n / STATES).collect()
+    }
+}
+
+fn run_all() -> Fixture {
+    let env = embedded();
     let controllers = CONTROLLERS
         .iter()
         .map(|&(name, stride)| {
-            let e = entry(name, &lib, &vf, &calib);
+            let e = env.entry(name);
             let t0 = std::time::Instant::now();
-            let records = indices
-                .iter()
-                .step_by(stride)
-                .collect::<Vec<_>>()
+            let records = env
+                .states(stride)
                 .par_iter()
-                .map(|&&i| {
-                    let mut ctrl = (e.make)(spec.beta).unwrap();
-                    let o = evaluate_state(
-                        params,
-                        cfg,
-                        &fam,
-                        gains,
-                        &spec,
-                        ctrl.as_mut(),
-                        &grid.states[i],
-                    );
-                    record(i, &o)
+                .map(|&i| {
+                    let mut ctrl = (e.make)(env.spec.beta).unwrap();
+                    record(i, &env.outcome(ctrl.as_mut(), i))
                 })
                 .collect();
             eprintln!("{name}: {:.1} s", t0.elapsed().as_secs_f64());
@@ -229,30 +260,22 @@ impl Controller for Logged {
 /// base's torques, bit for bit, at every hold, with the same outcome.
 #[test]
 fn a_switching_run_that_ran_as_its_base_is_the_base_bit_for_bit() {
-    let lib = Library::embedded().unwrap();
-    let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
-    let calib = Calibration::embedded().unwrap();
-    let (params, cfg, gains) = (lib.params(), lib.sim_config(), lib.gains());
-    let fam = TargetFamily::new(lib.clone());
-    let spec = SuccessSpec::paper();
-    let grid = Grid::new(GridSpec::paper(), &params);
-    let n = grid.states.len();
+    let env = embedded();
     // 25 states spread over the grid (every 8th of the fixture's 200; ≈ 3 s in release).
-    let indices: Vec<usize> = (0..STATES).step_by(8).map(|k| k * n / STATES).collect();
+    let indices = env.states(8);
     for wrapper in ["osp-switch-paper", "osp-switch", "osp-switch-witness"] {
-        let w = entry(wrapper, &lib, &vf, &calib);
+        let w = env.entry(wrapper);
         let base = w.base_name().unwrap();
-        let b = entry(base, &lib, &vf, &calib);
+        let b = env.entry(base);
         let runs: Vec<(bool, bool)> = indices
             .par_iter()
             .map(|&i| {
                 let run = |e: &ControllerEntry| {
                     let mut c = Logged {
-                        inner: (e.make)(spec.beta).unwrap(),
+                        inner: (e.make)(env.spec.beta).unwrap(),
                         torques: Vec::new(),
                     };
-                    let o =
-                        evaluate_state(params, cfg, &fam, gains, &spec, &mut c, &grid.states[i]);
+                    let o = env.outcome(&mut c, i);
                     let as_base = c.ran_as_base();
                     (record(i, &o), c.torques, as_base)
                 };
