@@ -192,18 +192,27 @@ pub fn run_suite(
             values,
         }
     });
-    // Wrappers run before their base, so that the base runs only where none ran as it.
-    let is_shared_base = |e: &ControllerEntry| {
-        opts.share_base
-            && e.key.is_some()
-            && entries.iter().any(|w| w.base.is_some() && w.base == e.key)
-    };
-    let order: Vec<usize> = (0..entries.len())
-        .filter(|&k| !is_shared_base(&entries[k]))
-        .chain((0..entries.len()).filter(|&k| is_shared_base(&entries[k])))
+    // The bases some wrapper in the list runs as. Wrappers run first, so that a base runs
+    // only where none ran as it.
+    let mut known: Vec<SharedBase> = entries
+        .iter()
+        .filter_map(|e| e.key.clone())
+        .filter(|k| opts.share_base && entries.iter().any(|w| w.base.as_ref() == Some(k)))
+        .map(|key| SharedBase {
+            key,
+            from: Vec::new(),
+            outcomes: vec![None; indices.len()],
+        })
         .collect();
-    // Per base: the wrappers that ran, and per state the outcome of one that ran as it.
-    let mut known: Vec<(LoopKey, Vec<String>, Vec<Option<Outcome>>)> = Vec::new();
+    let slot = |known: &[SharedBase], key: &Option<LoopKey>| {
+        key.as_ref()
+            .and_then(|key| known.iter().position(|b| b.key == *key))
+    };
+    let is_base = |e: &ControllerEntry| slot(&known, &e.key).is_some();
+    let order: Vec<usize> = (0..entries.len())
+        .filter(|&k| !is_base(&entries[k]))
+        .chain((0..entries.len()).filter(|&k| is_base(&entries[k])))
+        .collect();
     let mut results: Vec<Option<ControllerResult>> = vec![None; entries.len()];
     for k in order {
         let e = &entries[k];
@@ -212,32 +221,19 @@ pub fn run_suite(
         {
             *g = NmpcStats::default();
         }
-        let given = e
-            .key
-            .as_ref()
-            .and_then(|key| known.iter().position(|(b, ..)| b == key));
-        let reuse: Option<&[Option<Outcome>]> = given.map(|g| known[g].2.as_slice());
+        let given = slot(&known, &e.key);
+        let reuse: Option<&[Option<Outcome>]> = given.map(|g| known[g].outcomes.as_slice());
         let t0 = Instant::now();
         let runs = run_one(lib, &fam, &grid, &indices, e, opts, reuse)?;
         let wall_s = t0.elapsed().as_secs_f64();
         let shared = given.map(|g| SharedOutcomes {
-            from: known[g].1.clone(),
-            states: known[g].2.iter().filter(|o| o.is_some()).count(),
+            from: known[g].from.clone(),
+            states: known[g].outcomes.iter().filter(|o| o.is_some()).count(),
         });
-        if opts.share_base
-            && let Some(b) = &e.base
-            && entries.iter().any(|x| x.key.as_ref() == Some(b))
-        {
-            let slot = match known.iter().position(|(n, ..)| n == b) {
-                Some(p) => p,
-                None => {
-                    known.push((b.clone(), Vec::new(), vec![None; indices.len()]));
-                    known.len() - 1
-                }
-            };
-            let (_, from, outcomes) = &mut known[slot];
-            from.push(e.name.clone());
-            for (o, (r, as_base)) in outcomes.iter_mut().zip(&runs) {
+        if let Some(b) = slot(&known, &e.base) {
+            let base = &mut known[b];
+            base.from.push(e.name.clone());
+            for (o, (r, as_base)) in base.outcomes.iter_mut().zip(&runs) {
                 if *as_base && o.is_none() {
                     *o = Some(*r);
                 }
@@ -262,6 +258,14 @@ pub fn run_suite(
         grid,
         indices,
     })
+}
+
+/// A base controller of the suite: the wrappers that ran as it so far and, per evaluated
+/// state, the outcome of the first that ran as it there.
+struct SharedBase {
+    key: LoopKey,
+    from: Vec<String>,
+    outcomes: Vec<Option<Outcome>>,
 }
 
 /// One controller on every evaluated state (rayon over states): per state the outcome and
