@@ -10,8 +10,8 @@ use gaitreach::control::{
     ConstantTorque, Controller, IoLin, Nmpc, NmpcConfig, Observation, RolloutOptions, rollout,
 };
 use gaitreach::eval::{
-    ControllerEntry, EntryPhase, Grid, GridSpec, SuccessSpec, SuiteOptions, builtin_controller,
-    evaluate_state, in_target, presets, run_scenario, run_suite, wilson,
+    ControllerEntry, EntryPhase, Grid, GridSpec, SuccessSpec, SuiteOptions, TargetProbe,
+    builtin_controller, evaluate_state, in_target, presets, run_scenario, run_suite, wilson,
 };
 use gaitreach::gait::Library;
 use gaitreach::reach::{TargetFamily, ValueFunction, ValueQuery};
@@ -72,8 +72,15 @@ fn fast_target_test_equals_the_exact_target_function() {
     let fam = TargetFamily::new(lib());
     let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
     let (mut inside, mut outside) = (0, 0);
-    for _ in 0..4000 {
-        let beta = rng.random_range(0.072..0.145);
+    // The run's probe, asked about a few gaits in turn (as under switching) and out of range.
+    let mut probe = TargetProbe::new(&fam);
+    let betas = [0.13, 0.1304, 0.072, 0.145, 0.1];
+    for k in 0..4000 {
+        let beta = if k % 2 == 0 {
+            rng.random_range(0.072..0.145)
+        } else {
+            betas[(k / 2) % betas.len()]
+        };
         let t = fam.at(beta).unwrap();
         let s = t.sample(rng.random_range(0..t.len()));
         let x: [f64; 4] =
@@ -84,6 +91,17 @@ fn fast_target_test_equals_the_exact_target_function() {
             exact,
             "x {x:?} β {beta}"
         );
+        assert_eq!(
+            probe.contains(&State::from(x), beta),
+            exact,
+            "probe: x {x:?} β {beta}"
+        );
+        if k % 97 == 0 {
+            assert!(
+                !probe.contains(&State::from(x), 0.2),
+                "β out of the library's range"
+            );
+        }
         if exact { inside += 1 } else { outside += 1 }
     }
     assert!(inside > 200 && outside > 200, "{inside} {outside}");

@@ -103,3 +103,55 @@ fn the_two_lane_pair_gives_the_bits_of_two_scalar_calls() {
         }
     }
 }
+
+#[test]
+fn the_inline_round_is_the_platform_round_bit_for_bit() {
+    use gaitreach::walker::trig::round_half_away;
+    let same = |y: f64| {
+        assert_eq!(
+            round_half_away(y).to_bits(),
+            y.round().to_bits(),
+            "round({y:e}): {} against {}",
+            round_half_away(y),
+            y.round()
+        );
+    };
+    let mut rng = Pcg64::seed_from_u64(3);
+    for _ in 0..200_000 {
+        same(rng.random_range(-6e5..6e5));
+        same(rng.random_range(-3.0..3.0));
+    }
+    // Ties (both parities, both signs), their neighbours, zeros and the ends of the range.
+    for k in -2000i32..=2000 {
+        let tie = f64::from(k) + 0.5;
+        for y in [
+            tie,
+            f64::from_bits(tie.to_bits() + 1),
+            f64::from_bits(tie.to_bits() - 1),
+        ] {
+            same(y);
+            same(-y);
+        }
+        same(f64::from(k));
+    }
+    for y in [
+        0.0,
+        -0.0,
+        0.3,
+        -0.3,
+        0.5,
+        -0.5,
+        0.49999999999999994,
+        -0.49999999999999994,
+    ] {
+        same(y);
+    }
+    for y in [
+        2f64.powi(19),
+        2f64.powi(50) + 0.5,
+        2f64.powi(51) - 0.5,
+        -(2f64.powi(51) - 0.5),
+    ] {
+        same(y);
+    }
+}

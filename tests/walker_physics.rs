@@ -252,6 +252,44 @@ fn swing_foot_already_under_the_ground_past_the_threshold_is_a_fall() {
     assert!(sim.x[0] < -0.03 && sim.x[0] > -0.04);
 }
 
+/// The sign rule behind the fall test agrees with the computed height wherever the guard
+/// is negative: random states over and beyond the domain, states within 1e-4 of the
+/// surface or of `q2 = 0` (where the height is computed), and other leg lengths.
+#[test]
+fn the_swing_foot_sign_rule_is_the_computed_heights_sign() {
+    use gaitreach::walker::swing_foot_below_ground;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+    let mut decided = [0usize; 2];
+    for l in [1.0, 0.8, 1.7, 1e-3] {
+        let p = Params {
+            leg_length_m: l,
+            ..params()
+        };
+        for k in 0..300_000 {
+            let span = [0.6, 3.5, 40.0][k % 3];
+            let q1 = rng.random_range(-span..span);
+            let q2 = match k % 4 {
+                0 => -2.0 * q1 - rng.random_range(0.0..3e-4), // near the surface
+                1 => rng.random_range(-3e-4..3e-4),           // near the legs' alignment
+                _ => rng.random_range(-span..span),
+            };
+            let x = State::new(q1, q2, 0.0, 0.0);
+            if guard(&x) >= 0.0 {
+                continue;
+            }
+            let below = p.swing_foot_height(q1, q2) < 0.0;
+            assert_eq!(
+                swing_foot_below_ground(&p, &x),
+                below,
+                "q1 = {q1:e}, q2 = {q2:e}, l = {l}"
+            );
+            decided[usize::from(below)] += 1;
+        }
+    }
+    assert!(decided[0] > 1000 && decided[1] > 1000, "{decided:?}");
+}
+
 #[test]
 fn falls_are_named() {
     use gaitreach::walker::{Fall, SimConfig, check_fall};

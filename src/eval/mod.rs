@@ -28,7 +28,7 @@ pub use registry::{ControllerEntry, builtin_controller, value_controller};
 pub use report::{Limit, ReportExtras, SUCCESS_TEXT, hit_map, scenario_svg, write_report};
 pub use scenario::{PUSH_0096, PUSH_0145, PushAt, Scenario, ScenarioRun, presets, run_scenario};
 pub use stats::{Rate, wilson};
-pub use success::{EntryPhase, Outcome, SuccessSpec, evaluate_state, in_target};
+pub use success::{EntryPhase, Outcome, SuccessSpec, TargetProbe, evaluate_state, in_target};
 #[cfg(not(target_arch = "wasm32"))]
 pub use suite::{
     BrtSummary, ControllerResult, NmpcSummary, SuiteError, SuiteOptions, SuiteResult,

@@ -81,23 +81,84 @@ pub fn in_target(fam: &TargetFamily, x: &State, beta: f64) -> bool {
     if !fam.is_sorted() {
         return t.value(&xa) <= 0.0;
     }
+    sorted_contains(fam, t.len(), |k| t.sample(k), &xa)
+}
+
+/// [`in_target`] for one run: the orbit samples of the gait last asked about, computed
+/// once per gait (by [`crate::reach::Target::sample`], so the same bits), instead of
+/// blending two library orbits at every sample each hold's test touches (that was 11 % of
+/// the NMPC baseline's evaluation profile). The same answers as [`in_target`] (tested).
+pub struct TargetProbe<'a> {
+    fam: &'a TargetFamily,
+    /// The bits of the β whose samples are held, and whether the library has that gait.
+    beta: Option<(u64, bool)>,
+    samples: Vec<[f64; 4]>,
+}
+
+impl<'a> TargetProbe<'a> {
+    pub fn new(fam: &'a TargetFamily) -> Self {
+        Self {
+            fam,
+            beta: None,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Whether `x` lies in `L(β)`.
+    pub fn contains(&mut self, x: &State, beta: f64) -> bool {
+        if !self.fam.is_sorted() {
+            return in_target(self.fam, x, beta);
+        }
+        let known = match self.beta {
+            Some((bits, known)) if bits == beta.to_bits() => known,
+            _ => {
+                self.samples.clear();
+                let known = match self.fam.at(beta) {
+                    Ok(t) => {
+                        self.samples.extend((0..t.len()).map(|k| t.sample(k)));
+                        true
+                    }
+                    Err(_) => false,
+                };
+                self.beta = Some((beta.to_bits(), known));
+                known
+            }
+        };
+        let samples = &self.samples;
+        known
+            && sorted_contains(
+                self.fam,
+                samples.len(),
+                |k| samples[k],
+                &[x[0], x[1], x[2], x[3]],
+            )
+    }
+}
+
+/// The window search of [`in_target`] over `n` samples sorted by decreasing `q1`.
+#[inline]
+fn sorted_contains(
+    fam: &TargetFamily,
+    n: usize,
+    sample: impl Fn(usize) -> [f64; 4],
+    xa: &[f64; 4],
+) -> bool {
     let (w, r) = (fam.weights, fam.radius);
     let r2 = r * r;
-    let n = t.len();
     // First sample with q1_k <= x[0] + r / w1 (q1 decreases with k).
-    let q_hi = x[0] + r / w[0];
+    let q_hi = xa[0] + r / w[0];
     let (mut lo, mut hi) = (0usize, n);
     while lo < hi {
         let mid = (lo + hi) / 2;
-        if t.sample(mid)[0] > q_hi {
+        if sample(mid)[0] > q_hi {
             lo = mid + 1;
         } else {
             hi = mid;
         }
     }
-    let q_lo = x[0] - r / w[0];
+    let q_lo = xa[0] - r / w[0];
     for k in lo..n {
-        let s = t.sample(k);
+        let s = sample(k);
         if s[0] < q_lo {
             break;
         }
@@ -122,9 +183,10 @@ pub fn evaluate_state(
     let mut sim = Sim::new(params, cfg, State::from(*x0));
     let hold = cfg.hold_s;
     let mut entry: Option<(f64, usize, f64)> = None;
+    let mut target = TargetProbe::new(fam);
     while sim.fall.is_none() && entry.is_none() {
         let beta = ctrl.active_beta().unwrap_or(spec.beta);
-        if sim.steps < spec.entry_strikes && in_target(fam, &sim.x, beta) {
+        if sim.steps < spec.entry_strikes && target.contains(&sim.x, beta) {
             entry = Some((sim.t, sim.steps, beta));
             break;
         }
@@ -137,7 +199,7 @@ pub fn evaluate_state(
             let beta = ctrl.active_beta().unwrap_or(spec.beta);
             if entry.is_none()
                 && strike.step <= spec.entry_strikes
-                && in_target(fam, &strike.post(), beta)
+                && target.contains(&strike.post(), beta)
             {
                 entry = Some((strike.event.t, strike.step, beta));
             }

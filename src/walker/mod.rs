@@ -10,4 +10,5 @@ pub use impact::{IMPACT_Q1_THRESHOLD, Impact, guard, guard_rate, on_switching_su
 pub use model::{AccelAt, AccelSplit, Params, State};
 pub use sim::{
     Fall, FlowOutcome, ImpactEvent, Sim, SimConfig, check_fall, flow, flow_from, rk4, rk4_from,
+    swing_foot_below_ground,
 };

@@ -142,13 +142,37 @@ pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -
     if 1.0 - 0.5 * x[0] * x[0] < hip_ratio && x[0].cos() < hip_ratio {
         return Some(Fall::HipTooLow);
     }
-    if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && params.swing_foot_height(x[0], x[1]) < 0.0 {
+    if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && swing_foot_below_ground(params, x) {
         return Some(Fall::SwingFootBelowGround);
     }
     if t_in_step > cfg.max_step_s {
         return Some(Fall::StepTooLong);
     }
     None
+}
+
+/// `params.swing_foot_height(q1, q2) < 0` where the guard `g = 2 q1 + q2` is negative,
+/// mostly without its two libm cosines (7 % of the NMPC baseline's profile). The height is
+/// `l (cos q1 - cos(q1 + q2)) = 2 l sin(g / 2) sin(q2 / 2)`; with `-6 < g < -1e-4` the
+/// first sine is negative, and with `1e-4 < |q2| < 6` the second has the sign of `q2`,
+/// both at least `sin(5e-5)` in size. The height is then at least `5e-9 l` in size, far
+/// beyond the rounding of the cosines' difference (below `2e-14` with `|q1| < 100`), so
+/// its computed sign is the one decided here: below ground exactly when `q2 > 0`.
+/// Elsewhere (near the surface, near a leg's alignment, a leg length that is not a
+/// normal positive number) the height is computed. Tested against the computed height.
+#[inline]
+pub fn swing_foot_below_ground(params: &Params, x: &State) -> bool {
+    let (g, q2) = (guard(x), x[1]);
+    let decided = params.leg_length_m >= f64::MIN_POSITIVE
+        && x[0].abs() < 100.0
+        && g < -1e-4
+        && g > -6.0
+        && q2.abs() > 1e-4
+        && q2.abs() < 6.0;
+    if decided {
+        return q2 > 0.0;
+    }
+    params.swing_foot_height(x[0], x[1]) < 0.0
 }
 
 /// Locates the foot strike on the RK4 arc from `x0` (guard > 0) over `(0, h]`, where the

@@ -56,6 +56,26 @@ fn kernel_cos(x: f64, y: f64) -> f64 {
     w + (((1.0 - w) - hz) + (z * r - x * y))
 }
 
+/// `y.round()` (half away from zero) for `|y| < 2^51`, inline: on x86-64 without SSE4.1
+/// `f64::round` is a libm call, 2 % of the NMPC baseline's profile. Adding and removing
+/// 1.5·2^52 rounds to nearest with ties to even; a tie that went to the even neighbour
+/// toward zero is moved one away, and the sign is `y`'s (so `-0.3` gives `-0.0`), which
+/// makes every result `y.round()`'s bits (tested, ties and zeros included).
+#[inline(always)]
+pub fn round_half_away(y: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    let r = (y + SHIFT) - SHIFT;
+    let d = y - r; // exact: r is within 1/2 of y
+    let r = if d == 0.5 && y > 0.0 {
+        r + 1.0
+    } else if d == -0.5 && y < 0.0 {
+        r - 1.0
+    } else {
+        r
+    };
+    r.copysign(y)
+}
+
 /// `(sin x, cos x)`, within one ulp of the exact values for `|x| < 2^19 π/2`.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
@@ -67,7 +87,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         return x.sin_cos();
     }
     // x = n π/2 + (y0 + y1), |y0 + y1| ≲ π/4.
-    let n = (x * std::f64::consts::FRAC_2_PI).round();
+    let n = round_half_away(x * std::f64::consts::FRAC_2_PI);
     let mut r = x - n * PIO2_1; // exact: PIO2_1 has 33 bits, |n| < 2^19
     let mut w = n * PIO2_1T;
     let mut y0 = r - w;
