@@ -137,9 +137,11 @@ pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -
     if x.norm_squared() > cfg.state_bound * cfg.state_bound {
         return Some(Fall::StateOutOfBounds);
     }
-    // cos q1 >= 1 - q1²/2: the cosine is only needed when that bound is not enough.
+    // cos q1 >= 1 - q1²/2: the cosine is only needed when that bound is not enough (and
+    // sits in a function of its own, which the optimiser cannot hoist above the bound:
+    // inline, `llvm.cos` is speculatable and was called at every hold).
     let hip_ratio = cfg.hip_min_height_m / params.leg_length_m;
-    if 1.0 - 0.5 * x[0] * x[0] < hip_ratio && x[0].cos() < hip_ratio {
+    if 1.0 - 0.5 * x[0] * x[0] < hip_ratio && cos_below(x[0], hip_ratio) {
         return Some(Fall::HipTooLow);
     }
     if x[0] < IMPACT_Q1_THRESHOLD && guard(x) < 0.0 && swing_foot_below_ground(params, x) {
@@ -172,7 +174,22 @@ pub fn swing_foot_below_ground(params: &Params, x: &State) -> bool {
     if decided {
         return q2 > 0.0;
     }
-    params.swing_foot_height(x[0], x[1]) < 0.0
+    height_below(params, x[0], x[1])
+}
+
+/// `cos q < ratio`, out of line (see [`check_fall`]).
+#[cold]
+#[inline(never)]
+fn cos_below(q: f64, ratio: f64) -> bool {
+    q.cos() < ratio
+}
+
+/// `params.swing_foot_height(q1, q2) < 0`, out of line so that its cosines are not hoisted
+/// above the cases [`swing_foot_below_ground`] decides without them.
+#[cold]
+#[inline(never)]
+fn height_below(params: &Params, q1: f64, q2: f64) -> bool {
+    params.swing_foot_height(q1, q2) < 0.0
 }
 
 /// Locates the foot strike on the RK4 arc from `x0` (guard > 0) over `(0, h]`, where the
