@@ -322,6 +322,18 @@ fn eval_command_writes_the_report_on_a_small_subsample() {
     let ctrls = json["suite"]["controllers"].as_array().unwrap();
     assert_eq!(ctrls.len(), 2);
     assert!(ctrls[1]["nmpc"]["solves"].as_u64().unwrap() > 0);
+    // π0's later entry windows (the default `--sensitivity 3,4`) ran, and their time is
+    // reported beside the suite's, which does not count it.
+    assert_eq!(
+        json["sensitivity_entry_window"].as_array().unwrap().len(),
+        2
+    );
+    assert!(json["sensitivity_wall_s"].as_f64().unwrap() > 0.0);
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        report.contains("not counted in the suite's wall time"),
+        "{report}"
+    );
     for f in [
         "report.md",
         "hitmap_io.svg",

@@ -208,9 +208,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let experiments_wall_s = t0.elapsed().as_secs_f64();
     let mut extras = ReportExtras {
         sensitivity: Vec::new(),
+        sensitivity_wall_s: 0.0,
         experiments_wall_s,
         limit: a.limit.as_deref().map(read_limit).transpose()?,
     };
+    let t0 = std::time::Instant::now();
     if let Some(io) = entries.iter().find(|e| e.name == "io") {
         for &k in &a.sensitivity {
             let o = SuiteOptions {
@@ -226,6 +228,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
         }
     }
+    extras.sensitivity_wall_s = t0.elapsed().as_secs_f64();
     let commit = super::git_commit();
     write_report(
         &res,
@@ -260,9 +263,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     println!(
-        "suite {:.1} s, experiments {:.1} s; report in {}",
+        "suite {:.1} s, experiments {:.1} s, sensitivity {:.1} s; report in {}",
         res.wall_s,
         experiments_wall_s,
+        extras.sensitivity_wall_s,
         a.out.display()
     );
     Ok(())

@@ -120,6 +120,9 @@ pub fn scenario_svg(runs: &[&ScenarioRun], sc: &Scenario) -> String {
 pub struct ReportExtras {
     /// `(entry_strikes, controller, success)`.
     pub sensitivity: Vec<(usize, String, Rate)>,
+    /// Wall time of the sensitivity runs (s): π0's suite again per entry window, which the
+    /// suite's own wall time does not count.
+    pub sensitivity_wall_s: f64,
     pub experiments_wall_s: f64,
     /// The limit: test states with a success witness (`gaitreach audit --success`), a
     /// lower bound on what any controller reaches, with where it came from.
@@ -178,6 +181,7 @@ pub fn write_report(
         "success_definition": SUCCESS_TEXT,
         "suite": res,
         "sensitivity_entry_window": extras.sensitivity,
+        "sensitivity_wall_s": extras.sensitivity_wall_s,
         "experiments_wall_s": extras.experiments_wall_s,
         "limit": extras.limit,
         "scenarios": {"definitions": scenarios, "runs": scen_json},
@@ -414,6 +418,11 @@ fn report_md(
         for (k, n, r) in &extras.sensitivity {
             let _ = writeln!(s, "| {n} | {k} | {} |", r.pretty());
         }
+        let _ = writeln!(
+            s,
+            "\nThe later windows' runs took {:.1} s wall, not counted in the suite's wall time.",
+            extras.sensitivity_wall_s
+        );
     }
     for c in &res.controllers {
         if c.entered_betas.len() > 1 {
