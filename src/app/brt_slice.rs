@@ -31,11 +31,11 @@ pub fn slice_frame_ms(sim_ms: f64) -> f64 {
 /// Fewest queries a frame refines, whatever they cost.
 pub const MIN_QUERIES_PER_FRAME: usize = 16;
 
-/// The global scope's `performance` (the page's or a worker's), looked up once per thread:
-/// the clock is read at every hold, and `window().performance()` costs two more calls into
-/// JavaScript and an externref slot each time.
 #[cfg(target_arch = "wasm32")]
 thread_local! {
+    /// The global scope's `performance` (the page's or a worker's), looked up once per
+    /// thread: the clock is read at every hold, and `window().performance()` costs two more
+    /// calls into JavaScript and an externref slot each time.
     static PERFORMANCE: Option<web_sys::Performance> = {
         use wasm_bindgen::JsCast;
         js_sys::Reflect::get(&js_sys::global(), &"performance".into())
