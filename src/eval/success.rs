@@ -90,8 +90,8 @@ pub fn in_target(fam: &TargetFamily, x: &State, beta: f64) -> bool {
 /// the NMPC baseline's evaluation profile). The same answers as [`in_target`] (tested).
 pub struct TargetProbe<'a> {
     fam: &'a TargetFamily,
-    /// The bits of the β whose samples are held, and whether the library has that gait.
-    beta: Option<(u64, bool)>,
+    /// The bits of the β whose samples are held (none for a β outside the library).
+    beta: Option<u64>,
     samples: Vec<[f64; 4]>,
 }
 
@@ -109,29 +109,20 @@ impl<'a> TargetProbe<'a> {
         if !self.fam.is_sorted() {
             return in_target(self.fam, x, beta);
         }
-        let known = match self.beta {
-            Some((bits, known)) if bits == beta.to_bits() => known,
-            _ => {
-                self.samples.clear();
-                let known = match self.fam.at(beta) {
-                    Ok(t) => {
-                        self.samples.extend((0..t.len()).map(|k| t.sample(k)));
-                        true
-                    }
-                    Err(_) => false,
-                };
-                self.beta = Some((beta.to_bits(), known));
-                known
+        if self.beta != Some(beta.to_bits()) {
+            self.beta = Some(beta.to_bits());
+            self.samples.clear();
+            if let Ok(t) = self.fam.at(beta) {
+                self.samples.extend((0..t.len()).map(|k| t.sample(k)));
             }
-        };
+        }
         let samples = &self.samples;
-        known
-            && sorted_contains(
-                self.fam,
-                samples.len(),
-                |k| samples[k],
-                &[x[0], x[1], x[2], x[3]],
-            )
+        sorted_contains(
+            self.fam,
+            samples.len(),
+            |k| samples[k],
+            &[x[0], x[1], x[2], x[3]],
+        )
     }
 }
 

@@ -298,6 +298,7 @@ fn run_one(
     };
     // Refuse before the run rather than in the middle of it.
     (e.make)(beta).map_err(build_error)?;
+    let (params, cfg, gains) = (lib.params(), lib.sim_config(), lib.gains());
     let runs = indices
         .par_iter()
         .enumerate()
@@ -308,10 +309,10 @@ fn run_one(
             }
             let mut ctrl = (e.make)(beta).map_err(build_error)?;
             let o = evaluate_state(
-                lib.params(),
-                lib.sim_config(),
+                params,
+                cfg,
                 fam,
-                lib.gains(),
+                gains,
                 &opts.spec,
                 ctrl.as_mut(),
                 &grid.states[i],
