@@ -67,7 +67,7 @@ impl NetF32 {
     pub fn forward_portable(&self, z: &[f32; 6]) -> f32 {
         let w = self.width().max(6);
         let (mut a, mut b) = (vec![0f32; w], vec![0f32; w]);
-        self.forward_body(z, &mut a, &mut b, portable_dots)
+        self.forward_body(z, &mut a, &mut b, portable_dots, |p, b| self.activate(p, b))
     }
 
     /// The forward pass. On x86-64 with AVX the pre-activations use [`dots_avx`], on the
@@ -82,15 +82,21 @@ impl NetF32 {
             return unsafe { self.forward_avx(z, a, b) };
         }
         #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
-        return self.forward_cols(z, a, b, dots_simd128);
+        return self.forward_cols(z, a, b, dots_simd128, |p, b| self.activate(p, b));
         #[cfg(not(all(target_arch = "wasm32", target_feature = "simd128")))]
-        self.forward_cols(z, a, b, portable_dots)
+        self.forward_cols(z, a, b, portable_dots, |p, b| self.activate(p, b))
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn forward_avx(&self, z: &[f32; 6], a: &mut [f32], b: &mut [f32]) -> f32 {
-        self.forward_cols(z, a, b, |w_t, h, out| dots_avx(w_t, h, out))
+        self.forward_cols(
+            z,
+            a,
+            b,
+            |w_t, h, out| dots_avx(w_t, h, out),
+            |pre, bias| activate_avx(pre, bias, self.w0),
+        )
     }
 
     /// [`forward_body`](Self::forward_body) with the first layer from its columns, eight
@@ -102,18 +108,20 @@ impl NetF32 {
         a: &mut [f32],
         b: &mut [f32],
         dots: impl Fn(&[f32], &[f32], &mut [f32]),
+        act: impl Fn(&mut [f32], &[f32]),
     ) -> f32 {
         let Some((first, cols)) = self.layers.first().zip(self.first_cols.as_deref()) else {
-            return self.forward_body(z, a, b, dots);
+            return self.forward_body(z, a, b, dots, act);
         };
         let out = &mut a[..first.n_out];
         tail_dots(cols, &z[..first.n_in.min(6)], out);
-        self.activate(out, &first.b);
-        self.forward_rest(1, first.n_out, a, b, dots)
+        act(out, &first.b);
+        self.forward_rest(1, first.n_out, a, b, dots, act)
     }
 
     /// `dots(w_t, h, out)` sets `out[o]` to the dot of row `o` of `w_t` (rows of
-    /// `h.len()`) with `h`.
+    /// `h.len()`) with `h`; `act(pre, bias)` applies [`activate`](Self::activate)'s
+    /// `sin(w0 (v + b))` (the same operations, so the same bits, on every path).
     #[inline(always)]
     fn forward_body(
         &self,
@@ -121,9 +129,10 @@ impl NetF32 {
         a: &mut [f32],
         b: &mut [f32],
         dots: impl Fn(&[f32], &[f32], &mut [f32]),
+        act: impl Fn(&mut [f32], &[f32]),
     ) -> f32 {
         a[..6].copy_from_slice(z);
-        self.forward_rest(0, 6, a, b, dots)
+        self.forward_rest(0, 6, a, b, dots, act)
     }
 
     /// `sin(w0 (v + b))` over a layer's pre-activations: one pass the compiler vectorises.
@@ -143,6 +152,7 @@ impl NetF32 {
         a: &mut [f32],
         b: &mut [f32],
         dots: impl Fn(&[f32], &[f32], &mut [f32]),
+        act: impl Fn(&mut [f32], &[f32]),
     ) -> f32 {
         let (mut a, mut b) = (a, b);
         let mut n = n;
@@ -151,7 +161,7 @@ impl NetF32 {
             let out = &mut b[..l.n_out];
             debug_assert_eq!(n, l.n_in);
             dots(&l.w_t, &a[..l.n_in], out);
-            self.activate(out, &l.b);
+            act(out, &l.b);
             n = l.n_out;
             std::mem::swap(&mut a, &mut b);
         }
@@ -211,18 +221,10 @@ const SMALL_WIDTH: usize = 64;
 /// only as good as the rounding of `x`.
 #[inline(always)]
 pub fn sin_f32(x: f32) -> f32 {
-    const INV_TAU: f32 = 0.159_154_94;
-    // 2π split so that k·TAU_HI is exact for |k| < 2^11.
-    const TAU_HI: f32 = 6.281_25;
-    const TAU_LO: f32 = 1.935_307_2e-3;
     const PI: f32 = std::f32::consts::PI;
     const HALF_PI: f32 = std::f32::consts::FRAC_PI_2;
-    // Round to nearest by the 1.5·2²³ trick (no libm call without SSE4.1); exact for the
-    // |x / 2π| < 2²² that sine networks produce. Beyond that the reduction is meaningless
-    // in f32 anyway.
-    const MAGIC: f32 = 12_582_912.0;
-    let k = (x * INV_TAU + MAGIC) - MAGIC;
-    let r = (x - k * TAU_HI) - k * TAU_LO;
+    let k = (x * SIN_INV_TAU + SIN_MAGIC) - SIN_MAGIC;
+    let r = (x - k * SIN_TAU_HI) - k * SIN_TAU_LO;
     // The fold as selects of values computed either way (the same results as branches),
     // so that a loop of sines vectorises.
     let (above, below) = (PI - r, -PI - r);
@@ -234,12 +236,104 @@ pub fn sin_f32(x: f32) -> f32 {
         r
     };
     let r2 = r * r;
-    let p = -2.505_210_8e-8f32;
-    let p = p * r2 + 2.755_731_9e-6;
-    let p = p * r2 - 1.984_127e-4;
-    let p = p * r2 + 8.333_333e-3;
-    let p = p * r2 - 0.166_666_67;
+    // Horner in `r²` (adding a negative coefficient is subtracting its magnitude: the same
+    // IEEE result).
+    let p = SIN_POLY[1..].iter().fold(SIN_POLY[0], |p, &c| p * r2 + c);
     r + r * r2 * p
+}
+
+const SIN_INV_TAU: f32 = 0.159_154_94;
+/// 2π split so that k·TAU_HI is exact for |k| < 2^11.
+const SIN_TAU_HI: f32 = 6.281_25;
+const SIN_TAU_LO: f32 = 1.935_307_2e-3;
+/// Round to nearest by the 1.5·2²³ trick (no libm call without SSE4.1); exact for the
+/// |x / 2π| < 2²² that sine networks produce. Beyond that the reduction is meaningless in
+/// f32 anyway.
+const SIN_MAGIC: f32 = 12_582_912.0;
+/// The odd Taylor polynomial's coefficients in `r²`, highest first (`x¹¹` to `x³`).
+const SIN_POLY: [f32; 5] = [
+    -2.505_210_8e-8,
+    2.755_731_9e-6,
+    -1.984_127e-4,
+    8.333_333e-3,
+    -0.166_666_67,
+];
+
+/// [`NetF32::activate`] with AVX: `sin(w0 (v + b))` as [`sin_f32`] computes it, lane by
+/// lane the same operations (no FMA), so the same bits; four vectors of eight side by side,
+/// so that four of the polynomial's dependency chains overlap (one vector at a time, as the
+/// compiler vectorised the scalar loop, left the core waiting on each chain's latency).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn activate_avx(pre: &mut [f32], bias: &[f32], w0: f32) {
+    use std::arch::x86_64::{
+        _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_storeu_ps,
+    };
+    let n = pre.len().min(bias.len());
+    let w = _mm256_set1_ps(w0);
+    let mut i = 0;
+    while i + 32 <= n {
+        // SAFETY: i + 32 <= n: every load and store stays within `pre` and `bias`.
+        unsafe {
+            let (p, b) = (pre.as_mut_ptr().add(i), bias.as_ptr().add(i));
+            let x: [_; 4] = std::array::from_fn(|j| {
+                _mm256_mul_ps(
+                    w,
+                    _mm256_add_ps(_mm256_loadu_ps(p.add(8 * j)), _mm256_loadu_ps(b.add(8 * j))),
+                )
+            });
+            let y = x.map(|x| sin8_avx(x));
+            for (j, y) in y.into_iter().enumerate() {
+                _mm256_storeu_ps(p.add(8 * j), y);
+            }
+        }
+        i += 32;
+    }
+    while i + 8 <= n {
+        // SAFETY: i + 8 <= n, as above.
+        unsafe {
+            let (p, b) = (pre.as_mut_ptr().add(i), bias.as_ptr().add(i));
+            let x = _mm256_mul_ps(w, _mm256_add_ps(_mm256_loadu_ps(p), _mm256_loadu_ps(b)));
+            _mm256_storeu_ps(p, sin8_avx(x));
+        }
+        i += 8;
+    }
+    for (v, b) in pre[i..n].iter_mut().zip(&bias[i..n]) {
+        *v = sin_f32(w0 * (*v + b));
+    }
+}
+
+/// [`sin_f32`] on eight lanes: its constants and its operations in its order (the fold's
+/// branches as the same selects), so each lane's bits are `sin_f32`'s.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn sin8_avx(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::{
+        _CMP_GT_OQ, _CMP_LT_OQ, _mm256_add_ps, _mm256_blendv_ps, _mm256_cmp_ps, _mm256_mul_ps,
+        _mm256_set1_ps, _mm256_sub_ps,
+    };
+    let c = _mm256_set1_ps;
+    let k = _mm256_sub_ps(
+        _mm256_add_ps(_mm256_mul_ps(x, c(SIN_INV_TAU)), c(SIN_MAGIC)),
+        c(SIN_MAGIC),
+    );
+    let r = _mm256_sub_ps(
+        _mm256_sub_ps(x, _mm256_mul_ps(k, c(SIN_TAU_HI))),
+        _mm256_mul_ps(k, c(SIN_TAU_LO)),
+    );
+    let pi = std::f32::consts::PI;
+    let half_pi = std::f32::consts::FRAC_PI_2;
+    let above = _mm256_sub_ps(c(pi), r);
+    let below = _mm256_sub_ps(c(-pi), r);
+    let inner = _mm256_blendv_ps(r, below, _mm256_cmp_ps::<_CMP_LT_OQ>(r, c(-half_pi)));
+    let r = _mm256_blendv_ps(inner, above, _mm256_cmp_ps::<_CMP_GT_OQ>(r, c(half_pi)));
+    let r2 = _mm256_mul_ps(r, r);
+    let p = SIN_POLY[1..].iter().fold(c(SIN_POLY[0]), |p, &ck| {
+        _mm256_add_ps(_mm256_mul_ps(p, r2), c(ck))
+    });
+    _mm256_add_ps(r, _mm256_mul_ps(_mm256_mul_ps(r, r2), p))
 }
 
 /// Every row's [`dot`] (rows of `h.len()` in `w_t`).
@@ -537,8 +631,75 @@ mod tests {
                 );
                 // The web's path (the first layer by columns, then row by row), here too.
                 let (mut a, mut b) = (vec![0f32; 64], vec![0f32; 64]);
-                let web = net.forward_cols(&z, &mut a, &mut b, super::portable_dots);
+                let web = net.forward_cols(&z, &mut a, &mut b, super::portable_dots, |p, b| {
+                    net.activate(p, b)
+                });
                 assert_eq!(web.to_bits(), portable.to_bits(), "web: {widths:?}");
+            }
+        }
+    }
+
+    /// The AVX activation is `sin_f32(w0 (v + b))` bit for bit: every length (the vector
+    /// groups of 32 and 8 and the scalar tail), values over and beyond the sine networks'
+    /// range, the fold's edges at ±π/2, zeros, infinities and NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx_activation_is_bit_identical_to_the_scalar_sine() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return; // nothing to compare on this CPU: only the portable path runs
+        }
+        let half_pi = std::f32::consts::FRAC_PI_2;
+        let mut special = vec![
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MAX,
+            f32::MIN_POSITIVE,
+            1e30,
+            -1e7,
+        ];
+        for c in [
+            half_pi,
+            -half_pi,
+            std::f32::consts::PI,
+            -std::f32::consts::PI,
+        ] {
+            let mut v = c;
+            for _ in 0..4 {
+                special.push(v);
+                v = f32::from_bits(v.to_bits() + 1);
+            }
+            let mut v = c;
+            for _ in 0..4 {
+                v = f32::from_bits(v.to_bits() - 1);
+                special.push(v);
+            }
+        }
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        let mut values: Vec<f32> = special.clone();
+        values.extend((0..200_000).map(|k| next() * [2.0, 20.0, 200.0, 2000.0][k % 4]));
+        for w0 in [1.0f32, 30.0] {
+            for n in (0..=80).chain([values.len()]) {
+                let pre: Vec<f32> = values.iter().cycle().skip(3 * n).take(n).copied().collect();
+                let bias: Vec<f32> = (0..n).map(|_| next() * 0.1).collect();
+                let mut fast = pre.clone();
+                // SAFETY: the CPU supports AVX (checked above).
+                unsafe { super::activate_avx(&mut fast, &bias, w0) };
+                for ((f, p), b) in fast.iter().zip(&pre).zip(&bias) {
+                    let want = sin_f32(w0 * (p + b));
+                    assert!(
+                        f.to_bits() == want.to_bits() || (f.is_nan() && want.is_nan()),
+                        "sin({w0} ({p} + {b})): {f} against {want} (n = {n})"
+                    );
+                }
             }
         }
     }
