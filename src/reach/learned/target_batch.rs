@@ -4,7 +4,9 @@
 //! Far from the orbit the sorted-q1 bound prunes little, so the cost is a brute-force pass
 //! over a few hundred cached samples, which is what makes it fast.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 
 use crate::gait::{Library, LibraryError};
@@ -20,9 +22,28 @@ struct Blend {
     d: [Vec<f64>; 4],
 }
 
+/// Slots of each thread's memo of the indices it used last ([`TargetCache::value`]).
+const MEMO_SLOTS: usize = 64;
+
+/// A fresh [`TargetCache::id`] (never reused, so a memo entry cannot outlive its meaning).
+static NEXT_CACHE_ID: AtomicU64 = AtomicU64::new(0);
+
+/// A memo entry: the cache's id, β's bits and that gait's index.
+type MemoEntry = (u64, u64, Arc<TargetIndex>);
+
+thread_local! {
+    /// Per thread, direct-mapped by (cache, β): the index of a gait this thread asked for.
+    /// A hit takes no lock and touches no shared counter: in the evaluation's threads the
+    /// shared lock's and `Arc`'s counters otherwise moved between the cores at every `l`.
+    static INDEX_MEMO: RefCell<Vec<Option<MemoEntry>>> =
+        RefCell::new(vec![None; MEMO_SLOTS]);
+}
+
 /// Cached target evaluator (thread-safe; the cache fills lazily).
 #[derive(Debug)]
 pub struct TargetCache {
+    /// This cache's identity in the threads' index memos.
+    id: u64,
     lib: Library,
     weights: [f64; 4],
     radius: f64,
@@ -43,6 +64,7 @@ impl TargetCache {
     pub fn new(lib: Library, weights: [f64; 4], radius: f64) -> Self {
         let sorted = lib.orbits_decrease_in_q1();
         Self {
+            id: NEXT_CACHE_ID.fetch_add(1, Ordering::Relaxed),
             lib,
             weights,
             radius,
@@ -152,9 +174,29 @@ impl TargetCache {
     /// far from the orbit. Equal to [`value_grad`](Self::value_grad)'s value up to the
     /// rounding of the weighting (tested to 1e-12).
     pub fn value(&self, x: &[f64; 4], beta: f64) -> Result<f64, LibraryError> {
-        Ok(self.index(beta)?.value(x))
+        let key = beta.to_bits();
+        let slot = memo_slot(key);
+        let hit = INDEX_MEMO.with(|m| {
+            let m = m.borrow();
+            match m.get(slot) {
+                Some(Some((id, k, ix))) if *id == self.id && *k == key => Some(ix.value(x)),
+                _ => None,
+            }
+        });
+        if let Some(v) = hit {
+            return Ok(v);
+        }
+        let ix = self.index(beta)?;
+        let v = ix.value(x);
+        INDEX_MEMO.with(|m| {
+            if let Some(e) = m.borrow_mut().get_mut(slot) {
+                *e = Some((self.id, key, ix));
+            }
+        });
+        Ok(v)
     }
 
+    /// The gait's index, from the shared map (built there on first use).
     fn index(&self, beta: f64) -> Result<Arc<TargetIndex>, LibraryError> {
         let key = beta.to_bits();
         if let Ok(c) = self.indices.read()
@@ -174,5 +216,54 @@ impl TargetCache {
             c.insert(key, ix.clone());
         }
         Ok(ix)
+    }
+}
+
+/// The memo slot of β: a multiplicative hash of its bits (two caches asking for the same β
+/// share the slot, and the entry's cache id tells them apart).
+fn memo_slot(beta_bits: u64) -> usize {
+    (beta_bits.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 58) as usize % MEMO_SLOTS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reach::{TARGET_RADIUS, TARGET_WEIGHTS};
+
+    /// The threads' memo answers what the shared map's index answers, bit for bit, with
+    /// two caches of different radii interleaved at the same β (one memo, two meanings),
+    /// more gaits than memo slots (evictions and collisions) and a β out of range.
+    #[test]
+    fn memoised_target_values_are_the_shared_indices_values() {
+        let lib = Library::embedded().expect("embedded library");
+        let (lo, hi) = lib.range();
+        let a = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
+        let b = TargetCache::new(lib.clone(), TARGET_WEIGHTS, 2.0 * TARGET_RADIUS);
+        let betas: Vec<f64> = (0..150)
+            .map(|k| lo + (hi - lo) * k as f64 / 149.0)
+            .collect();
+        let mut differ = 0;
+        for round in 0..3 {
+            for (k, &beta) in betas.iter().enumerate() {
+                let x = [
+                    0.1 - 0.002 * k as f64,
+                    -0.2 + 0.001 * round as f64,
+                    -0.7 + 0.01 * k as f64,
+                    0.4,
+                ];
+                for c in [&a, &b, &a] {
+                    let want = c.index(beta).expect("in range").value(&x);
+                    let got = c.value(&x, beta).expect("in range");
+                    assert_eq!(got.to_bits(), want.to_bits(), "β = {beta}, x = {x:?}");
+                }
+                let (va, vb) = (a.value(&x, beta).ok(), b.value(&x, beta).ok());
+                differ += usize::from(va != vb);
+            }
+        }
+        assert!(
+            differ > 400,
+            "the two caches answered alike ({differ} of 450 differ)"
+        );
+        assert!(a.value(&[0.0; 4], hi + 0.01).is_err());
     }
 }
