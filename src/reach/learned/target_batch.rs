@@ -22,10 +22,13 @@ struct Blend {
     d: [Vec<f64>; 4],
 }
 
-/// Slots of each thread's memo of the indices it used last ([`TargetCache::value`]).
-const MEMO_SLOTS: usize = 64;
+/// Each thread's memo of the indices it used last ([`TargetCache::value`]) has
+/// `2^MEMO_BITS` slots.
+const MEMO_BITS: u32 = 6;
+const MEMO_SLOTS: usize = 1 << MEMO_BITS;
 
-/// A fresh [`TargetCache::id`] (never reused, so a memo entry cannot outlive its meaning).
+/// A fresh [`TargetCache::id`] (never reused, so a memo entry cannot outlive its meaning;
+/// a dropped cache's entries only hold their indices alive until evicted).
 static NEXT_CACHE_ID: AtomicU64 = AtomicU64::new(0);
 
 /// A memo entry: the cache's id, β's bits and that gait's index.
@@ -35,8 +38,8 @@ thread_local! {
     /// Per thread, direct-mapped by (cache, β): the index of a gait this thread asked for.
     /// A hit takes no lock and touches no shared counter: in the evaluation's threads the
     /// shared lock's and `Arc`'s counters otherwise moved between the cores at every `l`.
-    static INDEX_MEMO: RefCell<Vec<Option<MemoEntry>>> =
-        RefCell::new(vec![None; MEMO_SLOTS]);
+    static INDEX_MEMO: RefCell<[Option<MemoEntry>; MEMO_SLOTS]> =
+        const { RefCell::new([const { None }; MEMO_SLOTS]) };
 }
 
 /// Cached target evaluator (thread-safe; the cache fills lazily).
@@ -176,23 +179,16 @@ impl TargetCache {
     pub fn value(&self, x: &[f64; 4], beta: f64) -> Result<f64, LibraryError> {
         let key = beta.to_bits();
         let slot = memo_slot(key);
-        let hit = INDEX_MEMO.with(|m| {
-            let m = m.borrow();
-            match m.get(slot) {
-                Some(Some((id, k, ix))) if *id == self.id && *k == key => Some(ix.value(x)),
-                _ => None,
-            }
+        let hit = INDEX_MEMO.with(|m| match &m.borrow()[slot] {
+            Some((id, k, ix)) if *id == self.id && *k == key => Some(ix.value(x)),
+            _ => None,
         });
         if let Some(v) = hit {
             return Ok(v);
         }
         let ix = self.index(beta)?;
         let v = ix.value(x);
-        INDEX_MEMO.with(|m| {
-            if let Some(e) = m.borrow_mut().get_mut(slot) {
-                *e = Some((self.id, key, ix));
-            }
-        });
+        INDEX_MEMO.with(|m| m.borrow_mut()[slot] = Some((self.id, key, ix)));
         Ok(v)
     }
 
@@ -219,10 +215,11 @@ impl TargetCache {
     }
 }
 
-/// The memo slot of β: a multiplicative hash of its bits (two caches asking for the same β
-/// share the slot, and the entry's cache id tells them apart).
+/// The memo slot of β: the top `MEMO_BITS` bits of a multiplicative hash of its bits, so
+/// always below `MEMO_SLOTS` (two caches asking for the same β share the slot, and the
+/// entry's cache id tells them apart).
 fn memo_slot(beta_bits: u64) -> usize {
-    (beta_bits.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 58) as usize % MEMO_SLOTS
+    (beta_bits.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - MEMO_BITS)) as usize
 }
 
 #[cfg(test)]
