@@ -266,7 +266,7 @@ const SIN_POLY: [f32; 5] = [
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-fn activate_avx(pre: &mut [f32], bias: &[f32], w0: f32) {
+pub fn activate_avx(pre: &mut [f32], bias: &[f32], w0: f32) {
     use std::arch::x86_64::{
         _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_storeu_ps,
     };
@@ -352,6 +352,12 @@ fn dots_simd128(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     use std::arch::wasm32::{
         f32x4_add, f32x4_extract_lane, f32x4_mul, f32x4_splat, v128, v128_load,
     };
+    match h.len() {
+        64 => return dots_fixed_simd128::<64>(w_t, h, out),
+        128 => return dots_fixed_simd128::<128>(w_t, h, out),
+        256 => return dots_fixed_simd128::<256>(w_t, h, out),
+        _ => {}
+    }
     let n = h.len();
     let chunks = n / 8;
     let rows = out.len().min(w_t.len() / n.max(1));
@@ -389,6 +395,65 @@ fn dots_simd128(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     }
 }
 
+/// [`dots_simd128`] for rows of a width `N` known when compiling (a multiple of 8): every
+/// offset a constant, and each four rows' sums by a 4×4 transpose of their pairs
+/// ([`finish4_t_avx`]'s shuffles) instead of lane extracts, stored as one vector. Per row
+/// [`dot`]'s operations in its order, so the same bits.
+#[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+fn dots_fixed_simd128<const N: usize>(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+    use std::arch::wasm32::{
+        f32x4_add, f32x4_mul, f32x4_splat, i32x4_shuffle, v128, v128_load, v128_store,
+    };
+    let Some(h) = h.get(..N) else { return };
+    let rows = out.len().min(w_t.len() / N);
+    let mut o = 0;
+    while o + 4 <= rows {
+        let mut lo = [f32x4_splat(0.0); 4];
+        let mut hi = [f32x4_splat(0.0); 4];
+        for c in 0..N / 8 {
+            // SAFETY: 8 * c + 8 <= N = h.len(), and (o + r) * N + 8 * c + 8 <= rows * N <=
+            // w_t.len() for r < 4, since o + 4 <= rows; v128_load has no alignment
+            // requirement.
+            unsafe {
+                let hp = h.as_ptr().add(8 * c);
+                let (h_lo, h_hi) = (
+                    v128_load(hp as *const v128),
+                    v128_load(hp.add(4) as *const v128),
+                );
+                for r in 0..4 {
+                    let wp = w_t.as_ptr().add((o + r) * N + 8 * c);
+                    lo[r] = f32x4_add(lo[r], f32x4_mul(v128_load(wp as *const v128), h_lo));
+                    hi[r] = f32x4_add(hi[r], f32x4_mul(v128_load(wp.add(4) as *const v128), h_hi));
+                }
+            }
+        }
+        let p: [v128; 4] = std::array::from_fn(|r| f32x4_add(lo[r], hi[r]));
+        let (t0, t1) = (
+            i32x4_shuffle::<0, 4, 1, 5>(p[0], p[1]),
+            i32x4_shuffle::<0, 4, 1, 5>(p[2], p[3]),
+        );
+        let (t2, t3) = (
+            i32x4_shuffle::<2, 6, 3, 7>(p[0], p[1]),
+            i32x4_shuffle::<2, 6, 3, 7>(p[2], p[3]),
+        );
+        let (c0, c1) = (
+            i32x4_shuffle::<0, 1, 4, 5>(t0, t1),
+            i32x4_shuffle::<2, 3, 6, 7>(t0, t1),
+        );
+        let (c2, c3) = (
+            i32x4_shuffle::<0, 1, 4, 5>(t2, t3),
+            i32x4_shuffle::<2, 3, 6, 7>(t2, t3),
+        );
+        let sums = f32x4_add(f32x4_add(c0, c1), f32x4_add(c2, c3));
+        // SAFETY: o + 4 <= rows <= out.len(); v128_store has no alignment requirement.
+        unsafe { v128_store(out.as_mut_ptr().add(o) as *mut v128, sums) };
+        o += 4;
+    }
+    for (k, y) in out.iter_mut().enumerate().take(rows).skip(o) {
+        *y = dot(&w_t[k * N..(k + 1) * N], h);
+    }
+}
+
 /// [`dot`] with the eight accumulators in one AVX register: the same products, sums and
 /// final combination, so the same bits.
 #[cfg(target_arch = "x86_64")]
@@ -412,16 +477,23 @@ fn dot_avx(a: &[f32], b: &[f32]) -> f32 {
     finish_avx(acc, a, b, 8 * chunks)
 }
 
-/// Every row's [`dot_avx`] (rows of `h.len()` in `w_t`), four rows at a time: four
-/// independent accumulator chains share each load of `h`. Per row the operations are
-/// [`dot`]'s, in its order.
+/// Every row's [`dot_avx`] (rows of `h.len()` in `w_t`). Rows of 64, 128 or 256 (the
+/// trained widths) go to [`dots_fixed_avx`]; others four rows at a time: four independent
+/// accumulator chains share each load of `h`. Per row the operations are [`dot`]'s, in its
+/// order.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+pub fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     use std::arch::x86_64::{
         __m256, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps,
     };
+    match h.len() {
+        64 => return dots_fixed_avx::<64>(w_t, h, out),
+        128 => return dots_fixed_avx::<128>(w_t, h, out),
+        256 => return dots_fixed_avx::<256>(w_t, h, out),
+        _ => {}
+    }
     let n = h.len();
     let chunks = n / 8;
     let rows = out.len().min(w_t.len() / n.max(1));
@@ -448,6 +520,69 @@ fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     for (k, y) in out.iter_mut().enumerate().take(rows).skip(o) {
         *y = dot_avx(&w_t[k * n..(k + 1) * n], h);
     }
+}
+
+/// [`dots_avx`] for rows of a width `N` known when compiling (a multiple of 8, so no
+/// tails): eight rows at a time, eight accumulator chains sharing each load of `h`, every
+/// offset a constant, and each four rows' sums from [`finish4_t_avx`]'s transpose. Per row
+/// the operations are [`dot`]'s, in its order, so the same bits. 1.2× the four-row loop
+/// on a 64-wide pass (the seventeenth session's prototype of eight rows with the width
+/// unknown read no faster: the constant offsets are what count).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn dots_fixed_avx<const N: usize>(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+    use std::arch::x86_64::{
+        __m256, _mm_storeu_ps, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps,
+    };
+    const R: usize = 8;
+    debug_assert_eq!(N % 8, 0);
+    let Some(h) = h.get(..N) else { return };
+    let rows = out.len().min(w_t.len() / N);
+    let mut o = 0;
+    while o + R <= rows {
+        let mut acc: [__m256; R] = [_mm256_setzero_ps(); R];
+        for c in 0..N / 8 {
+            // SAFETY: 8 * c + 8 <= N = h.len(), and (o + r) * N + 8 * c + 8 <= rows * N <=
+            // w_t.len() for r < R, since o + R <= rows.
+            unsafe {
+                let vh = _mm256_loadu_ps(h.as_ptr().add(8 * c));
+                for (r, acc) in acc.iter_mut().enumerate() {
+                    let vw = _mm256_loadu_ps(w_t.as_ptr().add((o + r) * N + 8 * c));
+                    *acc = _mm256_add_ps(*acc, _mm256_mul_ps(vw, vh));
+                }
+            }
+        }
+        let (lo, hi) = acc.split_at(4);
+        for (g, four) in [lo, hi].into_iter().enumerate() {
+            let sums = finish4_t_avx([four[0], four[1], four[2], four[3]]);
+            // SAFETY: o + 4 * g + 4 <= o + R <= rows <= out.len().
+            unsafe { _mm_storeu_ps(out.as_mut_ptr().add(o + 4 * g), sums) };
+        }
+        o += R;
+    }
+    for (k, y) in out.iter_mut().enumerate().take(rows).skip(o) {
+        *y = dot_avx(&w_t[k * N..(k + 1) * N], h);
+    }
+}
+
+/// [`finish4_avx`]'s sums by a 4×4 transpose instead of horizontal adds: with the pairs
+/// `P_r = [p0, p1, p2, p3]` of row `r` and `T_j = [P0_j, P1_j, P2_j, P3_j]`,
+/// `(T0 + T1) + (T2 + T3)` is each row's `(p0 + p1) + (p2 + p3)`, the same additions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn finish4_t_avx(acc: [std::arch::x86_64::__m256; 4]) -> std::arch::x86_64::__m128 {
+    use std::arch::x86_64::{
+        _mm_add_ps, _mm_movehl_ps, _mm_movelh_ps, _mm_unpackhi_ps, _mm_unpacklo_ps,
+        _mm256_castps256_ps128, _mm256_extractf128_ps,
+    };
+    let p = acc.map(|a| _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1)));
+    let (t0, t1) = (_mm_unpacklo_ps(p[0], p[1]), _mm_unpacklo_ps(p[2], p[3]));
+    let (t2, t3) = (_mm_unpackhi_ps(p[0], p[1]), _mm_unpackhi_ps(p[2], p[3]));
+    let (c0, c1) = (_mm_movelh_ps(t0, t1), _mm_movehl_ps(t1, t0));
+    let (c2, c3) = (_mm_movelh_ps(t2, t3), _mm_movehl_ps(t3, t2));
+    _mm_add_ps(_mm_add_ps(c0, c1), _mm_add_ps(c2, c3))
 }
 
 /// [`finish_avx`]'s pairwise combination for four rows at once, by horizontal adds:
@@ -567,9 +702,10 @@ mod tests {
             let fast = unsafe { super::dot_avx(&a, &b) };
             assert_eq!(fast.to_bits(), super::dot(&a, &b).to_bits(), "length {n}");
         }
-        // Whole layers, four rows at a time plus the remainder rows.
-        for rows in 0..=9 {
-            for n in [1, 6, 8, 13, 64, 67] {
+        // Whole layers: four rows at a time, or eight at the fixed widths, plus the
+        // remainder rows.
+        for rows in 0..=19 {
+            for n in [1, 6, 8, 13, 64, 67, 128, 256] {
                 let w: Vec<f32> = (0..rows * n).map(|_| next()).collect();
                 let h: Vec<f32> = (0..n).map(|_| next()).collect();
                 let mut out = vec![f32::NAN; rows];
