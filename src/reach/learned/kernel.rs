@@ -621,6 +621,18 @@ fn tail(mut s: f32, a: &[f32], b: &[f32], from: usize) -> f32 {
 #[inline(always)]
 fn tail_dots(cols: &[f32], h: &[f32], out: &mut [f32]) {
     let rows = out.len();
+    // The first layer of the trained chains: six inputs into 64, 128 or 256.
+    if h.len() == 6 {
+        let fixed = match rows {
+            64 => tail_dots_fixed::<6, 64>(cols, h, out),
+            128 => tail_dots_fixed::<6, 128>(cols, h, out),
+            256 => tail_dots_fixed::<6, 256>(cols, h, out),
+            _ => false,
+        };
+        if fixed {
+            return;
+        }
+    }
     debug_assert!(cols.len() >= h.len() * rows);
     let mut groups = out.chunks_exact_mut(8);
     for (g, y) in (&mut groups).enumerate() {
@@ -641,6 +653,31 @@ fn tail_dots(cols: &[f32], h: &[f32], out: &mut [f32]) {
             s + cols.get(i * rows + o).copied().unwrap_or(0.0) * x
         });
     }
+}
+
+/// [`tail_dots`] for `I` inputs into `O` rows known when compiling (`O` a multiple of 8):
+/// the same sums in the same order, without the bounds checks of a run-time shape. `false`
+/// (nothing written) when the slices are shorter than that shape.
+#[inline(always)]
+fn tail_dots_fixed<const I: usize, const O: usize>(
+    cols: &[f32],
+    h: &[f32],
+    out: &mut [f32],
+) -> bool {
+    let (Some(cols), Some(h), Some(out)) = (cols.get(..I * O), h.get(..I), out.get_mut(..O)) else {
+        return false;
+    };
+    for g in 0..O / 8 {
+        let mut s = [0f32; 8];
+        for (i, x) in h.iter().enumerate() {
+            let w = &cols[i * O + 8 * g..i * O + 8 * g + 8];
+            for (s, w) in s.iter_mut().zip(w) {
+                *s += w * x;
+            }
+        }
+        out[8 * g..8 * g + 8].copy_from_slice(&s);
+    }
+    true
 }
 
 /// The end of [`dot`] from its eight accumulators in one register: the pairwise
