@@ -92,24 +92,11 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
     }
 }
 
-/// The current commit (short), with `-dirty` when the work tree has changes, or "unknown".
+/// The commit this binary was built from (short), with `-dirty` when its sources differed
+/// from it, or "unknown" when it was built outside a git checkout (see `build.rs`). It names
+/// the code that made a report, not the checkout the binary runs in.
 pub fn git_commit() -> String {
-    let out = std::process::Command::new("git")
-        .args(["rev-parse", "--short=12", "HEAD"])
-        .output();
-    let Ok(out) = out else {
-        return "unknown".into();
-    };
-    let hash = String::from_utf8_lossy(&out.stdout).trim().to_string();
-    if hash.is_empty() {
-        return "unknown".into();
-    }
-    let dirty = std::process::Command::new("git")
-        .args(["status", "--porcelain", "--untracked-files=no"])
-        .output()
-        .map(|o| !o.stdout.is_empty())
-        .unwrap_or(false);
-    if dirty { format!("{hash}-dirty") } else { hash }
+    env!("GAITREACH_BUILD_COMMIT").to_string()
 }
 
 /// The command line as typed.
@@ -118,4 +105,34 @@ pub fn command_line() -> String {
     let mut v = vec!["gaitreach".to_string()];
     v.extend(args.into_iter().skip(1));
     v.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::git_commit;
+
+    /// The compiled-in commit is twelve hex digits (with `-dirty` for changed sources), or
+    /// `unknown`; built in a checkout, it is that checkout's `HEAD` (the build script
+    /// reruns when `HEAD` or a branch moves).
+    #[test]
+    fn the_build_commit_is_the_checkouts_head() {
+        let commit = git_commit();
+        if commit == "unknown" {
+            return;
+        }
+        let hash = commit.strip_suffix("-dirty").unwrap_or(&commit);
+        assert_eq!(hash.len(), 12, "{commit}");
+        assert!(hash.chars().all(|c| c.is_ascii_hexdigit()), "{commit}");
+        let head = std::process::Command::new("git")
+            .args(["rev-parse", "HEAD"])
+            .output()
+            .unwrap();
+        if head.status.success() {
+            let head = String::from_utf8_lossy(&head.stdout);
+            assert!(
+                head.starts_with(hash),
+                "built from {commit}, HEAD is {head}"
+            );
+        }
+    }
 }
