@@ -349,9 +349,7 @@ fn portable_dots(w_t: &[f32], h: &[f32], out: &mut [f32]) {
 /// and the tail: per row [`dot`]'s operations in its order, so the same bits.
 #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
 fn dots_simd128(w_t: &[f32], h: &[f32], out: &mut [f32]) {
-    use std::arch::wasm32::{
-        f32x4_add, f32x4_extract_lane, f32x4_mul, f32x4_splat, v128, v128_load,
-    };
+    use std::arch::wasm32::{f32x4_add, f32x4_extract_lane, f32x4_splat};
     match h.len() {
         64 => return dots_fixed_simd128::<64>(w_t, h, out),
         128 => return dots_fixed_simd128::<128>(w_t, h, out),
@@ -363,24 +361,11 @@ fn dots_simd128(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     let rows = out.len().min(w_t.len() / n.max(1));
     let mut o = 0;
     while o + 4 <= rows {
-        let mut lo = [f32x4_splat(0.0); 4];
-        let mut hi = [f32x4_splat(0.0); 4];
+        let (mut lo, mut hi) = ([f32x4_splat(0.0); 4], [f32x4_splat(0.0); 4]);
         for c in 0..chunks {
             // SAFETY: 8 * c + 8 <= n: the loads stay within `h` and within each of the
-            // four rows of `w_t` (rows o..o + 4 < rows ≤ w_t.len() / n); v128_load has no
-            // alignment requirement.
-            unsafe {
-                let hp = h.as_ptr().add(8 * c);
-                let (h_lo, h_hi) = (
-                    v128_load(hp as *const v128),
-                    v128_load(hp.add(4) as *const v128),
-                );
-                for r in 0..4 {
-                    let wp = w_t.as_ptr().add((o + r) * n + 8 * c);
-                    lo[r] = f32x4_add(lo[r], f32x4_mul(v128_load(wp as *const v128), h_lo));
-                    hi[r] = f32x4_add(hi[r], f32x4_mul(v128_load(wp.add(4) as *const v128), h_hi));
-                }
-            }
+            // four rows of `w_t` (rows o..o + 4 <= rows <= w_t.len() / n).
+            unsafe { accumulate4_simd128(&mut lo, &mut hi, w_t, h, o * n, n, 8 * c) };
         }
         for r in 0..4 {
             let p = f32x4_add(lo[r], hi[r]);
@@ -395,37 +380,56 @@ fn dots_simd128(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     }
 }
 
+/// One chunk of eight columns (`c..c + 8`) of four rows (`row0`, `row0 + n`, `row0 + 2n`,
+/// `row0 + 3n` in `w_t`) against `h`, into each row's accumulators (lanes 0–3 in `lo`, 4–7
+/// in `hi`): the step of [`dots_simd128`] and [`dots_fixed_simd128`], so one place for it.
+///
+/// # Safety
+/// `c + 8 <= h.len()` and `row0 + 3 * n + c + 8 <= w_t.len()` (v128_load has no alignment
+/// requirement).
+#[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+#[inline(always)]
+unsafe fn accumulate4_simd128(
+    lo: &mut [std::arch::wasm32::v128; 4],
+    hi: &mut [std::arch::wasm32::v128; 4],
+    w_t: &[f32],
+    h: &[f32],
+    row0: usize,
+    n: usize,
+    c: usize,
+) {
+    use std::arch::wasm32::{f32x4_add, f32x4_mul, v128, v128_load};
+    // SAFETY: the caller's bounds keep every load inside `h` and `w_t`.
+    unsafe {
+        let hp = h.as_ptr().add(c);
+        let (h_lo, h_hi) = (
+            v128_load(hp as *const v128),
+            v128_load(hp.add(4) as *const v128),
+        );
+        for r in 0..4 {
+            let wp = w_t.as_ptr().add(row0 + r * n + c);
+            lo[r] = f32x4_add(lo[r], f32x4_mul(v128_load(wp as *const v128), h_lo));
+            hi[r] = f32x4_add(hi[r], f32x4_mul(v128_load(wp.add(4) as *const v128), h_hi));
+        }
+    }
+}
+
 /// [`dots_simd128`] for rows of a width `N` known when compiling (a multiple of 8): every
 /// offset a constant, and each four rows' sums by a 4×4 transpose of their pairs
 /// ([`finish4_t_avx`]'s shuffles) instead of lane extracts, stored as one vector. Per row
 /// [`dot`]'s operations in its order, so the same bits.
 #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
 fn dots_fixed_simd128<const N: usize>(w_t: &[f32], h: &[f32], out: &mut [f32]) {
-    use std::arch::wasm32::{
-        f32x4_add, f32x4_mul, f32x4_splat, i32x4_shuffle, v128, v128_load, v128_store,
-    };
+    use std::arch::wasm32::{f32x4_add, f32x4_splat, i32x4_shuffle, v128, v128_store};
     let Some(h) = h.get(..N) else { return };
     let rows = out.len().min(w_t.len() / N);
     let mut o = 0;
     while o + 4 <= rows {
-        let mut lo = [f32x4_splat(0.0); 4];
-        let mut hi = [f32x4_splat(0.0); 4];
+        let (mut lo, mut hi) = ([f32x4_splat(0.0); 4], [f32x4_splat(0.0); 4]);
         for c in 0..N / 8 {
             // SAFETY: 8 * c + 8 <= N = h.len(), and (o + r) * N + 8 * c + 8 <= rows * N <=
-            // w_t.len() for r < 4, since o + 4 <= rows; v128_load has no alignment
-            // requirement.
-            unsafe {
-                let hp = h.as_ptr().add(8 * c);
-                let (h_lo, h_hi) = (
-                    v128_load(hp as *const v128),
-                    v128_load(hp.add(4) as *const v128),
-                );
-                for r in 0..4 {
-                    let wp = w_t.as_ptr().add((o + r) * N + 8 * c);
-                    lo[r] = f32x4_add(lo[r], f32x4_mul(v128_load(wp as *const v128), h_lo));
-                    hi[r] = f32x4_add(hi[r], f32x4_mul(v128_load(wp.add(4) as *const v128), h_hi));
-                }
-            }
+            // w_t.len() for r < 4, since o + 4 <= rows.
+            unsafe { accumulate4_simd128(&mut lo, &mut hi, w_t, h, o * N, N, 8 * c) };
         }
         let p: [v128; 4] = std::array::from_fn(|r| f32x4_add(lo[r], hi[r]));
         let (t0, t1) = (
