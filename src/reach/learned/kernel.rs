@@ -266,7 +266,7 @@ const SIN_POLY: [f32; 5] = [
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-pub fn activate_avx(pre: &mut [f32], bias: &[f32], w0: f32) {
+fn activate_avx(pre: &mut [f32], bias: &[f32], w0: f32) {
     use std::arch::x86_64::{
         _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_storeu_ps,
     };
@@ -488,7 +488,7 @@ fn dot_avx(a: &[f32], b: &[f32]) -> f32 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-pub fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
+fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
     use std::arch::x86_64::{
         __m256, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps,
     };
@@ -530,8 +530,8 @@ pub fn dots_avx(w_t: &[f32], h: &[f32], out: &mut [f32]) {
 /// tails): eight rows at a time, eight accumulator chains sharing each load of `h`, every
 /// offset a constant, and each four rows' sums from [`finish4_t_avx`]'s transpose. Per row
 /// the operations are [`dot`]'s, in its order, so the same bits. 1.2× the four-row loop
-/// on a 64-wide pass (the seventeenth session's prototype of eight rows with the width
-/// unknown read no faster: the constant offsets are what count).
+/// on a 64-wide pass (eight rows with the width known only at run time read 0.83×: the
+/// constant offsets are what count).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
