@@ -39,6 +39,7 @@ pub fn command<C: Controller + ?Sized>(sim: &Sim, ctrl: &mut C) -> f64 {
 
 /// Advances `sim` by `dt_s` under the held torque `u` and returns its strikes in order,
 /// each with its own strike count. The caller tells the controller ([`Strike::notify`]).
+#[inline]
 pub fn advance(sim: &mut Sim, u: f64, dt_s: f64) -> Vec<Strike> {
     let before = sim.steps;
     sim.advance(u, dt_s)

@@ -47,6 +47,7 @@ pub struct Observation {
 
 impl Observation {
     /// What the controller sees of a simulation now.
+    #[inline]
     pub fn of(sim: &Sim) -> Self {
         Self {
             t: sim.t,
@@ -111,6 +112,7 @@ pub trait Controller {
 /// π0's torque at `obs`: from the dynamics terms the observation carries where it has
 /// them (the simulator's, which its next RK4 step reuses), else computed; the same bits
 /// either way. Every controller that falls back on π0 asks through this.
+#[inline]
 pub fn pi0_torque(pi0: &IoLin, obs: &Observation) -> f64 {
     match &obs.accel {
         Some(a) => pi0.torque_from(&obs.x, a),
@@ -119,6 +121,7 @@ pub fn pi0_torque(pi0: &IoLin, obs: &Observation) -> f64 {
 }
 
 impl Controller for IoLin {
+    #[inline]
     fn control(&mut self, obs: &Observation) -> f64 {
         pi0_torque(self, obs)
     }

@@ -43,6 +43,7 @@ impl VirtualConstraint {
     }
 
     /// The output `y(q)`.
+    #[inline]
     pub fn y(&self, q1: f64, q2: f64) -> f64 {
         let (p, _, _) = self.poly(q1);
         2.0 * q1 + q2 - p * (q1 * q1 - self.theta * self.theta)

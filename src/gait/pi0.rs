@@ -90,6 +90,7 @@ impl IoLin {
     }
 
     /// The virtual input `μ` for output `y` and rate `dy`.
+    #[inline]
     pub fn mu(&self, y: f64, dy: f64) -> f64 {
         let g = &self.gains;
         match g.law {
@@ -115,6 +116,7 @@ impl IoLin {
     }
 
     /// [`IoLin::torque_unsaturated`] from the dynamics terms `a` at `x`.
+    #[inline]
     fn torque_unsaturated_from(&self, x: &State, a: &AccelSplit) -> f64 {
         let d = self.vc.derivatives_from(x, a);
         (-d.lf2 + self.mu(d.y, d.dy)) / d.lglf
@@ -127,6 +129,7 @@ impl IoLin {
 
     /// [`IoLin::torque`] from the dynamics terms `a = params.accel_split(x)` that the
     /// caller already has (the simulator's observation carries them): the same bits.
+    #[inline]
     pub fn torque_from(&self, x: &State, a: &AccelSplit) -> f64 {
         let lim = self.params.torque_limit_nm;
         let u = self.torque_unsaturated_from(x, a);

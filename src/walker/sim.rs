@@ -130,6 +130,7 @@ pub fn rk4_from(params: &Params, x: &State, a: &AccelSplit, u: f64, h: f64) -> S
 }
 
 /// Checks the fall conditions at `x` after `t_in_step` seconds of the current step.
+#[inline]
 pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -> Option<Fall> {
     if !x.iter().all(|v| v.is_finite()) {
         return Some(Fall::NonFinite);
@@ -255,6 +256,7 @@ pub fn flow(
 /// computed them for its torque; predictions of several torques from one state share
 /// them). `start` is used only if it belongs to `*x` ([`AccelAt::at`]); the result is the
 /// same bits as [`flow`]'s either way.
+#[inline]
 pub fn flow_from(
     params: &Params,
     cfg: &SimConfig,
@@ -341,6 +343,7 @@ impl Sim {
     /// The dynamics terms `ddq = drift + input u` at the current state, computed once per
     /// state: π0 reads them through [`crate::control::Observation`], and the next
     /// [`Sim::advance`] starts RK4 from them.
+    #[inline]
     pub fn accel(&self) -> AccelSplit {
         if let Some(a) = self.accel.get()
             && let Some(s) = a.at(&self.x)
@@ -353,6 +356,7 @@ impl Sim {
     }
 
     /// Advances by `duration` under the held torque `u`. Returns the strikes on the way.
+    #[inline]
     pub fn advance(&mut self, u: f64, duration: f64) -> Vec<ImpactEvent> {
         if self.fall.is_some() {
             return Vec::new();
