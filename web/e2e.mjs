@@ -10,8 +10,7 @@
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
-import { chromium } from 'playwright-core';
-import http from 'node:http';
+import { serve, launch } from './page.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import zlib from 'node:zlib';
@@ -19,24 +18,6 @@ import zlib from 'node:zlib';
 const distDir = path.resolve(process.argv[2] ?? 'dist');
 const outDir = path.resolve(process.argv[3] ?? 'web/e2e-out');
 fs.mkdirSync(outDir, { recursive: true });
-
-const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.wasm': 'application/wasm',
-  '.css': 'text/css', '.png': 'image/png', '.json': 'application/json' };
-
-function serve(dir) {
-  const server = http.createServer((req, res) => {
-    const url = new URL(req.url, 'http://127.0.0.1');
-    let p = path.join(dir, decodeURIComponent(url.pathname));
-    if (!p.startsWith(dir)) { res.writeHead(403); res.end(); return; }
-    if (fs.existsSync(p) && fs.statSync(p).isDirectory()) p = path.join(p, 'index.html');
-    fs.readFile(p, (err, data) => {
-      if (err) { res.writeHead(404); res.end('not found'); return; }
-      res.writeHead(200, { 'content-type': MIME[path.extname(p)] ?? 'application/octet-stream' });
-      res.end(data);
-    });
-  });
-  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => resolve(server)));
-}
 
 // Minimal PNG decoder (8-bit, non-interlaced RGB/RGBA, as Chromium writes them).
 function decodePng(buf) {
@@ -113,11 +94,7 @@ const wasm = fs.readdirSync(distDir).find((f) => f.endsWith('.wasm'));
 const figures = { wasm_bytes: wasm ? fs.statSync(path.join(distDir, wasm)).size : null };
 const server = await serve(distDir);
 const base = `http://127.0.0.1:${server.address().port}/`;
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-    '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
+const browser = await launch();
 try {
   for (const variant of ['', '?synthetic', '?current']) {
     const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });

@@ -5,31 +5,14 @@
 // the crate of each wasm function (the part of its name before `::`).
 //
 //   node web/profile.mjs DIST [SECONDS] [TOP]
-import { chromium } from 'playwright-core';
-import http from 'node:http';
-import fs from 'node:fs';
 import path from 'node:path';
+import { serve, launch } from './page.mjs';
 
 const dist = path.resolve(process.argv[2] ?? 'dist');
 const seconds = +(process.argv[3] ?? 6);
 const top = +(process.argv[4] ?? 40);
-const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.wasm': 'application/wasm' };
-const server = http.createServer((req, res) => {
-  let p = path.join(dist, decodeURIComponent(new URL(req.url, 'http://h').pathname));
-  if (!p.startsWith(dist)) { res.writeHead(403); res.end(); return; }
-  if (fs.existsSync(p) && fs.statSync(p).isDirectory()) p = path.join(p, 'index.html');
-  fs.readFile(p, (err, data) => {
-    if (err) { res.writeHead(404); res.end(); return; }
-    res.writeHead(200, { 'content-type': MIME[path.extname(p)] ?? 'application/octet-stream' });
-    res.end(data);
-  });
-});
-await new Promise((r) => server.listen(0, '127.0.0.1', r));
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-    '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
+const server = await serve(dist);
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   await page.goto(`http://127.0.0.1:${server.address().port}/`);
