@@ -467,3 +467,26 @@ fn the_slice_gets_what_the_simulation_leaves_of_the_frame() {
     assert_eq!(slice_frame_ms(10.0), SLICE_MIN_FRAME_MS);
     assert_eq!(slice_frame_ms(f64::NAN), SLICE_MIN_FRAME_MS);
 }
+
+/// The panels are left unfilled and the frame is cleared to their colour instead (one
+/// blended full-window fill and a primitive per panel fewer for WebGL): after the first
+/// frame both themes' panel fill is transparent, and the clear colour is each theme's
+/// stock panel colour, so the picture is what the filled panels drew.
+#[test]
+fn panels_are_cleared_not_filled() {
+    use eframe::App as _;
+    let h = app_harness(config());
+    for (theme, stock) in [
+        (egui::Theme::Dark, egui::Visuals::dark()),
+        (egui::Theme::Light, egui::Visuals::light()),
+    ] {
+        let visuals = &h.ctx.style_of(theme).visuals;
+        assert_eq!(visuals.panel_fill, egui::Color32::TRANSPARENT, "{theme:?}");
+        assert_ne!(stock.panel_fill, egui::Color32::TRANSPARENT);
+        assert_eq!(
+            h.state().clear_color(visuals),
+            stock.panel_fill.to_normalized_gamma_f32(),
+            "{theme:?}"
+        );
+    }
+}

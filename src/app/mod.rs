@@ -235,6 +235,7 @@ impl GaitreachApp {
     /// Draws one frame into `ui` (the whole window).
     pub fn show(&mut self, ui: &mut egui::Ui) {
         self.frames += 1;
+        unfilled_panels(ui);
         match &mut self.stage {
             Stage::Loading { frames } => {
                 *frames += 1;
@@ -260,7 +261,35 @@ impl GaitreachApp {
     }
 }
 
+/// Every part of the window is a panel, and every panel is filled with the theme's panel
+/// colour: instead of painting that fill (a blended rectangle over the whole window, and a
+/// primitive of its own for each panel: on the web each primitive is a round of WebGL calls,
+/// and software GL rasterises every blended pixel), the panels are left unfilled and the
+/// frame is cleared to that colour ([`GaitreachApp`]'s `clear_color`). The picture is the
+/// same. Sets both themes' styles once, and this frame's `ui`.
+fn unfilled_panels(ui: &mut egui::Ui) {
+    if ui.visuals().panel_fill != egui::Color32::TRANSPARENT {
+        ui.ctx()
+            .all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
+        ui.style_mut().visuals.panel_fill = egui::Color32::TRANSPARENT;
+    }
+}
+
+/// The panel colour of `visuals`' theme, which [`unfilled_panels`] took out of the style.
+pub fn panel_colour(visuals: &egui::Visuals) -> egui::Color32 {
+    if visuals.dark_mode {
+        egui::Visuals::dark().panel_fill
+    } else {
+        egui::Visuals::light().panel_fill
+    }
+}
+
 impl eframe::App for GaitreachApp {
+    /// The panels' colour ([`unfilled_panels`]).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        panel_colour(visuals).to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let t0 = brt_slice::now_ms();
         // eframe reports the previous frame's CPU time, whose `ui` time is the last one
