@@ -476,6 +476,19 @@ fn the_slice_gets_what_the_simulation_leaves_of_the_frame() {
 fn panels_are_cleared_not_filled() {
     use eframe::App as _;
     let h = app_harness(config());
+    // No shape of the frame is a rectangle in a stock panel colour (what the panels' frames
+    // painted before).
+    let stock = [
+        egui::Visuals::dark().panel_fill,
+        egui::Visuals::light().panel_fill,
+    ];
+    let filled = h
+        .output()
+        .shapes
+        .iter()
+        .filter(|c| matches!(&c.shape, egui::Shape::Rect(r) if stock.contains(&r.fill)))
+        .count();
+    assert_eq!(filled, 0, "rectangles filled with a panel colour");
     for (theme, stock) in [
         (egui::Theme::Dark, egui::Visuals::dark()),
         (egui::Theme::Light, egui::Visuals::light()),

@@ -191,6 +191,10 @@ impl ControlsPanel {
                 });
             if theme != before {
                 ui.ctx().set_theme(theme);
+                // This frame's panels keep the old theme's style, while the web and wgpu
+                // painters clear to the new theme's panel colour (the panels are unfilled,
+                // `unfilled_panels`): draw the next frame at once, even when paused.
+                ui.ctx().request_repaint();
             }
             if layout == Layout::Wide {
                 ui.separator();

@@ -266,7 +266,9 @@ impl GaitreachApp {
 /// primitive of its own for each panel: on the web each primitive is a round of WebGL calls,
 /// and software GL rasterises every blended pixel), the panels are left unfilled and the
 /// frame is cleared to that colour ([`GaitreachApp`]'s `clear_color`). The picture is the
-/// same. Sets both themes' styles once, and this frame's `ui`.
+/// same. Sets both themes' styles once, and this frame's `ui`. (On the frame where the theme
+/// changes, the web and wgpu painters already clear to the new theme's colour under the old
+/// theme's widgets; the theme selector asks for the next frame at once.)
 fn unfilled_panels(ui: &mut egui::Ui) {
     if ui.visuals().panel_fill != egui::Color32::TRANSPARENT {
         ui.ctx()
