@@ -38,8 +38,10 @@ try {
     if (name === '(idle)' || name === '(program)') continue;
     total += us;
     self.set(name, (self.get(name) ?? 0) + us);
-    const m = name.match(/^<?([A-Za-z_][A-Za-z0-9_]*)::/);
-    const c = m ? m[1] : (n.callFrame.url.endsWith('.wasm') || /^\$?func/.test(name) ? 'wasm (unnamed)' : `js/${name.startsWith('(') ? name : 'other'}`);
+    // A Rust symbol's crate, with or without its `[hash]` disambiguator (`core[c593…]::`).
+    const m = name.match(/^<?([A-Za-z_][A-Za-z0-9_]*)(?:\[[0-9a-f]+\])?::/);
+    const wasm = n.callFrame.url.startsWith('wasm://') || n.callFrame.url.endsWith('.wasm');
+    const c = m ? m[1] : wasm || /^\$?func/.test(name) ? 'wasm (other)' : `js/${name.startsWith('(') ? name : 'other'}`;
     crate.set(c, (crate.get(c) ?? 0) + us);
   }
   const ms = (us) => (us / 1000).toFixed(1).padStart(8);

@@ -278,7 +278,7 @@ fn unfilled_panels(ui: &mut egui::Ui) {
 }
 
 /// The panel colour of `visuals`' theme, which [`unfilled_panels`] took out of the style.
-pub fn panel_colour(visuals: &egui::Visuals) -> egui::Color32 {
+fn panel_colour(visuals: &egui::Visuals) -> egui::Color32 {
     if visuals.dark_mode {
         egui::Visuals::dark().panel_fill
     } else {
