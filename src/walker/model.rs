@@ -126,8 +126,11 @@ impl Params {
     /// `ddq = drift + input * u`, fused: one `sin_cos` each of `q1` and `q2` (`sin(q1 + q2)`
     /// by the addition formula), both at once in two lanes
     /// ([`super::trig::sin_cos_pair`], the bits of the inlined [`super::trig::sin_cos`]).
-    /// This is the simulator's hot path.
-    #[inline]
+    /// This is the simulator's hot path. Always inlined: with a plain `#[inline]` LLVM kept
+    /// it out of line in RK4's stages (four call sites in a large function), so each stage
+    /// passed its state and its result through memory; inlined, the closed loop under π0
+    /// ran 1.10× faster (`benches/against.sh b360f27`), with the same bits.
+    #[inline(always)]
     pub fn accel_split(&self, x: &State) -> AccelSplit {
         let ((s2, c2), (s1, c1)) = super::trig::sin_cos_pair(x[1], x[0]);
         self.accel_from_trig(x, (s1, c1), (s2, c2))
