@@ -10,7 +10,7 @@
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
-import { serve, launch } from './page.mjs';
+import { serve, launch, firstFrame } from './page.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import zlib from 'node:zlib';
@@ -102,8 +102,7 @@ try {
     page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
     page.on('pageerror', (e) => errors.push(String(e)));
     await page.goto(base + variant);
-    await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
-      null, { timeout: 60000, polling: 'raf' });
+    await firstFrame(page);
     const firstFrameMs = await page.evaluate(() => performance.now());
     const tag = variant ? variant.slice(1) : 'default';
     figures[`first_frame_ms_${tag}`] = Math.round(firstFrameMs);
@@ -258,8 +257,7 @@ try {
   for (const [w, hgt] of [[390, 844], [1024, 640], [1920, 1080]]) {
     const page = await browser.newPage({ viewport: { width: w, height: hgt } });
     await page.goto(base);
-    await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
-      null, { timeout: 60000, polling: 'raf' });
+    await firstFrame(page);
     await page.waitForTimeout(1500);
     const s = await status(page);
     await page.screenshot({ path: path.join(outDir, `screenshot-${w}x${hgt}.png`) });
@@ -277,8 +275,7 @@ try {
     const context = await browser.newContext({ viewport: { width: w, height: hgt }, hasTouch: true });
     const page = await context.newPage();
     await page.goto(base);
-    await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
-      null, { timeout: 60000, polling: 'raf' });
+    await firstFrame(page);
     await page.waitForTimeout(1000);
     await page.focus('#gaitreach_canvas');
     await page.keyboard.press('Space');

@@ -33,3 +33,9 @@ export function launch() {
       '--disable-background-networking', '--disable-component-update', '--disable-sync'],
   });
 }
+
+// Resolves once the page has drawn its first frame (the app writes its `#status` line then).
+export function firstFrame(page) {
+  return page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
+    null, { timeout: 60000, polling: 'raf' });
+}

@@ -6,7 +6,7 @@
 //
 //   node web/profile.mjs DIST [SECONDS] [TOP]
 import path from 'node:path';
-import { serve, launch } from './page.mjs';
+import { serve, launch, firstFrame } from './page.mjs';
 
 const dist = path.resolve(process.argv[2] ?? 'dist');
 const seconds = +(process.argv[3] ?? 6);
@@ -16,8 +16,7 @@ const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   await page.goto(`http://127.0.0.1:${server.address().port}/`);
-  await page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
-    null, { timeout: 60000, polling: 'raf' });
+  await firstFrame(page);
   await page.waitForTimeout(3000);
   const cdp = await page.context().newCDPSession(page);
   await cdp.send('Profiler.enable');
