@@ -119,8 +119,11 @@ pub fn rk4(params: &Params, x: &State, u: f64, h: f64) -> State {
 /// [`rk4`] with its first stage from `a`, the dynamics terms at `x` that a caller (π0, a
 /// batch of predictions from one state) already has: the same bits as `rk4`, one dynamics
 /// evaluation fewer. `a` must be `params.accel_split(x)`; [`flow_from`] takes an
-/// [`AccelAt`], which checks that.
-#[inline]
+/// [`AccelAt`], which checks that. Always inlined, like [`flow_from`] and [`check_fall`]:
+/// with a plain `#[inline]`, the walker bench's binary kept this function and
+/// [`check_fall`] out of line, each call passing its state through memory; inlined, its
+/// closed loop under π0 ran 1.16× faster (the same bits; see `reports/bench_history.md`).
+#[inline(always)]
 pub fn rk4_from(params: &Params, x: &State, a: &AccelSplit, u: f64, h: f64) -> State {
     let k1 = a.derivative(x, u);
     let k2 = params.derivative(&(x + k1 * (0.5 * h)), u);
@@ -130,7 +133,7 @@ pub fn rk4_from(params: &Params, x: &State, a: &AccelSplit, u: f64, h: f64) -> S
 }
 
 /// Checks the fall conditions at `x` after `t_in_step` seconds of the current step.
-#[inline]
+#[inline(always)]
 pub fn check_fall(params: &Params, cfg: &SimConfig, x: &State, t_in_step: f64) -> Option<Fall> {
     if !x.iter().all(|v| v.is_finite()) {
         return Some(Fall::NonFinite);
@@ -256,7 +259,7 @@ pub fn flow(
 /// computed them for its torque; predictions of several torques from one state share
 /// them). `start` is used only if it belongs to `*x` ([`AccelAt::at`]); the result is the
 /// same bits as [`flow`]'s either way.
-#[inline]
+#[inline(always)]
 pub fn flow_from(
     params: &Params,
     cfg: &SimConfig,
