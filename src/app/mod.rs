@@ -13,6 +13,7 @@ pub mod error;
 pub mod feasibility;
 pub mod harness;
 pub mod phase;
+pub mod plot;
 pub mod plugins;
 pub mod push;
 pub mod readout;

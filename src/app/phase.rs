@@ -4,9 +4,9 @@
 //! above the plots, outside the data; every axis has a name and a unit.
 
 use egui::Color32;
-use egui_plot::{Line, Plot, PlotPoints};
 
 use super::harness::{Sample, SimHarness};
+use super::plot::{self, Trace};
 
 /// Seconds of trajectory drawn in the phase portraits.
 pub const TRAIL_S: f64 = 3.0;
@@ -66,7 +66,6 @@ impl PhasePanel {
             &|ui, height| {
                 phase_plot(
                     ui,
-                    "q1 – dq1",
                     ("q1 (rad)", "dq1 (rad/s)"),
                     0,
                     2,
@@ -78,7 +77,6 @@ impl PhasePanel {
             &|ui, height| {
                 phase_plot(
                     ui,
-                    "q2 – dq2",
                     ("q2 (rad)", "dq2 (rad/s)"),
                     1,
                     3,
@@ -141,24 +139,8 @@ fn legend_height(ui: &egui::Ui) -> f32 {
     ui.text_style_height(&egui::TextStyle::Small) + ui.spacing().item_spacing.y
 }
 
-/// A plot that does not scroll, drag or zoom (the panel redraws it live), with axis names.
-/// Grid lines closer than 16 px are left out (egui_plot's default fades them in from 8 px):
-/// in plots about 170 px wide they were barely visible, and each one is tessellated.
-fn static_plot<'a>(id: &'a str, height: f32, axes: (&'a str, &'a str)) -> Plot<'a> {
-    Plot::new(id)
-        .height(height)
-        .grid_spacing(16.0..=300.0)
-        .allow_scroll(false)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .x_axis_label(axes.0)
-        .y_axis_label(axes.1)
-}
-
-#[allow(clippy::too_many_arguments)]
 fn phase_plot(
     ui: &mut egui::Ui,
-    id: &str,
     axes: (&str, &str),
     a: usize,
     b: usize,
@@ -176,20 +158,27 @@ fn phase_plot(
     let extent = bounding_extent(runs.iter().flatten().chain(&orbit));
     let thin = |pts: &[[f64; 2]]| thin_points(pts, extent, 1.0 / 125.0);
     let runs: Vec<Vec<[f64; 2]>> = runs.iter().map(|r| thin(r)).collect();
-    let orbit = PlotPoints::from(thin(&orbit));
-    static_plot(id, height, axes).show(ui, |p| {
-        for run in runs {
-            p.line(Line::new("trajectory", PlotPoints::from(run)).color(TRAJECTORY));
-        }
-        // Drawn last: on top of the trajectory that follows it, as a wide translucent band
-        // (distinct from the thin trajectory, which shows through it; one stroke, where a
-        // dashed line is a shape per dash).
-        p.line(
-            Line::new("gait orbit", orbit)
-                .color(ORBIT.gamma_multiply(0.55))
-                .width(4.0),
-        );
-    });
+    let orbit = [thin(&orbit)];
+    plot::show(
+        ui,
+        height,
+        axes,
+        &[
+            Trace {
+                runs: &runs,
+                color: TRAJECTORY,
+                width: 1.5,
+            },
+            // Drawn last: on top of the trajectory that follows it, as a wide translucent
+            // band (distinct from the thin trajectory, which shows through it; one stroke,
+            // where a dashed line is a shape per dash).
+            Trace {
+                runs: &orbit,
+                color: ORBIT.gamma_multiply(0.55),
+                width: 4.0,
+            },
+        ],
+    );
 }
 
 /// The width and height of the points' bounding box (1 where a side is empty or flat).
@@ -260,26 +249,29 @@ fn torque_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
     ];
     thin_series(&mut lines);
     let [u, active, star] = lines;
-    static_plot("u-beta", height, ("t (s)", "u (N m); β ×10 (rad)")).show(ui, |p| {
-        for run in u {
-            p.line(Line::new("u", PlotPoints::from(run)).color(TORQUE));
-        }
-        for run in active {
-            p.line(
-                Line::new("β active", PlotPoints::from(run))
-                    .color(BETA_ACTIVE)
-                    .width(3.0),
-            );
-        }
-        // Thin and on top, so it shows where it equals β active.
-        for run in star {
-            p.line(
-                Line::new("β*", PlotPoints::from(run))
-                    .color(BETA_STAR)
-                    .width(1.0),
-            );
-        }
-    });
+    plot::show(
+        ui,
+        height,
+        ("t (s)", "u (N m); β ×10 (rad)"),
+        &[
+            Trace {
+                runs: &u,
+                color: TORQUE,
+                width: 1.5,
+            },
+            Trace {
+                runs: &active,
+                color: BETA_ACTIVE,
+                width: 3.0,
+            },
+            // Thin and on top, so it shows where it equals β active.
+            Trace {
+                runs: &star,
+                color: BETA_STAR,
+                width: 1.0,
+            },
+        ],
+    );
 }
 
 fn value_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
@@ -289,21 +281,32 @@ fn value_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
     } else {
         legend(ui, &[("no value function loaded", Color32::GRAY)]);
     }
-    static_plot("value-ttr", height, ("t (s)", "V (−); TTR (s)")).show(ui, |p| {
-        if !has_value {
-            return;
-        }
-        // Samples without a value (the plain ones at strikes) are skipped, not joined to 0.
-        let mut lines = [series(h, |s| s.value), series(h, |s| s.ttr)];
-        thin_series(&mut lines);
-        let [value, ttr] = lines;
-        for run in value {
-            p.line(Line::new("V", PlotPoints::from(run)).color(VALUE));
-        }
-        for run in ttr {
-            p.line(Line::new("TTR", PlotPoints::from(run)).color(TTR));
-        }
-    });
+    let axes = ("t (s)", "V (−); TTR (s)");
+    if !has_value {
+        plot::show(ui, height, axes, &[]);
+        return;
+    }
+    // Samples without a value (the plain ones at strikes) are skipped, not joined to 0.
+    let mut lines = [series(h, |s| s.value), series(h, |s| s.ttr)];
+    thin_series(&mut lines);
+    let [value, ttr] = lines;
+    plot::show(
+        ui,
+        height,
+        axes,
+        &[
+            Trace {
+                runs: &value,
+                color: VALUE,
+                width: 1.5,
+            },
+            Trace {
+                runs: &ttr,
+                color: TTR,
+                width: 1.5,
+            },
+        ],
+    );
 }
 
 #[cfg(test)]

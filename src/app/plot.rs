@@ -1,0 +1,306 @@
+//! Small live plots painted straight onto the panel: a framed data area fitted to the data,
+//! grid lines at round values with their labels, the axis names and the polylines.
+//!
+//! The phase panel redraws its four plots every frame and never scrolls, drags or zooms
+//! them, so a plotting widget's machinery (axis widgets laid out as child UIs, the plot's
+//! memory, per-item bounds and hover) was most of what those plots cost in layout. This
+//! draws the same picture with the panel's painter, in the panel's clip rect: no clip rect
+//! of its own, so a plot adds no draw call. The data never leaves the frame, since the
+//! bounds hold every point with a margin of 5 % of the extent on each side.
+
+use egui::epaint::TextShape;
+use egui::{Color32, Pos2, Rect, Sense, Shape, Stroke, StrokeKind, TextStyle, Ui, pos2, vec2};
+
+/// A set of polylines of one colour and width (one polyline per run, so that no line
+/// crosses a jump).
+#[derive(Clone, Copy, Debug)]
+pub struct Trace<'a> {
+    pub runs: &'a [Vec<[f64; 2]>],
+    pub color: Color32,
+    pub width: f32,
+}
+
+/// The data range of a plot, `[x, y]` each.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+}
+
+/// The part of the extent added on each side of the data.
+const MARGIN: f64 = 0.05;
+/// The least distance between grid lines and between tick labels (points).
+const MIN_SPACING: [f32; 2] = [44.0, 24.0];
+/// Space between the frame, the tick labels and the axis names (points).
+const GAP: f32 = 3.0;
+
+impl Bounds {
+    /// The bounding box of the finite points, widened by [`MARGIN`] of its extent on each
+    /// side. An axis with no extent gets ±10 % of its value (±0.5 at zero); no points at all
+    /// give `[0, 1]` on both axes.
+    pub fn around<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> Self {
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for p in points {
+            for d in 0..2 {
+                if p[d].is_finite() {
+                    min[d] = min[d].min(p[d]);
+                    max[d] = max[d].max(p[d]);
+                }
+            }
+        }
+        for d in 0..2 {
+            if min[d] > max[d] {
+                (min[d], max[d]) = (0.0, 1.0);
+                continue;
+            }
+            let w = max[d] - min[d];
+            let pad = if w > 0.0 {
+                MARGIN * w
+            } else if min[d] != 0.0 {
+                0.1 * min[d].abs()
+            } else {
+                0.5
+            };
+            min[d] -= pad;
+            max[d] += pad;
+        }
+        Self { min, max }
+    }
+
+    /// Screen position of `p` in `frame` (y up).
+    pub fn to_screen(&self, frame: Rect, p: [f64; 2]) -> Pos2 {
+        let fx = (p[0] - self.min[0]) / (self.max[0] - self.min[0]);
+        let fy = (p[1] - self.min[1]) / (self.max[1] - self.min[1]);
+        pos2(
+            frame.left() + frame.width() * fx as f32,
+            frame.bottom() - frame.height() * fy as f32,
+        )
+    }
+}
+
+/// Round values in `[lo, hi]`, `step` apart: the smallest step of 1, 2 or 5 × 10^k that
+/// keeps them at least `min_step` apart. Empty where the range or `min_step` is not a
+/// positive finite number.
+pub fn ticks(lo: f64, hi: f64, min_step: f64) -> (f64, Vec<f64>) {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo && min_step.is_finite() && min_step > 0.0) {
+        return (f64::NAN, Vec::new());
+    }
+    let decade = 10f64.powf(min_step.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * decade)
+        .find(|s| *s >= min_step)
+        .unwrap_or(10.0 * decade);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    let values = (first..=last).map(|k| k as f64 * step).collect();
+    (step, values)
+}
+
+/// `v` with as many decimals as `step` needs, without a sign on zero.
+pub fn format_tick(v: f64, step: f64) -> String {
+    let decimals = if step.is_finite() && step > 0.0 {
+        (-step.log10().floor()).max(0.0) as usize
+    } else {
+        0
+    };
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        "0".to_owned()
+    } else {
+        s
+    }
+}
+
+/// Draws a plot `height` points tall across the available width: axis names `axes` (x,
+/// y), the traces in order (later ones on top).
+pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) {
+    let (rect, _) = ui.allocate_exact_size(vec2(ui.available_width(), height), Sense::hover());
+    if !ui.is_rect_visible(rect) {
+        return;
+    }
+    let bounds = Bounds::around(traces.iter().flat_map(|t| t.runs.iter().flatten()));
+    let visuals = ui.visuals();
+    let text = visuals.text_color();
+    let tick_color = visuals.weak_text_color();
+    let font = TextStyle::Body.resolve(ui.style());
+    let row = ui.text_style_height(&TextStyle::Body);
+    let painter = ui.painter();
+
+    // The data frame: the axis name and the tick labels below it and to its left.
+    let bottom = rect.bottom() - 2.0 * row - 2.0 * GAP;
+    let y_span = (bottom - rect.top()).max(1.0);
+    let (y_step, y_ticks) = ticks(
+        bounds.min[1],
+        bounds.max[1],
+        (bounds.max[1] - bounds.min[1]) * f64::from(MIN_SPACING[1] / y_span),
+    );
+    let y_labels: Vec<_> = y_ticks
+        .iter()
+        .map(|v| painter.layout_no_wrap(format_tick(*v, y_step), font.clone(), tick_color))
+        .collect();
+    let label_w = y_labels.iter().map(|g| g.size().x).fold(0.0, f32::max);
+    let left = rect.left() + row + label_w + 3.0 * GAP;
+    let frame = Rect::from_min_max(pos2(left, rect.top()), pos2(rect.right(), bottom));
+    if frame.width() < 4.0 || frame.height() < 4.0 {
+        return;
+    }
+    let (x_step, x_ticks) = ticks(
+        bounds.min[0],
+        bounds.max[0],
+        (bounds.max[0] - bounds.min[0]) * f64::from(MIN_SPACING[0] / frame.width()),
+    );
+
+    let mut shapes = Vec::with_capacity(8 + x_ticks.len() + y_ticks.len() + traces.len());
+    shapes.push(Shape::Rect(egui::epaint::RectShape::new(
+        frame,
+        2,
+        visuals.extreme_bg_color,
+        visuals.widgets.noninteractive.bg_stroke,
+        StrokeKind::Inside,
+    )));
+    // Grid lines; the zero lines stronger.
+    let grid = |v: f64| {
+        if v == 0.0 {
+            Stroke::new(1.0, text.gamma_multiply(0.45))
+        } else {
+            Stroke::new(1.0, text.gamma_multiply(0.15))
+        }
+    };
+    for &v in &x_ticks {
+        let x = bounds.to_screen(frame, [v, bounds.min[1]]).x;
+        shapes.push(Shape::line_segment(
+            [pos2(x, frame.top()), pos2(x, frame.bottom())],
+            grid(v),
+        ));
+    }
+    for &v in &y_ticks {
+        let y = bounds.to_screen(frame, [bounds.min[0], v]).y;
+        shapes.push(Shape::line_segment(
+            [pos2(frame.left(), y), pos2(frame.right(), y)],
+            grid(v),
+        ));
+    }
+    for t in traces {
+        for run in t.runs {
+            let pts: Vec<Pos2> = run
+                .iter()
+                .filter(|p| p[0].is_finite() && p[1].is_finite())
+                .map(|p| bounds.to_screen(frame, *p))
+                .collect();
+            if pts.len() >= 2 {
+                shapes.push(Shape::line(pts, Stroke::new(t.width, t.color)));
+            }
+        }
+    }
+    // Tick labels: x centred under their lines, y right-aligned left of theirs.
+    for &v in &x_ticks {
+        let g = painter.layout_no_wrap(format_tick(v, x_step), font.clone(), tick_color);
+        let x = bounds.to_screen(frame, [v, bounds.min[1]]).x;
+        let pos = pos2(x - 0.5 * g.size().x, frame.bottom() + GAP);
+        shapes.push(Shape::galley(pos, g, tick_color));
+    }
+    for (&v, g) in y_ticks.iter().zip(y_labels) {
+        let y = bounds.to_screen(frame, [bounds.min[0], v]).y;
+        let pos = pos2(frame.left() - GAP - g.size().x, y - 0.5 * g.size().y);
+        shapes.push(Shape::galley(pos, g, tick_color));
+    }
+    // Axis names: x centred under the tick labels, y turned up along the left edge.
+    let gx = painter.layout_no_wrap(axes.0.to_owned(), font.clone(), text);
+    let pos = pos2(frame.center().x - 0.5 * gx.size().x, rect.bottom() - row);
+    shapes.push(Shape::galley(pos, gx, text));
+    let gy = painter.layout_no_wrap(axes.1.to_owned(), font, text);
+    let pos = pos2(rect.left(), frame.center().y + 0.5 * gy.size().x);
+    shapes.push(
+        TextShape::new(pos, gy, text)
+            .with_angle(-std::f32::consts::FRAC_PI_2)
+            .into(),
+    );
+    painter.extend(shapes);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_round_in_range_and_far_enough_apart() {
+        for (lo, hi, min) in [
+            (-0.13, 0.17, 0.04),
+            (0.0, 31.6, 7.0),
+            (-1.2, 2.5, 0.5),
+            (1e-4, 3e-4, 3e-5),
+            (-7.0, -3.0, 1.0),
+        ] {
+            let (step, v) = ticks(lo, hi, min);
+            assert!(
+                step >= min && step <= 5.0 * min + 1e-12,
+                "{lo} {hi} {min}: {step}"
+            );
+            let mantissa = step / 10f64.powf(step.log10().floor());
+            assert!(
+                [1.0, 2.0, 5.0, 10.0]
+                    .iter()
+                    .any(|m| (mantissa - m).abs() < 1e-9),
+                "{step}"
+            );
+            assert!(!v.is_empty());
+            for w in v.windows(2) {
+                assert!((w[1] - w[0] - step).abs() < 1e-9 * step.max(1.0));
+            }
+            assert!(v.iter().all(|x| *x >= lo - 1e-12 && *x <= hi + 1e-12));
+            // Nothing round was left out at either end.
+            assert!(v[0] - step < lo && v[v.len() - 1] + step > hi);
+        }
+        assert!(ticks(1.0, 1.0, 0.1).1.is_empty());
+        assert!(ticks(0.0, f64::NAN, 0.1).1.is_empty());
+        assert!(ticks(0.0, 1.0, 0.0).1.is_empty());
+    }
+
+    #[test]
+    fn tick_labels_have_the_steps_decimals_and_no_negative_zero() {
+        assert_eq!(format_tick(0.1, 0.05), "0.10");
+        assert_eq!(format_tick(-0.1, 0.1), "-0.1");
+        assert_eq!(format_tick(30.0, 10.0), "30");
+        assert_eq!(format_tick(-1e-17, 0.1), "0");
+        assert_eq!(format_tick(2.5, 0.5), "2.5");
+    }
+
+    #[test]
+    fn bounds_hold_the_data_with_a_margin_and_map_to_the_frame() {
+        let pts = [
+            [-0.1, 2.0],
+            [0.3, -1.0],
+            [f64::NAN, 5.0],
+            [0.1, f64::INFINITY],
+        ];
+        let b = Bounds::around(&pts);
+        assert!((b.min[0] - (-0.1 - 0.02)).abs() < 1e-12);
+        assert!((b.max[0] - (0.3 + 0.02)).abs() < 1e-12);
+        assert!((b.min[1] - (-1.0 - 0.3)).abs() < 1e-12);
+        assert!((b.max[1] - (5.0 + 0.3)).abs() < 1e-12);
+        let frame = Rect::from_min_max(pos2(10.0, 20.0), pos2(110.0, 70.0));
+        let p = b.to_screen(frame, [b.min[0], b.min[1]]);
+        assert!((p - frame.left_bottom()).length() < 1e-4);
+        let p = b.to_screen(frame, [b.max[0], b.max[1]]);
+        assert!((p - frame.right_top()).length() < 1e-4);
+        // Every data point lands inside the frame, at least 5 % of it from each edge.
+        for p in pts.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+            let s = b.to_screen(frame, *p);
+            assert!(frame.shrink2(vec2(4.5, 2.2)).contains(s), "{s:?}");
+        }
+        assert_eq!(
+            Bounds::around(&[]),
+            Bounds {
+                min: [0.0, 0.0],
+                max: [1.0, 1.0]
+            }
+        );
+        let flat = Bounds::around(&[[2.0, 0.0], [2.0, 0.0]]);
+        assert_eq!((flat.min, flat.max), ([1.8, -0.5], [2.2, 0.5]));
+    }
+}
