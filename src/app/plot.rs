@@ -6,9 +6,11 @@
 //! memory, per-item bounds and hover) was most of what those plots cost in layout. This
 //! draws the same picture with the panel's painter, in the panel's clip rect: no clip rect
 //! of its own, so a plot adds no draw call. The data never leaves the frame, since the
-//! bounds hold every point with a margin of 5 % of the extent on each side.
+//! bounds hold every point with a margin of 5 % of the extent on each side. A time series
+//! is painted as a band with one sample per pixel column ([`columns`]), as egui_plot did,
+//! so its vertices follow the plot's width, not the number of samples.
 
-use egui::epaint::TextShape;
+use egui::epaint::{BandPoint, BandShape, TextShape};
 use egui::{Color32, Pos2, Rect, Sense, Shape, Stroke, StrokeKind, TextStyle, Ui, pos2, vec2};
 
 /// A set of polylines of one colour and width (one polyline per run, so that no line
@@ -116,6 +118,43 @@ pub fn format_tick(v: f64, step: f64) -> String {
     }
 }
 
+/// A polyline whose x never decreases (a time series) as a band of one-pixel columns, each
+/// spanning the line's points in it, widened by the stroke `width`: where many points share
+/// a column (u(t) jumps at every hold of a strike), the band has one sample per column
+/// instead of one per point, and looks the same. `None` where x decreases somewhere or the
+/// band would not have fewer samples than the line has points.
+pub fn columns(pts: &[Pos2], width: f32) -> Option<Vec<BandPoint>> {
+    if pts.windows(2).any(|w| w[1].x < w[0].x) {
+        return None;
+    }
+    let mut band: Vec<BandPoint> = Vec::with_capacity(pts.len());
+    for p in pts {
+        match band.last_mut() {
+            Some(b) if p.x - b.x <= 1.0 => {
+                b.y.min = b.y.min.min(p.y);
+                b.y.max = b.y.max.max(p.y);
+            }
+            _ => band.push(BandPoint::new(p.x, p.y..=p.y)),
+        }
+    }
+    if band.len() < 2 || band.len() >= pts.len() {
+        return None;
+    }
+    // A column's sample sits at its middle; the last at the last point.
+    let last = band.len() - 1;
+    for (k, b) in band.iter_mut().enumerate() {
+        if k == last {
+            b.x = pts[pts.len() - 1].x;
+        } else if k > 0 {
+            b.x += 0.5;
+        }
+        let c = b.y.center();
+        let half = 0.5 * (b.y.span() + width);
+        b.y = (c - half..=c + half).into();
+    }
+    Some(band)
+}
+
 /// Draws a plot `height` points tall across the available width: axis names `axes` (x,
 /// y), the traces in order (later ones on top).
 pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) {
@@ -192,8 +231,12 @@ pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) 
                 .filter(|p| p[0].is_finite() && p[1].is_finite())
                 .map(|p| bounds.to_screen(frame, *p))
                 .collect();
-            if pts.len() >= 2 {
-                shapes.push(Shape::line(pts, Stroke::new(t.width, t.color)));
+            if pts.len() < 2 {
+                continue;
+            }
+            match columns(&pts, t.width) {
+                Some(band) => shapes.push(BandShape::filled(band, t.color).into()),
+                None => shapes.push(Shape::line(pts, Stroke::new(t.width, t.color))),
             }
         }
     }
@@ -259,6 +302,26 @@ mod tests {
         assert!(ticks(1.0, 1.0, 0.1).1.is_empty());
         assert!(ticks(0.0, f64::NAN, 0.1).1.is_empty());
         assert!(ticks(0.0, 1.0, 0.0).1.is_empty());
+    }
+
+    #[test]
+    fn a_time_series_becomes_one_band_sample_per_pixel_column() {
+        // 40 points over 10 px: at most one sample per column, spanning the points there.
+        let pts: Vec<Pos2> = (0..40)
+            .map(|k| pos2(k as f32 * 0.25, if k % 2 == 0 { 0.0 } else { 8.0 }))
+            .collect();
+        let band = columns(&pts, 2.0).unwrap();
+        assert!(band.len() <= 11, "{}", band.len());
+        assert_eq!(band[0].x, 0.0);
+        assert_eq!(band[band.len() - 1].x, pts[39].x);
+        for b in &band[..band.len() - 1] {
+            // Every column holds points at both levels, plus the stroke's width.
+            assert_eq!((b.y.min, b.y.max), (-1.0, 9.0));
+        }
+        assert!(band.windows(2).all(|w| w[0].x < w[1].x));
+        // A line that turns back, or one with no two points in a column, stays a line.
+        assert!(columns(&[pos2(0.0, 0.0), pos2(5.0, 1.0), pos2(4.0, 2.0)], 1.0).is_none());
+        assert!(columns(&[pos2(0.0, 0.0), pos2(5.0, 1.0), pos2(10.0, 2.0)], 1.0).is_none());
     }
 
     #[test]
