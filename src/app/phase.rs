@@ -164,19 +164,11 @@ fn phase_plot(
         height,
         axes,
         &[
-            Trace {
-                runs: &runs,
-                color: TRAJECTORY,
-                width: 1.5,
-            },
+            Trace::new(&runs, TRAJECTORY),
             // Drawn last: on top of the trajectory that follows it, as a wide translucent
             // band (distinct from the thin trajectory, which shows through it; one stroke,
             // where a dashed line is a shape per dash).
-            Trace {
-                runs: &orbit,
-                color: ORBIT.gamma_multiply(0.55),
-                width: 4.0,
-            },
+            Trace::new(&orbit, ORBIT.gamma_multiply(0.55)).width(4.0),
         ],
     );
 }
@@ -254,22 +246,10 @@ fn torque_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
         height,
         ("t (s)", "u (N m); β ×10 (rad)"),
         &[
-            Trace {
-                runs: &u,
-                color: TORQUE,
-                width: 1.5,
-            },
-            Trace {
-                runs: &active,
-                color: BETA_ACTIVE,
-                width: 3.0,
-            },
+            Trace::new(&u, TORQUE),
+            Trace::new(&active, BETA_ACTIVE).width(3.0),
             // Thin and on top, so it shows where it equals β active.
-            Trace {
-                runs: &star,
-                color: BETA_STAR,
-                width: 1.0,
-            },
+            Trace::new(&star, BETA_STAR).width(1.0),
         ],
     );
 }
@@ -294,18 +274,7 @@ fn value_plot(ui: &mut egui::Ui, h: &SimHarness, height: f32) {
         ui,
         height,
         axes,
-        &[
-            Trace {
-                runs: &value,
-                color: VALUE,
-                width: 1.5,
-            },
-            Trace {
-                runs: &ttr,
-                color: TTR,
-                width: 1.5,
-            },
-        ],
+        &[Trace::new(&value, VALUE), Trace::new(&ttr, TTR)],
     );
 }
 

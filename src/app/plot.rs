@@ -22,6 +22,23 @@ pub struct Trace<'a> {
     pub width: f32,
 }
 
+impl<'a> Trace<'a> {
+    /// The runs in `color`, 1.5 points wide (egui_plot's default: thinner lines look ragged
+    /// on screens of low density).
+    pub fn new(runs: &'a [Vec<[f64; 2]>], color: Color32) -> Self {
+        Self {
+            runs,
+            color,
+            width: 1.5,
+        }
+    }
+
+    /// The same, `width` points wide.
+    pub fn width(self, width: f32) -> Self {
+        Self { width, ..self }
+    }
+}
+
 /// The data range of a plot, `[x, y]` each.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
@@ -37,18 +54,19 @@ const MIN_SPACING: [f32; 2] = [44.0, 24.0];
 const GAP: f32 = 3.0;
 
 impl Bounds {
-    /// The bounding box of the finite points, widened by [`MARGIN`] of its extent on each
+    /// The bounding box of the points that are drawn (both coordinates finite), widened by [`MARGIN`] of its extent on each
     /// side. An axis with no extent gets ±10 % of its value (±0.5 at zero); no points at all
     /// give `[0, 1]` on both axes.
     pub fn around<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> Self {
         let mut min = [f64::INFINITY; 2];
         let mut max = [f64::NEG_INFINITY; 2];
-        for p in points {
+        for p in points
+            .into_iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+        {
             for d in 0..2 {
-                if p[d].is_finite() {
-                    min[d] = min[d].min(p[d]);
-                    max[d] = max[d].max(p[d]);
-                }
+                min[d] = min[d].min(p[d]);
+                max[d] = max[d].max(p[d]);
             }
         }
         for d in 0..2 {
@@ -344,8 +362,9 @@ mod tests {
         let b = Bounds::around(&pts);
         assert!((b.min[0] - (-0.1 - 0.02)).abs() < 1e-12);
         assert!((b.max[0] - (0.3 + 0.02)).abs() < 1e-12);
-        assert!((b.min[1] - (-1.0 - 0.3)).abs() < 1e-12);
-        assert!((b.max[1] - (5.0 + 0.3)).abs() < 1e-12);
+        // The points that are not drawn do not count.
+        assert!((b.min[1] - (-1.0 - 0.15)).abs() < 1e-12);
+        assert!((b.max[1] - (2.0 + 0.15)).abs() < 1e-12);
         let frame = Rect::from_min_max(pos2(10.0, 20.0), pos2(110.0, 70.0));
         let p = b.to_screen(frame, [b.min[0], b.min[1]]);
         assert!((p - frame.left_bottom()).length() < 1e-4);
