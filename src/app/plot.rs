@@ -8,7 +8,8 @@
 //! of its own, so a plot adds no draw call. The data never leaves the frame, since the
 //! bounds hold every point with a margin of 5 % of the extent on each side. A time series
 //! is painted as a band with one sample per pixel column ([`columns`]), as egui_plot did,
-//! so its vertices follow the plot's width, not the number of samples.
+//! so its vertices follow the plot's width, not the number of samples. Under the pointer a
+//! plot shows a crosshair and the coordinates there, as egui_plot did.
 
 use egui::epaint::{BandPoint, BandShape, TextShape};
 use egui::{Color32, Pos2, Rect, Sense, Shape, Stroke, StrokeKind, TextStyle, Ui, pos2, vec2};
@@ -86,6 +87,16 @@ impl Bounds {
             max[d] += pad;
         }
         Self { min, max }
+    }
+
+    /// The data point at screen position `p` in `frame` ([`Bounds::to_screen`]'s inverse).
+    pub fn data_at(&self, frame: Rect, p: Pos2) -> [f64; 2] {
+        let fx = f64::from((p.x - frame.left()) / frame.width());
+        let fy = f64::from((frame.bottom() - p.y) / frame.height());
+        [
+            self.min[0] + fx * (self.max[0] - self.min[0]),
+            self.min[1] + fy * (self.max[1] - self.min[1]),
+        ]
     }
 
     /// Screen position of `p` in `frame` (y up).
@@ -176,7 +187,8 @@ pub fn columns(pts: &[Pos2], width: f32) -> Option<Vec<BandPoint>> {
 /// Draws a plot `height` points tall across the available width: axis names `axes` (x,
 /// y), the traces in order (later ones on top).
 pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) {
-    let (rect, _) = ui.allocate_exact_size(vec2(ui.available_width(), height), Sense::hover());
+    let (rect, response) =
+        ui.allocate_exact_size(vec2(ui.available_width(), height), Sense::hover());
     if !ui.is_rect_visible(rect) {
         return;
     }
@@ -281,6 +293,32 @@ pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) 
             .with_angle(-std::f32::consts::FRAC_PI_2)
             .into(),
     );
+    // Under the pointer: a crosshair and its coordinates in the frame's top left corner.
+    if let Some(p) = response.hover_pos().filter(|p| frame.contains(*p)) {
+        let v = bounds.data_at(frame, p);
+        let weak = Stroke::new(1.0, text.gamma_multiply(0.6));
+        shapes.push(Shape::line_segment(
+            [pos2(p.x, frame.top()), pos2(p.x, frame.bottom())],
+            weak,
+        ));
+        shapes.push(Shape::line_segment(
+            [pos2(frame.left(), p.y), pos2(frame.right(), p.y)],
+            weak,
+        ));
+        let label = format!(
+            "{}, {}",
+            format_tick(v[0], 0.1 * x_step),
+            format_tick(v[1], 0.1 * y_step)
+        );
+        let g = painter.layout_no_wrap(label, TextStyle::Monospace.resolve(ui.style()), text);
+        let at = Rect::from_min_size(frame.min + vec2(4.0, 4.0), g.size());
+        shapes.push(Shape::rect_filled(
+            at.expand(2.0),
+            2,
+            visuals.extreme_bg_color.gamma_multiply(0.85),
+        ));
+        shapes.push(Shape::galley(at.min, g, text));
+    }
     painter.extend(shapes);
 }
 
@@ -370,6 +408,11 @@ mod tests {
         assert!((p - frame.left_bottom()).length() < 1e-4);
         let p = b.to_screen(frame, [b.max[0], b.max[1]]);
         assert!((p - frame.right_top()).length() < 1e-4);
+        // The hover read-out's inverse: back to the data within f32's resolution.
+        for q in [[0.0, 0.0], [0.25, 1.5], [-0.05, -0.9]] {
+            let back = b.data_at(frame, b.to_screen(frame, q));
+            assert!((back[0] - q[0]).abs() < 1e-5 && (back[1] - q[1]).abs() < 1e-5);
+        }
         // Every data point lands inside the frame, at least 5 % of it from each edge.
         for p in pts.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
             let s = b.to_screen(frame, *p);
