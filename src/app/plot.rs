@@ -5,11 +5,12 @@
 //! them, so a plotting widget's machinery (axis widgets laid out as child UIs, the plot's
 //! memory, per-item bounds and hover) was most of what those plots cost in layout. This
 //! draws the same picture with the panel's painter, in the panel's clip rect: no clip rect
-//! of its own, so a plot adds no draw call. The data never leaves the frame, since the
-//! bounds hold every point with a margin of 5 % of the extent on each side. A time series
-//! is painted as a band with one sample per pixel column ([`columns`]), as egui_plot did,
-//! so its vertices follow the plot's width, not the number of samples. Under the pointer a
-//! plot shows a crosshair and the coordinates there, as egui_plot did.
+//! of its own, so a plot adds no draw call. No point leaves the frame, since the bounds
+//! hold every point with a margin of 5 % of the extent on each side (a wide stroke may
+//! reach the frame's edge in a short plot). A time series is painted as a band with one
+//! sample per column one point wide ([`columns`]), as egui_plot did, so its vertices follow
+//! the plot's width, not the number of samples. Under the pointer a plot shows a crosshair
+//! and the coordinates there, as egui_plot did.
 
 use egui::epaint::{BandPoint, BandShape, TextShape};
 use egui::{Color32, Pos2, Rect, Sense, Shape, Stroke, StrokeKind, TextStyle, Ui, pos2, vec2};
@@ -51,13 +52,19 @@ pub struct Bounds {
 const MARGIN: f64 = 0.05;
 /// The least distance between grid lines and between tick labels (points).
 const MIN_SPACING: [f32; 2] = [44.0, 24.0];
+/// An extent below this part of the values' size counts as none (its labels would need
+/// more digits than a plot has room for).
+const FLAT: f64 = 1e-9;
+/// The most ticks [`ticks`] returns; a smaller step gives none.
+const MAX_TICKS: f64 = 64.0;
 /// Space between the frame, the tick labels and the axis names (points).
 const GAP: f32 = 3.0;
 
 impl Bounds {
-    /// The bounding box of the points that are drawn (both coordinates finite), widened by [`MARGIN`] of its extent on each
-    /// side. An axis with no extent gets ±10 % of its value (±0.5 at zero); no points at all
-    /// give `[0, 1]` on both axes.
+    /// The bounding box of the points with both coordinates finite, widened by [`MARGIN`]
+    /// of its extent on each side. An axis with no extent, or one below [`FLAT`] of its
+    /// values' size, gets ±10 % of its value (±0.5 at zero); no points at all, or bounds
+    /// that overflow, give `[0, 1]`.
     pub fn around<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> Self {
         let mut min = [f64::INFINITY; 2];
         let mut max = [f64::NEG_INFINITY; 2];
@@ -76,15 +83,20 @@ impl Bounds {
                 continue;
             }
             let w = max[d] - min[d];
-            let pad = if w > 0.0 {
-                MARGIN * w
-            } else if min[d] != 0.0 {
-                0.1 * min[d].abs()
+            let size = min[d].abs().max(max[d].abs());
+            let (lo, hi) = if w > FLAT * size {
+                (min[d] - MARGIN * w, max[d] + MARGIN * w)
+            } else if size > 0.0 {
+                let c = 0.5 * (min[d] + max[d]);
+                (c - 0.1 * size, c + 0.1 * size)
             } else {
-                0.5
+                (-0.5, 0.5)
             };
-            min[d] -= pad;
-            max[d] += pad;
+            (min[d], max[d]) = if lo.is_finite() && hi.is_finite() && hi > lo {
+                (lo, hi)
+            } else {
+                (0.0, 1.0)
+            };
         }
         Self { min, max }
     }
@@ -112,9 +124,11 @@ impl Bounds {
 
 /// Round values in `[lo, hi]`, `step` apart: the smallest step of 1, 2 or 5 × 10^k that
 /// keeps them at least `min_step` apart. Empty where the range or `min_step` is not a
-/// positive finite number.
+/// positive finite number, or where there would be more than [`MAX_TICKS`].
 pub fn ticks(lo: f64, hi: f64, min_step: f64) -> (f64, Vec<f64>) {
-    if !(lo.is_finite() && hi.is_finite() && hi > lo && min_step.is_finite() && min_step > 0.0) {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo && min_step.is_finite() && min_step > 0.0)
+        || (hi - lo) / min_step > MAX_TICKS
+    {
         return (f64::NAN, Vec::new());
     }
     let decade = 10f64.powf(min_step.log10().floor());
@@ -129,10 +143,11 @@ pub fn ticks(lo: f64, hi: f64, min_step: f64) -> (f64, Vec<f64>) {
     (step, values)
 }
 
-/// `v` with as many decimals as `step` needs, without a sign on zero.
+/// `v` with as many decimals as `step` needs (at most 12); zero as `0`, without a sign or
+/// decimals (as egui_plot labelled it).
 pub fn format_tick(v: f64, step: f64) -> String {
     let decimals = if step.is_finite() && step > 0.0 {
-        (-step.log10().floor()).max(0.0) as usize
+        (-step.log10().floor()).clamp(0.0, 12.0) as usize
     } else {
         0
     };
@@ -147,7 +162,8 @@ pub fn format_tick(v: f64, step: f64) -> String {
     }
 }
 
-/// A polyline whose x never decreases (a time series) as a band of one-pixel columns, each
+/// A polyline whose x never decreases (a time series) as a band of columns one point wide
+/// (a pixel at a scale of 1), each
 /// spanning the line's points in it, widened by the stroke `width`: where many points share
 /// a column (u(t) jumps at every hold of a strike), the band has one sample per column
 /// instead of one per point, and looks the same. `None` where x decreases somewhere or the
@@ -192,7 +208,11 @@ pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) 
     if !ui.is_rect_visible(rect) {
         return;
     }
-    let bounds = Bounds::around(traces.iter().flat_map(|t| t.runs.iter().flatten()));
+    // The bounds of what is drawn: runs of two points or more.
+    let drawn = traces
+        .iter()
+        .flat_map(|t| t.runs.iter().filter(|r| r.len() >= 2));
+    let bounds = Bounds::around(drawn.flatten());
     let visuals = ui.visuals();
     let text = visuals.text_color();
     let tick_color = visuals.weak_text_color();
@@ -286,7 +306,10 @@ pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) 
     let gx = painter.layout_no_wrap(axes.0.to_owned(), font.clone(), text);
     let pos = pos2(frame.center().x - 0.5 * gx.size().x, rect.bottom() - row);
     shapes.push(Shape::galley(pos, gx, text));
-    let gy = painter.layout_no_wrap(axes.1.to_owned(), font, text);
+    // Cut short with an ellipsis where the plot is not tall enough for it.
+    let mut job = egui::text::LayoutJob::simple_singleline(axes.1.to_owned(), font, text);
+    job.wrap = egui::text::TextWrapping::truncate_at_width(rect.height());
+    let gy = painter.layout_job(job);
     let pos = pos2(rect.left(), frame.center().y + 0.5 * gy.size().x);
     shapes.push(
         TextShape::new(pos, gy, text)
@@ -355,6 +378,8 @@ mod tests {
             // Nothing round was left out at either end.
             assert!(v[0] - step < lo && v[v.len() - 1] + step > hi);
         }
+        // More than MAX_TICKS ticks: none, instead of a huge vector.
+        assert!(ticks(0.0, 1e12, 1e-3).1.is_empty());
         assert!(ticks(1.0, 1.0, 0.1).1.is_empty());
         assert!(ticks(0.0, f64::NAN, 0.1).1.is_empty());
         assert!(ticks(0.0, 1.0, 0.0).1.is_empty());
@@ -387,6 +412,8 @@ mod tests {
         assert_eq!(format_tick(30.0, 10.0), "30");
         assert_eq!(format_tick(-1e-17, 0.1), "0");
         assert_eq!(format_tick(2.5, 0.5), "2.5");
+        assert_eq!(format_tick(0.0, 0.05), "0");
+        assert_eq!(format_tick(1.0, 1e-300), format!("{:.12}", 1.0));
     }
 
     #[test]
@@ -427,5 +454,11 @@ mod tests {
         );
         let flat = Bounds::around(&[[2.0, 0.0], [2.0, 0.0]]);
         assert_eq!((flat.min, flat.max), ([1.8, -0.5], [2.2, 0.5]));
+        // An extent far below the values' size is flat too (its labels would need 13 digits).
+        let nearly = Bounds::around(&[[1.0, 5.0], [1.0 + 1e-12, 5.0]]);
+        assert!((nearly.max[0] - nearly.min[0] - 0.2).abs() < 1e-9);
+        // Bounds that would overflow fall back to [0, 1].
+        let huge = Bounds::around(&[[-f64::MAX, 0.0], [f64::MAX, 1.0]]);
+        assert_eq!((huge.min[0], huge.max[0]), (0.0, 1.0));
     }
 }
