@@ -163,10 +163,9 @@ pub fn format_tick(v: f64, step: f64) -> String {
 }
 
 /// A polyline whose x never decreases (a time series) as a band of columns one point wide
-/// (a pixel at a scale of 1), each
-/// spanning the line's points in it, widened by the stroke `width`: where many points share
-/// a column (u(t) jumps at every hold of a strike), the band has one sample per column
-/// instead of one per point, and looks the same. `None` where x decreases somewhere or the
+/// (a pixel at a scale of 1), each spanning the line's points in it, widened by the stroke
+/// `width`: where many points share a column (u(t) jumps at every hold of a strike), the
+/// band has one sample per column instead of one per point, and looks the same. `None` where x decreases somewhere or the
 /// band would not have fewer samples than the line has points.
 pub fn columns(pts: &[Pos2], width: f32) -> Option<Vec<BandPoint>> {
     if pts.windows(2).any(|w| w[1].x < w[0].x) {
@@ -360,7 +359,7 @@ mod tests {
         ] {
             let (step, v) = ticks(lo, hi, min);
             assert!(
-                step >= min && step <= 5.0 * min + 1e-12,
+                step >= min && step <= 2.5 * min + 1e-12,
                 "{lo} {hi} {min}: {step}"
             );
             let mantissa = step / 10f64.powf(step.log10().floor());
@@ -386,7 +385,7 @@ mod tests {
     }
 
     #[test]
-    fn a_time_series_becomes_one_band_sample_per_pixel_column() {
+    fn a_time_series_becomes_one_band_sample_per_column() {
         // 40 points over 10 px: at most one sample per column, spanning the points there.
         let pts: Vec<Pos2> = (0..40)
             .map(|k| pos2(k as f32 * 0.25, if k % 2 == 0 { 0.0 } else { 8.0 }))
