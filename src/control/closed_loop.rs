@@ -27,6 +27,7 @@ impl Strike {
 
 /// The torque `ctrl` holds from now: its law at [`Observation::of`] `sim`, clamped to the
 /// walker's torque limit; a non-finite torque holds zero.
+#[inline(always)]
 pub fn command<C: Controller + ?Sized>(sim: &Sim, ctrl: &mut C) -> f64 {
     let u = ctrl.control(&Observation::of(sim));
     let lim = sim.params.torque_limit_nm;
@@ -39,10 +40,14 @@ pub fn command<C: Controller + ?Sized>(sim: &Sim, ctrl: &mut C) -> f64 {
 
 /// Advances `sim` by `dt_s` under the held torque `u` and returns its strikes in order,
 /// each with its own strike count. The caller tells the controller ([`Strike::notify`]).
-#[inline]
+#[inline(always)]
 pub fn advance(sim: &mut Sim, u: f64, dt_s: f64) -> Vec<Strike> {
     let before = sim.steps;
-    sim.advance(u, dt_s)
+    let events = sim.advance(u, dt_s);
+    if events.is_empty() {
+        return Vec::new();
+    }
+    events
         .into_iter()
         .enumerate()
         .map(|(i, event)| Strike {

@@ -129,7 +129,7 @@ impl IoLin {
 
     /// [`IoLin::torque`] from the dynamics terms `a = params.accel_split(x)` that the
     /// caller already has (the simulator's observation carries them): the same bits.
-    #[inline]
+    #[inline(always)]
     pub fn torque_from(&self, x: &State, a: &AccelSplit) -> f64 {
         let lim = self.params.torque_limit_nm;
         let u = self.torque_unsaturated_from(x, a);

@@ -259,8 +259,52 @@ pub fn flow(
 /// computed them for its torque; predictions of several torques from one state share
 /// them). `start` is used only if it belongs to `*x` ([`AccelAt::at`]); the result is the
 /// same bits as [`flow`]'s either way.
+///
+/// Always inlined, as a fast path for the closed loop's usual hold: one whole RK4 step
+/// (`duration` equal to the step, one substep a hold) without a foot strike in it is taken
+/// here, with the same operations as the general loop's first and only iteration. Any
+/// other interval, and a step that crosses the guard, goes to [`flow_general`], out of
+/// line, which recomputes that step (the same bits) and locates the strike. Keeping the
+/// loop, the event location and the impact map out of the caller's body took the closed
+/// loop under π0 from 114 to 100 ns a hold in a scratch bench (`reports/bench_history.md`).
 #[inline(always)]
 pub fn flow_from(
+    params: &Params,
+    cfg: &SimConfig,
+    x: &mut State,
+    t_in_step: &mut f64,
+    u: f64,
+    duration: f64,
+    start: Option<&AccelAt>,
+) -> FlowOutcome {
+    let h = cfg.hold_s / cfg.substeps.max(1) as f64;
+    // `h.min(duration) == h` and the loop's `remaining > 1e-15` test, as in the general
+    // loop's first iteration; `remaining` is then `duration - h == 0`, which ends it.
+    if duration == h && duration > 1e-15 {
+        let a = start
+            .and_then(|s| s.at(x))
+            .copied()
+            .unwrap_or_else(|| params.accel_split(x));
+        // `duration` is `h` (bitwise: both are finite and positive), and the caller's
+        // constant where it has one, which lets RK4's `h / 6` be hoisted out of its loop.
+        let next = rk4_from(params, x, &a, u, duration);
+        if !(guard(x) > 0.0 && guard(&next) <= 0.0) {
+            *x = next;
+            *t_in_step += duration;
+            return FlowOutcome {
+                impacts: Vec::new(),
+                fall: check_fall(params, cfg, x, *t_in_step),
+                flowed_s: duration,
+            };
+        }
+    }
+    flow_general(params, cfg, x, t_in_step, u, duration, start)
+}
+
+/// [`flow_from`]'s general case: any interval, in steps of the hold's substep (the last
+/// one shortened to fit), strikes located and applied where the guard is crossed.
+#[inline(never)]
+fn flow_general(
     params: &Params,
     cfg: &SimConfig,
     x: &mut State,
@@ -322,10 +366,13 @@ pub struct Sim {
     /// Foot strikes so far.
     pub steps: usize,
     pub fall: Option<Fall>,
-    /// The dynamics terms at the last state they were asked for ([`Sim::accel`]), which
-    /// the next [`Sim::advance`] reuses for RK4's first stage if the state is still that
-    /// one (checked bitwise, so writing `x` directly is safe).
-    accel: std::cell::Cell<Option<AccelAt>>,
+    /// The dynamics terms at the state the last [`Sim::new`], [`Sim::advance`] or push
+    /// left, computed there at once: the controller's next observation reads them
+    /// ([`Sim::accel`]) and the next [`Sim::advance`] starts RK4 from them, so they are
+    /// never wasted but at the very end of a run. Both use them only while `x` is still
+    /// that state (checked bitwise), so writing `x` directly is safe. (A lazily filled
+    /// `Cell` did the same work with more bookkeeping a hold.)
+    accel: AccelAt,
 }
 
 impl Sim {
@@ -339,32 +386,28 @@ impl Sim {
             t_in_step: 0.0,
             steps: 0,
             fall,
-            accel: std::cell::Cell::new(None),
+            accel: params.accel_at(&x0),
         }
     }
 
-    /// The dynamics terms `ddq = drift + input u` at the current state, computed once per
-    /// state: π0 reads them through [`crate::control::Observation`], and the next
-    /// [`Sim::advance`] starts RK4 from them.
-    #[inline]
+    /// The dynamics terms `ddq = drift + input u` at the current state: π0 reads them
+    /// through [`crate::control::Observation`], and the next [`Sim::advance`] starts RK4
+    /// from them. Computed once per state by the simulator; computed here only where `x`
+    /// was written directly since.
+    #[inline(always)]
     pub fn accel(&self) -> AccelSplit {
-        if let Some(a) = self.accel.get()
-            && let Some(s) = a.at(&self.x)
-        {
-            return *s;
+        match self.accel.at(&self.x) {
+            Some(a) => *a,
+            None => self.params.accel_split(&self.x),
         }
-        let a = self.params.accel_at(&self.x);
-        self.accel.set(Some(a));
-        *a.split()
     }
 
     /// Advances by `duration` under the held torque `u`. Returns the strikes on the way.
-    #[inline]
+    #[inline(always)]
     pub fn advance(&mut self, u: f64, duration: f64) -> Vec<ImpactEvent> {
         if self.fall.is_some() {
             return Vec::new();
         }
-        let start = self.accel.get();
         let out = flow_from(
             &self.params,
             &self.cfg,
@@ -372,18 +415,22 @@ impl Sim {
             &mut self.t_in_step,
             u,
             duration,
-            start.as_ref(),
+            Some(&self.accel),
         );
-        let events = out
-            .impacts
-            .iter()
-            .map(|(dt, imp, pre)| ImpactEvent {
-                t: self.t + dt,
-                pre: (*pre).into(),
-                post: imp.post.into(),
-                impulse: imp.impulse_ns.into(),
-            })
-            .collect::<Vec<_>>();
+        self.accel = self.params.accel_at(&self.x);
+        let events = if out.impacts.is_empty() {
+            Vec::new()
+        } else {
+            out.impacts
+                .iter()
+                .map(|(dt, imp, pre)| ImpactEvent {
+                    t: self.t + dt,
+                    pre: (*pre).into(),
+                    post: imp.post.into(),
+                    impulse: imp.impulse_ns.into(),
+                })
+                .collect::<Vec<_>>()
+        };
         self.steps += events.len();
         self.t += out.flowed_s;
         self.fall = out.fall;
@@ -397,6 +444,104 @@ impl Sim {
         }
         self.x[2] += ddq[0];
         self.x[3] += ddq[1];
+        self.accel = self.params.accel_at(&self.x);
         self.fall = check_fall(&self.params, &self.cfg, &self.x, self.t_in_step);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What a flow did, as bits: the state, the time into the step, the strikes (offset,
+    /// post-impact state, pre-impact state), the fall and the time flowed. A NaN counts as
+    /// one value: its sign and payload are not defined across instruction orders.
+    fn bits(x: &State, t: f64, out: &FlowOutcome) -> Vec<u64> {
+        let b = |c: &f64| if c.is_nan() { u64::MAX } else { c.to_bits() };
+        let mut v: Vec<u64> = x.iter().map(b).collect();
+        v.push(b(&t));
+        for (dt, imp, pre) in &out.impacts {
+            v.push(b(dt));
+            v.extend(imp.post.iter().chain(pre.iter()).map(b));
+        }
+        v.push(out.fall.map_or(99, |f| f as u64));
+        v.push(b(&out.flowed_s));
+        v
+    }
+
+    /// The inlined fast path of `flow_from` (one whole step without a strike) against the
+    /// general loop, over states that walk, strike inside the hold, fall, or are not
+    /// finite, with and without the caller's dynamics terms: the same bits everywhere.
+    #[test]
+    fn fast_path_is_the_general_loop_bit_for_bit() {
+        let p = Params::default();
+        let cfg = SimConfig::default();
+        let h = cfg.hold_s;
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut unit = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut states: Vec<State> = (0..4000)
+            .map(|_| State::new(0.3 * unit(), 0.6 * unit(), 2.0 * unit(), 4.0 * unit()))
+            .collect();
+        // Just before a strike: the guard 2 q1 + q2 a little above zero, falling fast.
+        for k in 0..200 {
+            let q1 = -0.13 + 0.001 * (k % 20) as f64;
+            let g = 1e-4 * (k / 20) as f64;
+            states.push(State::new(q1, -2.0 * q1 + g, -0.9, 1.2));
+        }
+        states.push(State::new(f64::NAN, 0.0, 0.0, 0.0));
+        states.push(State::new(0.0, 0.0, f64::INFINITY, 0.0));
+        states.push(State::new(0.0, 0.0, 60.0, 0.0));
+        let (mut strikes, mut falls) = (0, 0);
+        for (i, x0) in states.iter().enumerate() {
+            let u = 4.0 * unit();
+            let t0 = 0.3 * (unit() + 1.0);
+            let at = p.accel_at(x0);
+            let start = (i % 2 == 0).then_some(&at);
+            let (mut xa, mut ta) = (*x0, t0);
+            let fast = flow_from(&p, &cfg, &mut xa, &mut ta, u, h, start);
+            let (mut xb, mut tb) = (*x0, t0);
+            let general = flow_general(&p, &cfg, &mut xb, &mut tb, u, h, start);
+            assert_eq!(
+                bits(&xa, ta, &fast),
+                bits(&xb, tb, &general),
+                "state {x0:?}"
+            );
+            strikes += usize::from(!fast.impacts.is_empty());
+            falls += usize::from(fast.fall.is_some());
+        }
+        // Both branches of the fast path were taken.
+        assert!(
+            strikes >= 50 && falls >= 3,
+            "{strikes} strikes, {falls} falls"
+        );
+    }
+
+    /// The simulator's dynamics terms follow its state: after a hold, after a push and
+    /// after `x` is written directly, `accel` is the split at the state now, and the next
+    /// hold is the same bits as a flow from scratch.
+    #[test]
+    fn sim_terms_follow_the_state() {
+        let p = Params::default();
+        let cfg = SimConfig::default();
+        let x0 = State::new(0.12, -0.25, -0.8, 0.4);
+        let mut sim = Sim::new(p, cfg, x0);
+        let split = |a: AccelSplit| [a.drift[0], a.drift[1], a.input[0], a.input[1]];
+        let fresh = |x: &State| split(p.accel_split(x));
+        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        sim.advance(1.0, cfg.hold_s);
+        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        sim.apply_velocity_jump(Vector2::new(0.1, -0.2));
+        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        sim.x = State::new(0.05, -0.1, -0.7, 0.2);
+        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        let (mut x, mut t) = (sim.x, sim.t_in_step);
+        flow(&p, &cfg, &mut x, &mut t, -0.5, cfg.hold_s);
+        sim.advance(-0.5, cfg.hold_s);
+        assert_eq!((sim.x, sim.t_in_step), (x, t));
     }
 }
