@@ -60,7 +60,7 @@ impl AccelSplit {
 /// An [`AccelSplit`] together with the state it was computed at, so that it can be handed
 /// from the controller (π0 needs it for its Lie derivatives) to the integrator (RK4's first
 /// stage is the same evaluation) without the risk of using it at another state:
-/// [`AccelAt::at`] gives it only for the very state (bitwise) it belongs to.
+/// [`AccelAt::at`] gives it only for the very state it belongs to.
 #[derive(Clone, Copy, Debug)]
 pub struct AccelAt {
     x: State,
@@ -68,7 +68,8 @@ pub struct AccelAt {
 }
 
 impl AccelAt {
-    /// The split at `x`, if this is `x`'s (bitwise equal; a NaN state never matches).
+    /// The split at `x`, if this is `x`'s: equal by `==`, so a NaN state never matches and a
+    /// component's zero sign is not told apart.
     #[inline]
     pub fn at(&self, x: &State) -> Option<&AccelSplit> {
         (self.x == *x).then_some(&self.split)

@@ -285,7 +285,7 @@ pub fn flow_from(
             .and_then(|s| s.at(x))
             .copied()
             .unwrap_or_else(|| params.accel_split(x));
-        // `duration` is `h` (bitwise: both are finite and positive), and the caller's
+        // `duration` is `h` (equal and nonzero, so the same bits), and the caller's
         // constant where it has one, which lets RK4's `h / 6` be hoisted out of its loop.
         let next = rk4_from(params, x, &a, u, duration);
         if !(guard(x) > 0.0 && guard(&next) <= 0.0) {
@@ -370,7 +370,7 @@ pub struct Sim {
     /// left, computed there at once: the controller's next observation reads them
     /// ([`Sim::accel`]) and the next [`Sim::advance`] starts RK4 from them, so they are
     /// never wasted but at the very end of a run. Both use them only while `x` is still
-    /// that state (checked bitwise), so writing `x` directly is safe. (A lazily filled
+    /// that state ([`AccelAt::at`]), so writing `x` directly is safe. (A lazily filled
     /// `Cell` did the same work with more bookkeeping a hold.)
     accel: AccelAt,
 }
@@ -496,12 +496,21 @@ mod tests {
         states.push(State::new(f64::NAN, 0.0, 0.0, 0.0));
         states.push(State::new(0.0, 0.0, f64::INFINITY, 0.0));
         states.push(State::new(0.0, 0.0, 60.0, 0.0));
+        // Two substeps a hold as well, the fast path's step then half the hold.
+        let halves = SimConfig { substeps: 2, ..cfg };
+        let other = p.accel_at(&State::new(0.01, 0.02, 0.03, 0.04));
         let (mut strikes, mut falls) = (0, 0);
         for (i, x0) in states.iter().enumerate() {
             let u = 4.0 * unit();
             let t0 = 0.3 * (unit() + 1.0);
             let at = p.accel_at(x0);
-            let start = (i % 2 == 0).then_some(&at);
+            // The caller's terms: none, the state's own, or another state's (ignored).
+            let start = [None, Some(&at), Some(&other)][i % 3];
+            let (cfg, h) = if i % 4 == 3 {
+                (halves, 0.5 * h)
+            } else {
+                (cfg, h)
+            };
             let (mut xa, mut ta) = (*x0, t0);
             let fast = flow_from(&p, &cfg, &mut xa, &mut ta, u, h, start);
             let (mut xb, mut tb) = (*x0, t0);
@@ -521,27 +530,33 @@ mod tests {
         );
     }
 
-    /// The simulator's dynamics terms follow its state: after a hold, after a push and
-    /// after `x` is written directly, `accel` is the split at the state now, and the next
-    /// hold is the same bits as a flow from scratch.
+    /// The simulator's dynamics terms follow its state: after `new`, a hold and a push its
+    /// stored terms belong to the state now (so the next observation and step reuse them),
+    /// and equal a fresh evaluation bit for bit; after `x` is written directly they no
+    /// longer match, `accel` computes fresh ones, and the next hold is the same bits as a
+    /// flow from scratch.
     #[test]
     fn sim_terms_follow_the_state() {
         let p = Params::default();
         let cfg = SimConfig::default();
         let x0 = State::new(0.12, -0.25, -0.8, 0.4);
         let mut sim = Sim::new(p, cfg, x0);
-        let split = |a: AccelSplit| [a.drift[0], a.drift[1], a.input[0], a.input[1]];
+        let split =
+            |a: AccelSplit| [a.drift[0], a.drift[1], a.input[0], a.input[1]].map(f64::to_bits);
         let fresh = |x: &State| split(p.accel_split(x));
-        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        let stored = |sim: &Sim| sim.accel.at(&sim.x).map(|a| split(*a));
+        assert_eq!(stored(&sim), Some(fresh(&sim.x)));
         sim.advance(1.0, cfg.hold_s);
-        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        assert_eq!(stored(&sim), Some(fresh(&sim.x)));
         sim.apply_velocity_jump(Vector2::new(0.1, -0.2));
-        assert_eq!(split(sim.accel()), fresh(&sim.x));
+        assert_eq!(stored(&sim), Some(fresh(&sim.x)));
         sim.x = State::new(0.05, -0.1, -0.7, 0.2);
+        assert_eq!(stored(&sim), None);
         assert_eq!(split(sim.accel()), fresh(&sim.x));
         let (mut x, mut t) = (sim.x, sim.t_in_step);
         flow(&p, &cfg, &mut x, &mut t, -0.5, cfg.hold_s);
         sim.advance(-0.5, cfg.hold_s);
         assert_eq!((sim.x, sim.t_in_step), (x, t));
+        assert_eq!(stored(&sim), Some(fresh(&sim.x)));
     }
 }
