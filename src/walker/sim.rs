@@ -32,6 +32,16 @@ pub struct SimConfig {
     pub event_tol: f64,
 }
 
+impl SimConfig {
+    /// The length of one RK4 step (s): the hold over its substeps (at least one). The fast
+    /// path of [`flow_from`] and its general loop both step by this, which is what makes
+    /// them the same bits.
+    #[inline(always)]
+    pub fn step_s(&self) -> f64 {
+        self.hold_s / self.substeps.max(1) as f64
+    }
+}
+
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
@@ -277,7 +287,7 @@ pub fn flow_from(
     duration: f64,
     start: Option<&AccelAt>,
 ) -> FlowOutcome {
-    let h = cfg.hold_s / cfg.substeps.max(1) as f64;
+    let h = cfg.step_s();
     // `h.min(duration) == h` and the loop's `remaining > 1e-15` test, as in the general
     // loop's first iteration; `remaining` is then `duration - h == 0`, which ends it.
     if duration == h && duration > 1e-15 {
@@ -315,8 +325,7 @@ fn flow_general(
 ) -> FlowOutcome {
     let mut first = start.and_then(|s| s.at(x)).copied();
     let mut out = FlowOutcome::default();
-    let n = cfg.substeps.max(1);
-    let h_nominal = cfg.hold_s / n as f64;
+    let h_nominal = cfg.step_s();
     let mut remaining = duration;
     let mut elapsed = 0.0;
     while remaining > 1e-15 {
