@@ -6,7 +6,8 @@
 // beta* is taken or refused with a reason; that the overlay's achieved rate matches the
 // page's own clock; that the page's value kernel gives the native bits at the fixed probe
 // queries (tests/data/value_probe.json); saves screenshots and prints the figures (wasm size, time to first
-// frame, frame-time and app CPU-time median / p95, also with a current-velocities slice).
+// frame, frame-time and app CPU-time median / p95, also with a current-velocities slice,
+// and the main thread's CPU time per frame from Chromium's trace).
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
@@ -74,6 +75,21 @@ async function frameIntervals(page, n) {
     requestAnimationFrame(f);
   }), n);
   return ts.slice(1).map((t, i) => t - ts[i]);
+}
+
+// The page's main-thread CPU time per animation frame over `ms` of walking, from Chromium's
+// trace: each `FireAnimationFrame` event is one of eframe's frames (its logic, tessellation
+// and WebGL calls), `tdur` the thread's CPU time in it and `dur` its wall time. The app's
+// own `cpu_ms` is wall time (eframe reads the clock), so it also counts the time the
+// thread waited for a core: on a two-core box the GPU process's software rasteriser takes
+// more than one of them, and the slowest frames are the preempted ones.
+async function threadCpuPerFrame(browser, page, ms) {
+  await browser.startTracing(page, { categories: ['devtools.timeline'] });
+  await page.waitForTimeout(ms);
+  const trace = JSON.parse((await browser.stopTracing()).toString());
+  const frames = (trace.traceEvents ?? []).filter((e) =>
+    e.name === 'FireAnimationFrame' && e.ph === 'X' && e.dur != null && e.tdur != null);
+  return { cpu: frames.map((e) => e.tdur / 1000), wall: frames.map((e) => e.dur / 1000) };
 }
 
 // The page writes #status when asked (`request_status()`), at its next frame: ask, let two
@@ -151,6 +167,15 @@ try {
       figures[`${part}_p95_${tag}`] = v ? +v[1].toFixed(2) : null;
     }
     check(s0 && s0.t > 0.5 && s0.steps > 0, `${tag}: the robot walks (t = ${s0?.t?.toFixed(2)}, steps = ${s0?.steps})`);
+    if (!variant) {
+      // A second window, traced (tracing's own cost stays out of the figures above).
+      const tr = await threadCpuPerFrame(browser, page, 12000);
+      figures.trace_frames_default = tr.cpu.length;
+      figures.thread_cpu_ms_median_default = tr.cpu.length ? +quantile(tr.cpu, 0.5).toFixed(2) : null;
+      figures.thread_cpu_ms_p95_default = tr.cpu.length ? +quantile(tr.cpu, 0.95).toFixed(2) : null;
+      figures.frame_task_wall_ms_p95_default = tr.wall.length ? +quantile(tr.wall, 0.95).toFixed(2) : null;
+      check(tr.cpu.length >= 100, `the trace timed ${tr.cpu.length} animation frames on the main thread`);
+    }
 
     if (variant) await page.screenshot({ path: path.join(outDir, `screenshot-${tag}.png`) });
     if (variant === '?current') {

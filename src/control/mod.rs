@@ -198,6 +198,23 @@ pub fn rollout<C: Controller + ?Sized>(
         }
         on_sample(sim, u);
         let mut remaining = hold.min(t_end - sim.t);
+        // The usual hold, a whole one with no push due in it: the loop's first pass below,
+        // with the hold itself (a constant of the run) as the interval, which lets the
+        // integrator's step constants be computed once outside the loop.
+        let push_due = pushes
+            .get(next_push)
+            .is_some_and(|p| p.t - sim.t <= hold + 1e-15);
+        if remaining == hold && !push_due {
+            let t0 = sim.t;
+            for s in advance(sim, u, hold) {
+                out.impacts.push(s.event);
+                s.notify(ctrl);
+            }
+            remaining -= sim.t - t0;
+            if sim.t - t0 < hold - 1e-15 {
+                remaining = 0.0; // fell: the loop's `break`
+            }
+        }
         while remaining > 1e-15 && sim.fall.is_none() {
             let until_push = pushes
                 .get(next_push)
@@ -232,4 +249,154 @@ pub fn rollout<C: Controller + ?Sized>(
     out.final_state = sim.x.into();
     out.final_time = sim.t;
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gait::Library;
+
+    /// [`rollout`]'s loop as it was before its usual hold got a branch of its own: every
+    /// hold through the general inner loop, with the interval as computed.
+    fn rollout_reference<C: Controller + ?Sized>(
+        sim: &mut Sim,
+        ctrl: &mut C,
+        pushes: &[Push],
+        opts: RolloutOptions,
+    ) -> Rollout {
+        let mut out = Rollout::default();
+        let mut pushes: Vec<Push> = pushes.to_vec();
+        pushes.sort_by(|a, b| a.t.total_cmp(&b.t));
+        let mut next_push = 0;
+        let hold = sim.cfg.hold_s;
+        let t_end = sim.t + opts.duration_s;
+        while sim.fall.is_none() && sim.t < t_end - 1e-12 {
+            let u = command(sim, ctrl);
+            if opts.record {
+                out.times.push(sim.t);
+                out.states.push(sim.x.into());
+                out.torques.push(u);
+            }
+            let mut remaining = hold.min(t_end - sim.t);
+            while remaining > 1e-15 && sim.fall.is_none() {
+                let until_push = pushes
+                    .get(next_push)
+                    .map(|p| p.t - sim.t)
+                    .unwrap_or(f64::INFINITY);
+                let dt = if until_push <= remaining {
+                    until_push.max(0.0)
+                } else {
+                    remaining
+                };
+                let t0 = sim.t;
+                for s in advance(sim, u, dt) {
+                    out.impacts.push(s.event);
+                    s.notify(ctrl);
+                }
+                remaining -= sim.t - t0;
+                if sim.t - t0 < dt - 1e-15 {
+                    break;
+                }
+                if until_push <= dt + 1e-15 {
+                    if let Some(p) = pushes.get(next_push) {
+                        sim.apply_velocity_jump(Vector2::new(p.ddq[0], p.ddq[1]));
+                    }
+                    next_push += 1;
+                }
+            }
+            if opts.max_steps.is_some_and(|m| sim.steps >= m) {
+                break;
+            }
+        }
+        out.fall = sim.fall;
+        out.final_state = sim.x.into();
+        out.final_time = sim.t;
+        out
+    }
+
+    /// A run as bits: samples, strikes, fall, end, and the simulator left behind.
+    fn bits(r: &Rollout, sim: &Sim) -> Vec<u64> {
+        let mut v: Vec<u64> = r
+            .times
+            .iter()
+            .chain(&r.torques)
+            .map(|t| t.to_bits())
+            .collect();
+        v.extend(r.states.iter().flatten().map(|c| c.to_bits()));
+        for e in &r.impacts {
+            v.push(e.t.to_bits());
+            v.extend(
+                e.pre
+                    .iter()
+                    .chain(&e.post)
+                    .chain(&e.impulse)
+                    .map(|c| c.to_bits()),
+            );
+        }
+        v.push(r.fall.map_or(99, |f| f as u64));
+        v.extend(r.final_state.iter().map(|c| c.to_bits()));
+        v.extend([r.final_time, sim.t, sim.t_in_step].map(f64::to_bits));
+        v.extend(sim.x.iter().map(|c| c.to_bits()));
+        v.push(sim.steps as u64);
+        v
+    }
+
+    /// The usual hold's branch changes nothing: π0 from the gait's fixed point and from
+    /// pushed-off states, with pushes on hold boundaries, within 1e-15 s of them (the inner
+    /// loop's tolerances), twice at one instant, past the end, walking, falling, for runs
+    /// whose end is off the hold grid and long enough (past 32 s, where a hold on the clock
+    /// can fall short of the hold by more than 1e-15 s, which the inner loop takes for a
+    /// fall and leaves): the same bits as the loop before it, records included.
+    #[test]
+    fn usual_hold_branch_is_the_general_loop_bit_for_bit() {
+        let lib = Library::embedded().expect("embedded gait library");
+        let gait = lib.gait(0.13).expect("gait 0.13");
+        let h = lib.sim_config().hold_s;
+        let push = |t: f64, a: f64, b: f64| Push { t, ddq: [a, b] };
+        let cases: Vec<(f64, Vec<Push>, Option<usize>)> = vec![
+            (33.3456, vec![push(32.5 + 1e-15, 0.02, -0.02)], None),
+            (1.0, vec![push(0.25, 0.1, -0.1)], None),
+            (
+                2.0,
+                vec![
+                    push(0.3 + 1e-16, -0.05, 0.1),
+                    push(0.4 - 1e-15, 0.02, 0.0),
+                    push(0.5 + 1e-15, 0.0, 0.03),
+                    push(0.6 + 2e-15, 0.01, 0.01),
+                    push(0.6 + 2e-15, -0.01, 0.02),
+                    push(0.7 + 0.5 * h, 0.03, -0.02),
+                    push(5.0, 1.0, 1.0),
+                ],
+                None,
+            ),
+            (3.0, vec![push(0.2, 0.9, -1.4)], None),
+            (9.5, vec![push(8.3, 0.05, -0.05)], Some(7)),
+            (0.0105, vec![push(0.0, 0.1, 0.0)], None),
+        ];
+        let mut falls = 0;
+        let mut strikes = 0;
+        for (duration_s, pushes, max_steps) in &cases {
+            for record in [false, true] {
+                let opts = RolloutOptions {
+                    duration_s: *duration_s,
+                    max_steps: *max_steps,
+                    record,
+                };
+                let make = || Sim::new(lib.params(), lib.sim_config(), gait.fixed_point);
+                let new_pi0 = || IoLin::new(lib.params(), gait.vc, lib.gains());
+                let (mut sa, mut ca) = (make(), new_pi0());
+                let a = rollout(&mut sa, &mut ca, pushes, opts, |_, _| {});
+                let (mut sb, mut cb) = (make(), new_pi0());
+                let b = rollout_reference(&mut sb, &mut cb, pushes, opts);
+                assert_eq!(bits(&a, &sa), bits(&b, &sb), "{duration_s} s, {pushes:?}");
+                falls += usize::from(a.fall.is_some());
+                strikes += a.impacts.len();
+            }
+        }
+        // The cases walked through strikes and fell at least once.
+        assert!(
+            falls >= 2 && strikes >= 20,
+            "{falls} falls, {strikes} strikes"
+        );
+    }
 }
