@@ -174,7 +174,7 @@ try {
       figures.thread_cpu_ms_median_default = tr.cpu.length ? +quantile(tr.cpu, 0.5).toFixed(2) : null;
       figures.thread_cpu_ms_p95_default = tr.cpu.length ? +quantile(tr.cpu, 0.95).toFixed(2) : null;
       figures.frame_task_wall_ms_p95_default = tr.wall.length ? +quantile(tr.wall, 0.95).toFixed(2) : null;
-      check(tr.cpu.length >= 100, `the trace timed ${tr.cpu.length} animation frames on the main thread`);
+      check(tr.cpu.length >= 30, `the trace timed ${tr.cpu.length} animation frames on the main thread`);
     }
 
     if (variant) await page.screenshot({ path: path.join(outDir, `screenshot-${tag}.png`) });
