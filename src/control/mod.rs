@@ -205,13 +205,9 @@ pub fn rollout<C: Controller + ?Sized>(
             .get(next_push)
             .is_some_and(|p| p.t - sim.t <= hold + 1e-15);
         if remaining == hold && !push_due {
-            let t0 = sim.t;
-            for s in advance(sim, u, hold) {
-                out.impacts.push(s.event);
-                s.notify(ctrl);
-            }
-            remaining -= sim.t - t0;
-            if sim.t - t0 < hold - 1e-15 {
+            let flowed = advance_noting(sim, ctrl, u, hold, &mut out.impacts);
+            remaining -= flowed;
+            if flowed < hold - 1e-15 {
                 remaining = 0.0; // fell: the loop's `break`
             }
         }
@@ -225,13 +221,9 @@ pub fn rollout<C: Controller + ?Sized>(
             } else {
                 remaining
             };
-            let t0 = sim.t;
-            for s in advance(sim, u, dt) {
-                out.impacts.push(s.event);
-                s.notify(ctrl);
-            }
-            remaining -= sim.t - t0;
-            if sim.t - t0 < dt - 1e-15 {
+            let flowed = advance_noting(sim, ctrl, u, dt, &mut out.impacts);
+            remaining -= flowed;
+            if flowed < dt - 1e-15 {
                 break; // fell
             }
             if until_push <= dt + 1e-15 {
@@ -249,6 +241,24 @@ pub fn rollout<C: Controller + ?Sized>(
     out.final_state = sim.x.into();
     out.final_time = sim.t;
     out
+}
+
+/// [`advance`] by `dt_s` for [`rollout`]: each strike noted in `impacts` and told to
+/// `ctrl`. Returns the time flowed on the clock (less than `dt_s` where the walker fell).
+#[inline(always)]
+fn advance_noting<C: Controller + ?Sized>(
+    sim: &mut Sim,
+    ctrl: &mut C,
+    u: f64,
+    dt_s: f64,
+    impacts: &mut Vec<ImpactEvent>,
+) -> f64 {
+    let t0 = sim.t;
+    for s in advance(sim, u, dt_s) {
+        impacts.push(s.event);
+        s.notify(ctrl);
+    }
+    sim.t - t0
 }
 
 #[cfg(test)]
