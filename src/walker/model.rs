@@ -4,6 +4,8 @@
 use nalgebra::{Matrix2, Vector2, Vector4};
 use serde::{Deserialize, Serialize};
 
+use super::trig::{F2, sin_cos_lanes};
+
 /// State `(q1, q2, dq1, dq2)`: stance-leg angle from the downward vertical, swing-leg angle
 /// relative to the stance leg, and their rates (rad, rad/s).
 pub type State = Vector4<f64>;
@@ -44,6 +46,24 @@ pub struct AccelSplit {
 }
 
 impl AccelSplit {
+    /// From `(drift, input)` in lanes ([`Params::accel_lanes`]).
+    #[inline(always)]
+    pub(crate) fn from_lanes(drift: F2, input: F2) -> Self {
+        Self {
+            drift: Vector2::new(drift.lo(), drift.hi()),
+            input: Vector2::new(input.lo(), input.hi()),
+        }
+    }
+
+    /// `(drift, input)` in lanes.
+    #[inline(always)]
+    pub(crate) fn lanes(&self) -> (F2, F2) {
+        (
+            F2::new(self.drift[0], self.drift[1]),
+            F2::new(self.input[0], self.input[1]),
+        )
+    }
+
     /// The state derivative at `x` (the state this split was computed at) under `u`:
     /// the same operations as [`Params::derivative`], so the same bits.
     #[inline]
@@ -133,21 +153,31 @@ impl Params {
     /// ran 1.10× faster (`benches/against.sh b360f27`), with the same bits.
     #[inline(always)]
     pub fn accel_split(&self, x: &State) -> AccelSplit {
-        let ((s2, c2), (s1, c1)) = super::trig::sin_cos_pair(x[1], x[0]);
-        self.accel_from_trig(x, (s1, c1), (s2, c2))
+        let (drift, input) = self.accel_lanes(F2::new(x[0], x[1]), F2::new(x[2], x[3]));
+        AccelSplit::from_lanes(drift, input)
     }
 
-    /// The rest of [`Params::accel_split`] from `(sin, cos)` of `q1` and of `q2`.
+    /// [`Params::accel_split`] with its state and its result in lanes: the angles
+    /// `q = (q1, q2)` and rates `dq = (dq1, dq2)` in, `(drift, input)` out. RK4's stages
+    /// ([`super::rk4_from`]) run on this, so that a stage's state stays in two registers.
     #[inline(always)]
-    fn accel_from_trig(&self, x: &State, (s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> AccelSplit {
+    pub(crate) fn accel_lanes(&self, q: F2, dq: F2) -> (F2, F2) {
+        let (s, c) = sin_cos_lanes(q);
+        self.accel_from_trig(s, c, dq)
+    }
+
+    /// The rest of [`Params::accel_lanes`] from `(sin q1, sin q2)` and `(cos q1, cos q2)`.
+    #[inline(always)]
+    fn accel_from_trig(&self, s: F2, c: F2, dq: F2) -> (F2, F2) {
         let (l, ml, mh, g) = (
             self.leg_length_m,
             self.leg_mass_kg,
             self.hip_mass_kg,
             self.gravity,
         );
+        let (s1, s2, c1, c2) = (s.lo(), s.hi(), c.lo(), c.hi());
         let s12 = s1 * c2 + c1 * s2;
-        let (dq1, dq2) = (x[2], x[3]);
+        let (dq1, dq2) = (dq.lo(), dq.hi());
         let l2 = l * l;
         let d11 = l2 * (mh + 1.5 * ml - ml * c2);
         let d12 = ml * l2 * (0.25 - 0.5 * c2);
@@ -156,14 +186,14 @@ impl Params {
         let rhs1 = -(ml * l2 * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2))
             + g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12);
         let rhs2 = 0.5 * ml * l2 * s2 * dq1 * dq1 - 0.5 * ml * g * l * s12;
-        // D^-1 = [[d22, -d12], [-d12, d11]] / det (one division, four products).
-        let inv = 1.0 / det;
-        let drift = Vector2::new(
-            (d22 * rhs1 - d12 * rhs2) * inv,
-            (-d12 * rhs1 + d11 * rhs2) * inv,
-        );
-        let input = Vector2::new(-d12 * inv, d11 * inv);
-        AccelSplit { drift, input }
+        // D^-1 = [[d22, -d12], [-d12, d11]] / det (one division, four products). The first
+        // row's `d22 rhs1 - d12 rhs2` is taken as `d22 rhs1 + (-d12) rhs2`, the same bits
+        // (negation is exact and `a - b` is `a + (-b)`), so that both rows are one lane-wise
+        // product of each of `rhs1` and `rhs2` and a sum.
+        let inv = F2::splat(1.0 / det);
+        let column2 = F2::new(-d12, d11);
+        let drift = (F2::new(d22, -d12) * F2::splat(rhs1) + column2 * F2::splat(rhs2)) * inv;
+        (drift, column2 * inv)
     }
 
     /// [`Params::accel_split`] with its two `sin_cos` one after the other (scalar): the same
@@ -172,7 +202,9 @@ impl Params {
     pub fn accel_split_reference(&self, x: &State) -> AccelSplit {
         let (s2, c2) = super::trig::sin_cos(x[1]);
         let (s1, c1) = super::trig::sin_cos(x[0]);
-        self.accel_from_trig(x, (s1, c1), (s2, c2))
+        let (drift, input) =
+            self.accel_from_trig(F2::new(s1, s2), F2::new(c1, c2), F2::new(x[2], x[3]));
+        AccelSplit::from_lanes(drift, input)
     }
 
     /// [`Params::accel_split`] at `x`, tagged with `x` (see [`AccelAt`]).

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::impact::{IMPACT_Q1_THRESHOLD, guard, guard_rate};
 use super::model::{AccelAt, AccelSplit, Params, State};
+use super::trig::F2;
 
 /// Settings of the simulator (SI units).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -135,11 +136,36 @@ pub fn rk4(params: &Params, x: &State, u: f64, h: f64) -> State {
 /// closed loop under π0 ran 1.16× faster (the same bits; see `reports/bench_history.md`).
 #[inline(always)]
 pub fn rk4_from(params: &Params, x: &State, a: &AccelSplit, u: f64, h: f64) -> State {
-    let k1 = a.derivative(x, u);
-    let k2 = params.derivative(&(x + k1 * (0.5 * h)), u);
-    let k3 = params.derivative(&(x + k2 * (0.5 * h)), u);
-    let k4 = params.derivative(&(x + k3 * h), u);
-    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    // In lanes: each stage's angles `(q1, q2)` and rates `(dq1, dq2)` are one register
+    // each, from the state through the stage's `sin_cos` and dynamics terms to the next
+    // stage, with each component's operations those of the 4-vector form
+    // `k2 = f(x + k1 h/2, u)`, ..., `x + (k1 + 2 k2 + 2 k3 + k4) h/6` in the same order (the
+    // same bits; test `rk4_in_lanes_is_the_vector_form_bit_for_bit`). The position part of
+    // each `k` is the stage's rates.
+    let (pos, vel) = (F2::new(x[0], x[1]), F2::new(x[2], x[3]));
+    let u2 = F2::splat(u);
+    let (half, full) = (F2::splat(0.5 * h), F2::splat(h));
+    let (drift, input) = a.lanes();
+    let k1 = drift + input * u2;
+    let v2 = vel + k1 * half;
+    let k2 = stage_rates(params, pos + vel * half, v2, u2);
+    let v3 = vel + k2 * half;
+    let k3 = stage_rates(params, pos + v2 * half, v3, u2);
+    let v4 = vel + k3 * full;
+    let k4 = stage_rates(params, pos + v3 * full, v4, u2);
+    let (two, sixth) = (F2::splat(2.0), F2::splat(h / 6.0));
+    let q = pos + (vel + v2 * two + v3 * two + v4) * sixth;
+    let dq = vel + (k1 + k2 * two + k3 * two + k4) * sixth;
+    State::new(q.lo(), q.hi(), dq.lo(), dq.hi())
+}
+
+/// The rates' derivative `ddq = drift + input u` of an RK4 stage at angles `q`, rates `dq`.
+/// A function, not a closure in [`rk4_from`]: the closure (capturing `params` and `u`) made
+/// the bare closed loop under π0 10 % slower in a scratch bench, the same bits.
+#[inline(always)]
+fn stage_rates(params: &Params, q: F2, dq: F2, u: F2) -> F2 {
+    let (drift, input) = params.accel_lanes(q, dq);
+    drift + input * u
 }
 
 /// Checks the fall conditions at `x` after `t_in_step` seconds of the current step.
@@ -476,6 +502,117 @@ mod tests {
         v.push(out.fall.map_or(99, |f| f as u64));
         v.push(b(&out.flowed_s));
         v
+    }
+
+    /// The dynamics terms and RK4 step as they were written before the lanes (4-vectors,
+    /// scalar arithmetic, the two-lane `sin_cos` pair): the oracle that the lane-wise forms
+    /// must equal bit for bit.
+    fn accel_vector_form(p: &Params, x: &State) -> AccelSplit {
+        let ((s2, c2), (s1, c1)) = super::super::trig::sin_cos_pair(x[1], x[0]);
+        let (l, ml, mh, g) = (p.leg_length_m, p.leg_mass_kg, p.hip_mass_kg, p.gravity);
+        let s12 = s1 * c2 + c1 * s2;
+        let (dq1, dq2) = (x[2], x[3]);
+        let l2 = l * l;
+        let d11 = l2 * (mh + 1.5 * ml - ml * c2);
+        let d12 = ml * l2 * (0.25 - 0.5 * c2);
+        let d22 = ml * l2 * 0.25;
+        let det = d11 * d22 - d12 * d12;
+        let rhs1 = -(ml * l2 * s2 * (dq1 * dq2 + 0.5 * dq2 * dq2))
+            + g * l * ((mh + 1.5 * ml) * s1 - 0.5 * ml * s12);
+        let rhs2 = 0.5 * ml * l2 * s2 * dq1 * dq1 - 0.5 * ml * g * l * s12;
+        let inv = 1.0 / det;
+        AccelSplit {
+            drift: Vector2::new(
+                (d22 * rhs1 - d12 * rhs2) * inv,
+                (-d12 * rhs1 + d11 * rhs2) * inv,
+            ),
+            input: Vector2::new(-d12 * inv, d11 * inv),
+        }
+    }
+
+    fn rk4_vector_form(p: &Params, x: &State, u: f64, h: f64) -> State {
+        let f = |x: &State| accel_vector_form(p, x).derivative(x, u);
+        let k1 = f(x);
+        let k2 = f(&(x + k1 * (0.5 * h)));
+        let k3 = f(&(x + k2 * (0.5 * h)));
+        let k4 = f(&(x + k3 * h));
+        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    }
+
+    /// The lane-wise dynamics terms and RK4 step against their 4-vector form, over the
+    /// walker's range, angles past π/4 (the scalar `sin_cos` fallback in one lane or both),
+    /// large, zero, subnormal and non-finite components, other parameters, and step
+    /// lengths from a hold down to an event location's sliver: the same bits (a NaN counts
+    /// as one value).
+    #[test]
+    fn rk4_in_lanes_is_the_vector_form_bit_for_bit() {
+        let b = |v: &[f64]| -> Vec<u64> {
+            v.iter()
+                .map(|c| if c.is_nan() { u64::MAX } else { c.to_bits() })
+                .collect()
+        };
+        let split = |a: &AccelSplit| b(&[a.drift[0], a.drift[1], a.input[0], a.input[1]]);
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut unit = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let special = [
+            0.0,
+            -0.0,
+            1e-310,
+            -1e-310,
+            1e300,
+            f64::NAN,
+            f64::INFINITY,
+            0.785,
+            0.786,
+        ];
+        let mut cases = 0;
+        for i in 0..20_000 {
+            let scale = [0.3, 1.0, 3.0, 40.0][i % 4];
+            let mut x = State::new(
+                scale * unit(),
+                2.0 * scale * unit(),
+                10.0 * unit(),
+                20.0 * unit(),
+            );
+            if i % 50 == 7 {
+                x[i % 4] = special[(i / 50) % special.len()];
+            }
+            let p = if i % 5 == 4 {
+                Params {
+                    leg_length_m: 0.8,
+                    leg_mass_kg: 2.5,
+                    hip_mass_kg: 10.0,
+                    ..Params::default()
+                }
+            } else {
+                Params::default()
+            };
+            let u = 4.0 * unit();
+            let h = [1e-3, 5e-4, 1e-3 * unit().abs(), 3.7e-9][i % 4];
+            assert_eq!(
+                split(&p.accel_split(&x)),
+                split(&accel_vector_form(&p, &x)),
+                "{x:?}"
+            );
+            assert_eq!(
+                split(&p.accel_split_reference(&x)),
+                split(&accel_vector_form(&p, &x)),
+                "{x:?}"
+            );
+            let lanes = rk4(&p, &x, u, h);
+            assert_eq!(
+                b(lanes.as_slice()),
+                b(rk4_vector_form(&p, &x, u, h).as_slice()),
+                "{x:?} u {u} h {h}"
+            );
+            cases += usize::from(lanes.iter().all(|v| v.is_finite()));
+        }
+        assert!(cases > 15_000, "{cases} finite steps");
     }
 
     /// The inlined fast path of `flow_from` (one whole step without a strike) against the

@@ -117,14 +117,22 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// very operations of the scalar kernels in the same order, lane by lane.
 #[inline(always)]
 pub fn sin_cos_pair(a: f64, b: f64) -> ((f64, f64), (f64, f64)) {
-    let q = std::f64::consts::FRAC_PI_4;
-    if a.abs() <= q && b.abs() <= q {
-        let x = F2::new(a, b);
-        let (s, c) = (kernel_sin2(x), kernel_cos2(x));
-        let (s, c) = (s.get(), c.get());
-        return ((s[0], c[0]), (s[1], c[1]));
+    let (s, c) = sin_cos_lanes(F2::new(a, b));
+    ((s.lo(), c.lo()), (s.hi(), c.hi()))
+}
+
+/// [`sin_cos_pair`] on two lanes, left in lanes: `(sin, cos)` of each lane of `q`, the bits
+/// of [`sin_cos`] lane by lane. The dynamics' hot path ([`super::Params`]' lane-wise
+/// arithmetic, RK4's stages) keeps `(q1, q2)` in one register from the state to here.
+#[inline(always)]
+pub(crate) fn sin_cos_lanes(q: F2) -> (F2, F2) {
+    let (a, b) = (q.lo(), q.hi());
+    let lim = std::f64::consts::FRAC_PI_4;
+    if a.abs() <= lim && b.abs() <= lim {
+        return (kernel_sin2(q), kernel_cos2(q));
     }
-    (sin_cos(a), sin_cos(b))
+    let ((sa, ca), (sb, cb)) = (sin_cos(a), sin_cos(b));
+    (F2::new(sa, sb), F2::new(ca, cb))
 }
 
 /// [`kernel_sin`] with `y = 0`, in two lanes (the same operations, `0.5 · 0` included).
@@ -153,22 +161,29 @@ fn kernel_cos2(x: F2) -> F2 {
     w + (((F2::splat(1.0) - w) - hz) + (z * r - x * y))
 }
 
-/// Two f64 lanes with IEEE lane-wise `+ - *` (no fused operations: the scalar bits).
+/// Two f64 lanes with IEEE lane-wise `+ - *` (no fused operations: each lane is the bits
+/// of the scalar operation).
 #[derive(Clone, Copy)]
-struct F2(lanes::V);
+pub(crate) struct F2(lanes::V);
 
 impl F2 {
     #[inline(always)]
-    fn new(a: f64, b: f64) -> Self {
+    pub(crate) fn new(a: f64, b: f64) -> Self {
         Self(lanes::new(a, b))
     }
     #[inline(always)]
-    fn splat(v: f64) -> Self {
+    pub(crate) fn splat(v: f64) -> Self {
         Self(lanes::new(v, v))
     }
+    /// The first lane.
     #[inline(always)]
-    fn get(self) -> [f64; 2] {
-        lanes::get(self.0)
+    pub(crate) fn lo(self) -> f64 {
+        lanes::lo(self.0)
+    }
+    /// The second lane.
+    #[inline(always)]
+    pub(crate) fn hi(self) -> f64 {
+        lanes::hi(self.0)
     }
 }
 
@@ -200,7 +215,7 @@ impl std::ops::Mul for F2 {
 #[cfg(target_arch = "x86_64")]
 mod lanes {
     use std::arch::x86_64::{
-        __m128d, _mm_add_pd, _mm_mul_pd, _mm_set_pd, _mm_storeu_pd, _mm_sub_pd,
+        __m128d, _mm_add_pd, _mm_cvtsd_f64, _mm_mul_pd, _mm_set_pd, _mm_sub_pd, _mm_unpackhi_pd,
     };
     pub type V = __m128d;
     #[inline(always)]
@@ -209,11 +224,14 @@ mod lanes {
         unsafe { _mm_set_pd(b, a) }
     }
     #[inline(always)]
-    pub fn get(v: V) -> [f64; 2] {
-        let mut out = [0.0; 2];
-        // SAFETY: SSE2 is in the x86-64 baseline; `out` holds two f64.
-        unsafe { _mm_storeu_pd(out.as_mut_ptr(), v) };
-        out
+    pub fn lo(v: V) -> f64 {
+        // SAFETY: SSE2 is in the x86-64 baseline.
+        unsafe { _mm_cvtsd_f64(v) }
+    }
+    #[inline(always)]
+    pub fn hi(v: V) -> f64 {
+        // SAFETY: as above.
+        unsafe { _mm_cvtsd_f64(_mm_unpackhi_pd(v, v)) }
     }
     #[inline(always)]
     pub fn add(a: V, b: V) -> V {
@@ -242,8 +260,12 @@ mod lanes {
         f64x2(a, b)
     }
     #[inline(always)]
-    pub fn get(v: V) -> [f64; 2] {
-        [f64x2_extract_lane::<0>(v), f64x2_extract_lane::<1>(v)]
+    pub fn lo(v: V) -> f64 {
+        f64x2_extract_lane::<0>(v)
+    }
+    #[inline(always)]
+    pub fn hi(v: V) -> f64 {
+        f64x2_extract_lane::<1>(v)
     }
     #[inline(always)]
     pub fn add(a: V, b: V) -> V {
@@ -271,8 +293,12 @@ mod lanes {
         [a, b]
     }
     #[inline(always)]
-    pub fn get(v: V) -> [f64; 2] {
-        v
+    pub fn lo(v: V) -> f64 {
+        v[0]
+    }
+    #[inline(always)]
+    pub fn hi(v: V) -> f64 {
+        v[1]
     }
     #[inline(always)]
     pub fn add(a: V, b: V) -> V {
