@@ -488,19 +488,34 @@ impl Sim {
 mod tests {
     use super::*;
 
+    /// A number's bits, every NaN as one value (its sign and payload are not defined across
+    /// instruction orders).
+    fn bit(c: &f64) -> u64 {
+        if c.is_nan() { u64::MAX } else { c.to_bits() }
+    }
+
+    /// Uniform numbers in [-1, 1) from an xorshift generator seeded with `seed`.
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
     /// What a flow did, as bits: the state, the time into the step, the strikes (offset,
     /// post-impact state, pre-impact state), the fall and the time flowed. A NaN counts as
     /// one value: its sign and payload are not defined across instruction orders.
     fn bits(x: &State, t: f64, out: &FlowOutcome) -> Vec<u64> {
-        let b = |c: &f64| if c.is_nan() { u64::MAX } else { c.to_bits() };
-        let mut v: Vec<u64> = x.iter().map(b).collect();
-        v.push(b(&t));
+        let mut v: Vec<u64> = x.iter().map(bit).collect();
+        v.push(bit(&t));
         for (dt, imp, pre) in &out.impacts {
-            v.push(b(dt));
-            v.extend(imp.post.iter().chain(pre.iter()).map(b));
+            v.push(bit(dt));
+            v.extend(imp.post.iter().chain(pre.iter()).map(bit));
         }
         v.push(out.fall.map_or(99, |f| f as u64));
-        v.push(b(&out.flowed_s));
+        v.push(bit(&out.flowed_s));
         v
     }
 
@@ -546,19 +561,9 @@ mod tests {
     /// as one value).
     #[test]
     fn rk4_in_lanes_is_the_vector_form_bit_for_bit() {
-        let b = |v: &[f64]| -> Vec<u64> {
-            v.iter()
-                .map(|c| if c.is_nan() { u64::MAX } else { c.to_bits() })
-                .collect()
-        };
+        let b = |v: &[f64]| -> Vec<u64> { v.iter().map(bit).collect() };
         let split = |a: &AccelSplit| b(&[a.drift[0], a.drift[1], a.input[0], a.input[1]]);
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut unit = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut unit = uniform(0x2545_f491_4f6c_dd1d);
         let special = [
             0.0,
             -0.0,
@@ -623,13 +628,7 @@ mod tests {
         let p = Params::default();
         let cfg = SimConfig::default();
         let h = cfg.hold_s;
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut unit = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut unit = uniform(0x9e37_79b9_7f4a_7c15);
         let mut states: Vec<State> = (0..4000)
             .map(|_| State::new(0.3 * unit(), 0.6 * unit(), 2.0 * unit(), 4.0 * unit()))
             .collect();
