@@ -39,3 +39,26 @@ export function firstFrame(page) {
   return page.waitForFunction(() => document.getElementById('status')?.textContent.length > 0,
     null, { timeout: 60000, polling: 'raf' });
 }
+
+// Serves the trunk build `dist`, opens its default page at 1400x900 (as web/e2e.mjs's
+// default run does), waits for the first frame and 3 s more (the walk settles), runs
+// `body(page)` and closes browser and server. Exits with 2 and a hint if `dist` holds no
+// build.
+export async function onDefaultPage(dist, body) {
+  if (!fs.existsSync(path.join(dist, 'index.html'))) {
+    console.error(`${dist}/index.html not found: build the page first (trunk build --release)`);
+    process.exit(2);
+  }
+  const server = await serve(dist);
+  const browser = await launch();
+  try {
+    const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+    await page.goto(`http://127.0.0.1:${server.address().port}/`);
+    await firstFrame(page);
+    await page.waitForTimeout(3000);
+    return await body(page);
+  } finally {
+    await browser.close();
+    server.close();
+  }
+}

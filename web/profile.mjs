@@ -6,18 +6,12 @@
 //
 //   node web/profile.mjs DIST [SECONDS] [TOP]
 import path from 'node:path';
-import { serve, launch, firstFrame } from './page.mjs';
+import { onDefaultPage } from './page.mjs';
 
 const dist = path.resolve(process.argv[2] ?? 'dist');
 const seconds = +(process.argv[3] ?? 6);
 const top = +(process.argv[4] ?? 40);
-const server = await serve(dist);
-const browser = await launch();
-try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-  await page.goto(`http://127.0.0.1:${server.address().port}/`);
-  await firstFrame(page);
-  await page.waitForTimeout(3000);
+await onDefaultPage(dist, async (page) => {
   const cdp = await page.context().newCDPSession(page);
   await cdp.send('Profiler.enable');
   await cdp.send('Profiler.setSamplingInterval', { interval: 200 });
@@ -49,7 +43,4 @@ try {
   for (const [c, us] of [...crate].sort((a, b) => b[1] - a[1]).slice(0, 20)) console.log(`${ms(us)} ms ${(100 * us / total).toFixed(1).padStart(5)} %  ${c}`);
   console.log(`\ntop ${top} by self time:`);
   for (const [f, us] of [...self].sort((a, b) => b[1] - a[1]).slice(0, top)) console.log(`${ms(us)} ms ${(100 * us / total).toFixed(1).padStart(5)} %  ${f.slice(0, 150)}`);
-} finally {
-  await browser.close();
-  server.close();
-}
+});

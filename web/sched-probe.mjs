@@ -15,14 +15,10 @@
 //   node web/sched-probe.mjs DIST [SECONDS]
 import fs from 'node:fs';
 import path from 'node:path';
-import { serve, launch, firstFrame } from './page.mjs';
+import { onDefaultPage } from './page.mjs';
 
 const dist = path.resolve(process.argv[2] ?? 'dist');
 const seconds = +(process.argv[3] ?? 8);
-if (!fs.existsSync(path.join(dist, 'index.html'))) {
-  console.error(`${dist}/index.html not found: build the page first (trunk build --release)`);
-  process.exit(2);
-}
 if (!(seconds > 0)) {
   console.error(`SECONDS must be a positive number, not ${process.argv[3]}`);
   process.exit(2);
@@ -53,13 +49,7 @@ function readThreads() {
   return out;
 }
 
-const server = await serve(dist);
-const browser = await launch();
-try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-  await page.goto(`http://127.0.0.1:${server.address().port}/`);
-  await firstFrame(page);
-  await page.waitForTimeout(3000);
+await onDefaultPage(dist, async (page) => {
   await page.evaluate(() => window.wasmBindings.reset_profile());
   const before = readThreads();
   const t0 = process.hrtime.bigint();
@@ -96,7 +86,4 @@ try {
     },
     threads,
   }, null, 1));
-} finally {
-  await browser.close();
-  server.close();
-}
+});
