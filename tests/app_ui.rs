@@ -456,6 +456,64 @@ fn the_speed_box_and_the_overlay_agree_after_seven_minus_presses() {
     assert_eq!(h.state().live().unwrap().harness.speed(), 0.15);
 }
 
+/// Presses that land in one frame all count: the page at 20 fps got 8 of 11 ArrowLeft
+/// presses 50 ms apart when each frame counted one. `controls::keyboard` is driven with a
+/// bare context, so that egui's arrow-key focus navigation, which the whole app's widgets
+/// take part in, does not enter the count.
+#[test]
+fn every_key_press_in_one_frame_counts() {
+    use gaitreach::app::controls::keyboard;
+    use gaitreach::app::harness::speed_step;
+
+    let lib = Arc::new(Library::embedded().unwrap());
+    let (lo, hi) = lib.range();
+    let step = (hi - lo) / 20.0;
+    let mut sim = gaitreach::app::SimHarness::new(lib, 0.13).unwrap();
+    let ctx = egui::Context::default();
+    let frame = |sim: &mut gaitreach::app::SimHarness, keys: &[egui::Key]| {
+        let press = |key: egui::Key, pressed: bool| egui::Event::Key {
+            key,
+            physical_key: None,
+            pressed,
+            repeat: false,
+            modifiers: egui::Modifiers::NONE,
+        };
+        let input = egui::RawInput {
+            events: keys
+                .iter()
+                .flat_map(|&k| [press(k, true), press(k, false)])
+                .collect(),
+            ..Default::default()
+        };
+        let _ = ctx.run_ui(input, |ui| keyboard(ui, sim));
+        sim.update(0.0);
+    };
+
+    let b0 = sim.desired_beta();
+    frame(&mut sim, &[egui::Key::ArrowLeft; 3]);
+    let b1 = sim.desired_beta();
+    assert!(
+        (b1 - (b0 - 3.0 * step)).abs() < 1e-12,
+        "three presses in one frame, three steps: {b0} -> {b1} (step {step})"
+    );
+    use egui::Key::{ArrowLeft, ArrowRight, Minus};
+    frame(&mut sim, &[ArrowRight, ArrowLeft, ArrowRight]);
+    let b2 = sim.desired_beta();
+    assert!(
+        (b2 - (b1 + step)).abs() < 1e-12,
+        "net one step right: {b1} -> {b2}"
+    );
+
+    let s0 = sim.speed();
+    frame(&mut sim, &[Minus, Minus]);
+    let expected = speed_step(speed_step(s0, false), false);
+    assert!(
+        expected < speed_step(s0, false),
+        "two distinct rungs below {s0}"
+    );
+    assert_eq!(sim.speed(), expected);
+}
+
 /// The slice's time per frame shrinks as the simulation's grows, within its bounds.
 #[test]
 fn the_slice_gets_what_the_simulation_leaves_of_the_frame() {

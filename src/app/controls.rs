@@ -81,7 +81,9 @@ fn state_numbers(h: &SimHarness) -> Vec<String> {
     out
 }
 
-/// Applies the keyboard shortcuts.
+/// Applies the keyboard shortcuts. Every press counts, also where several land in one frame
+/// (a slow page, a quick hand): three ArrowLeft presses move β* three steps, two Minus
+/// presses the speed two rungs down, two Space presses toggle twice.
 pub fn keyboard(ui: &egui::Ui, h: &mut SimHarness) {
     if ui.ctx().egui_wants_keyboard_input() {
         return;
@@ -90,26 +92,28 @@ pub fn keyboard(ui: &egui::Ui, h: &mut SimHarness) {
     let step = (hi - lo) / 20.0;
     ui.input(|i| {
         let mut actions = Vec::new();
-        if i.key_pressed(Key::Space) {
+        for _ in 0..i.num_presses(Key::Space) {
             actions.push(Action::TogglePlay);
         }
-        if i.key_pressed(Key::S) {
+        for _ in 0..i.num_presses(Key::S) {
             actions.push(Action::Step);
         }
         if i.key_pressed(Key::R) {
             actions.push(Action::Reset);
         }
-        if i.key_pressed(Key::Plus) || i.key_pressed(Key::Equals) {
-            actions.push(Action::SetSpeed(speed_step(h.speed(), true)));
+        let ups = i.num_presses(Key::Plus) + i.num_presses(Key::Equals);
+        let downs = i.num_presses(Key::Minus);
+        if ups + downs > 0 {
+            let mut speed = h.speed();
+            for up in std::iter::repeat_n(true, ups).chain(std::iter::repeat_n(false, downs)) {
+                speed = speed_step(speed, up);
+            }
+            actions.push(Action::SetSpeed(speed));
         }
-        if i.key_pressed(Key::Minus) {
-            actions.push(Action::SetSpeed(speed_step(h.speed(), false)));
-        }
-        if i.key_pressed(Key::ArrowRight) {
-            actions.push(Action::SetDesiredBeta(h.desired_beta() + step));
-        }
-        if i.key_pressed(Key::ArrowLeft) {
-            actions.push(Action::SetDesiredBeta(h.desired_beta() - step));
+        let beta_steps =
+            i.num_presses(Key::ArrowRight) as f64 - i.num_presses(Key::ArrowLeft) as f64;
+        if beta_steps != 0.0 {
+            actions.push(Action::SetDesiredBeta(h.desired_beta() + beta_steps * step));
         }
         actions
     })
