@@ -144,6 +144,22 @@ fn the_gait_slider_sets_the_desired_beta() {
     assert!((b - 0.145).abs() < 1e-9, "β* = {b}");
 }
 
+/// The slider shows β* with 4 decimals but keeps the value it did not set: a keyboard step
+/// (a 20th of the range, 0.00365 rad) is not rounded to 0.0001 the frame after.
+#[test]
+fn the_gait_slider_does_not_round_a_beta_it_did_not_set() {
+    let mut h = app_harness(config());
+    let b = 0.13 - 0.00365;
+    h.state_mut()
+        .live_mut()
+        .unwrap()
+        .harness
+        .queue(gaitreach::app::Action::SetDesiredBeta(b));
+    h.run_steps(3);
+    assert_eq!(h.state().live().unwrap().harness.desired_beta(), b);
+    assert!(h.query_by_label_contains("0.1264").is_some() || h.query_by_value("0.1264").is_some());
+}
+
 #[test]
 fn the_slice_panel_says_when_there_is_no_value_function() {
     let mut h = app_harness(config());

@@ -212,9 +212,11 @@ impl ControlsPanel {
         let (lo, hi) = h.library().range();
         let mut beta = h.desired_beta();
         let r = ui.add(
+            // Shown with 4 decimals, not rounded to them: a fixed-decimals slider stores its
+            // rounding, which would move a β* set by the keyboard (a 20th of the range).
             egui::Slider::new(&mut beta, lo..=hi)
                 .text("β* (rad)")
-                .fixed_decimals(4),
+                .custom_formatter(|v, _| format!("{v:.4}")),
         );
         if r.changed() {
             h.queue(Action::SetDesiredBeta(beta));
