@@ -11,7 +11,7 @@
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
-import { serve, launch, firstFrame } from './page.mjs';
+import { serve, launch, firstFrame, quantile, threadCpuPerFrame } from './page.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import zlib from 'node:zlib';
@@ -66,8 +66,6 @@ function distinctColours(png) {
   return seen.size;
 }
 
-const quantile = (xs, q) => { const s = [...xs].sort((a, b) => a - b); return s[Math.round((s.length - 1) * q)]; };
-
 async function frameIntervals(page, n) {
   const ts = await page.evaluate((n) => new Promise((resolve) => {
     const ts = [];
@@ -75,21 +73,6 @@ async function frameIntervals(page, n) {
     requestAnimationFrame(f);
   }), n);
   return ts.slice(1).map((t, i) => t - ts[i]);
-}
-
-// The page's main-thread CPU time per animation frame over `ms` of walking, from Chromium's
-// trace: each `FireAnimationFrame` event is one of eframe's frames (its logic, tessellation
-// and WebGL calls), `tdur` the thread's CPU time in it and `dur` its wall time. The app's
-// own `cpu_ms` is wall time (eframe reads the clock), so it also counts the time the
-// thread waited for a core: on a two-core box the GPU process's software rasteriser takes
-// more than one of them, and the slowest frames are the preempted ones.
-async function threadCpuPerFrame(browser, page, ms) {
-  await browser.startTracing(page, { categories: ['devtools.timeline'] });
-  await page.waitForTimeout(ms);
-  const trace = JSON.parse((await browser.stopTracing()).toString());
-  const frames = (trace.traceEvents ?? []).filter((e) =>
-    e.name === 'FireAnimationFrame' && e.ph === 'X' && e.dur != null && e.tdur != null);
-  return { cpu: frames.map((e) => e.tdur / 1000), wall: frames.map((e) => e.dur / 1000) };
 }
 
 // The page writes #status when asked (`request_status()`), at its next frame: ask, let two

@@ -42,7 +42,7 @@ export function firstFrame(page) {
 
 // Serves the trunk build `dist`, opens its default page at 1400x900 (as web/e2e.mjs's
 // default run does), waits for the first frame and 3 s more (the walk settles), runs
-// `body(page)` and closes browser and server. Exits with 2 and a hint if `dist` holds no
+// `body(page, browser)` and closes browser and server. Exits with 2 and a hint if `dist` holds no
 // build.
 export async function onDefaultPage(dist, body) {
   if (!fs.existsSync(path.join(dist, 'index.html'))) {
@@ -56,9 +56,27 @@ export async function onDefaultPage(dist, body) {
     await page.goto(`http://127.0.0.1:${server.address().port}/`);
     await firstFrame(page);
     await page.waitForTimeout(3000);
-    return await body(page);
+    return await body(page, browser);
   } finally {
     await browser.close();
     server.close();
   }
+}
+
+// The `q` quantile of `xs` (nearest rank).
+export const quantile = (xs, q) => { const s = [...xs].sort((a, b) => a - b); return s[Math.round((s.length - 1) * q)]; };
+
+// The page's main-thread CPU time per animation frame over `ms` of walking, from Chromium's
+// trace: each `FireAnimationFrame` event is one of eframe's frames (its logic, tessellation
+// and WebGL calls), `tdur` the thread's CPU time in it and `dur` its wall time. The app's
+// own `cpu_ms` is wall time (eframe reads the clock), so it also counts the time the
+// thread waited for a core: on a two-core box the GPU process's software rasteriser takes
+// more than one of them, and the slowest frames are the preempted ones.
+export async function threadCpuPerFrame(browser, page, ms) {
+  await browser.startTracing(page, { categories: ['devtools.timeline'] });
+  await page.waitForTimeout(ms);
+  const trace = JSON.parse((await browser.stopTracing()).toString());
+  const frames = (trace.traceEvents ?? []).filter((e) =>
+    e.name === 'FireAnimationFrame' && e.ph === 'X' && e.dur != null && e.tdur != null);
+  return { cpu: frames.map((e) => e.tdur / 1000), wall: frames.map((e) => e.dur / 1000) };
 }
