@@ -42,8 +42,8 @@ export function firstFrame(page) {
 
 // Serves the trunk build `dist`, opens its default page at 1400x900 (as web/e2e.mjs's
 // default run does), waits for the first frame and 3 s more (the walk settles), runs
-// `body(page, browser)` and closes browser and server. Exits with 2 and a hint if `dist` holds no
-// build.
+// `body(page, browser)` and closes browser and server. Exits with 2 and a hint if `dist`
+// holds no build.
 export async function onDefaultPage(dist, body) {
   if (!fs.existsSync(path.join(dist, 'index.html'))) {
     console.error(`${dist}/index.html not found: build the page first (trunk build --release)`);
@@ -63,6 +63,13 @@ export async function onDefaultPage(dist, body) {
   }
 }
 
+// The trace events Chromium records for `page` over `ms` in `categories`.
+export async function traceEvents(browser, page, ms, categories) {
+  await browser.startTracing(page, { categories });
+  await page.waitForTimeout(ms);
+  return JSON.parse((await browser.stopTracing()).toString()).traceEvents ?? [];
+}
+
 // The `q` quantile of `xs` (nearest rank).
 export const quantile = (xs, q) => { const s = [...xs].sort((a, b) => a - b); return s[Math.round((s.length - 1) * q)]; };
 
@@ -73,10 +80,7 @@ export const quantile = (xs, q) => { const s = [...xs].sort((a, b) => a - b); re
 // thread waited for a core: on a two-core box the GPU process's software rasteriser takes
 // more than one of them, and the slowest frames are the preempted ones.
 export async function threadCpuPerFrame(browser, page, ms) {
-  await browser.startTracing(page, { categories: ['devtools.timeline'] });
-  await page.waitForTimeout(ms);
-  const trace = JSON.parse((await browser.stopTracing()).toString());
-  const frames = (trace.traceEvents ?? []).filter((e) =>
+  const frames = (await traceEvents(browser, page, ms, ['devtools.timeline'])).filter((e) =>
     e.name === 'FireAnimationFrame' && e.ph === 'X' && e.dur != null && e.tdur != null);
   return { cpu: frames.map((e) => e.tdur / 1000), wall: frames.map((e) => e.dur / 1000) };
 }

@@ -13,7 +13,7 @@
 // `gpu,gpu.service,disabled-by-default-gpu.service,gpu.angle,toplevel` shows what the GPU
 // process does with each frame (ANGLE on SwiftShader's Vulkan).
 import path from 'node:path';
-import { onDefaultPage } from './page.mjs';
+import { onDefaultPage, traceEvents } from './page.mjs';
 
 const dist = path.resolve(process.argv[2] ?? 'dist');
 const seconds = +(process.argv[3] ?? 5);
@@ -43,12 +43,9 @@ function selfTimes(events) {
   return self;
 }
 
-await onDefaultPage(dist, async (page) => {
-  const browser = page.context().browser();
+await onDefaultPage(dist, async (page, browser) => {
   await page.evaluate(() => window.wasmBindings.reset_profile());
-  await browser.startTracing(page, { categories });
-  await page.waitForTimeout(seconds * 1000);
-  const trace = JSON.parse((await browser.stopTracing()).toString()).traceEvents;
+  const trace = await traceEvents(browser, page, seconds * 1000, categories);
   const frames = JSON.parse(await page.evaluate(() => window.wasmBindings.frame_profile())).frames;
   if (!(frames > 0)) throw new Error('the page drew no frame while tracing');
 
