@@ -239,7 +239,7 @@ fn replayed_witness_bounds_hold_from_every_later_state() {
     let x0 = witnessed_state(&fam);
     let w = search(&p, &cfg, &x0, 1);
     assert!(w.found, "the test state has a witness");
-    let tr = trace(&p, w.parameterisation, &w.sequence, cfg.segment_s, &x0, 1.0);
+    let tr = trace(&p, w.parameterisation, &w.sequence, w.segment_s, &x0, 1.0);
     let entry =
         tr.l.iter()
             .position(|&v| v <= 0.0)
@@ -252,11 +252,11 @@ fn replayed_witness_bounds_hold_from_every_later_state() {
     );
     // Restart from a later segment boundary with the rest of the plan (open loop only: a π0
     // residual's base is state feedback, so it shifts the same way).
-    let seg = (cfg.segment_s / tr.hold_s).round() as usize;
+    let seg = (w.segment_s / tr.hold_s).round() as usize;
     let k = (entry / seg).clamp(1, 2);
     let j = k * seg;
     let rest: Vec<f64> = w.sequence.iter().skip(k).copied().collect();
-    let tail = trace(&p, w.parameterisation, &rest, cfg.segment_s, &tr.xs[j], 0.3);
+    let tail = trace(&p, w.parameterisation, &rest, w.segment_s, &tr.xs[j], 0.3);
     for (i, (a, b)) in tail.l.iter().zip(&tr.l[j..]).enumerate().skip(1) {
         assert!((a - b).abs() < 1e-6, "sample {i}: {a} vs {b}");
     }

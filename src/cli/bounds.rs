@@ -69,7 +69,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     &problem,
                     w.parameterisation,
                     &w.sequence,
-                    f.segment_s,
+                    w.segment_s,
                     &f.states[i],
                     duration,
                 );

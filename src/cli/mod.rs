@@ -99,6 +99,15 @@ pub fn git_commit() -> String {
     env!("GAITREACH_BUILD_COMMIT").to_string()
 }
 
+/// Writes `text` to `path`, creating its folder; errors name the path.
+pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| usage(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    std::fs::write(path, text).map_err(|e| usage(format!("cannot write {}: {e}", path.display())))
+}
+
 /// The command line as typed.
 pub fn command_line() -> String {
     let args: Vec<String> = std::env::args().collect();

@@ -7,6 +7,7 @@ mod closed_loop;
 #[cfg(not(target_arch = "wasm32"))]
 mod nmpc;
 pub mod osp;
+pub mod plan_search;
 pub mod registry;
 pub mod shooting;
 pub mod switching;

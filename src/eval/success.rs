@@ -62,6 +62,8 @@ pub struct Outcome {
     pub sim_time: f64,
     /// `l(x; β)` at the last strike of the confirmation (<= 0: still in the target).
     pub final_l: Option<f64>,
+    /// Foot strikes completed under π0 after the entry (the confirmation's progress).
+    pub confirmed: usize,
 }
 
 impl Outcome {
@@ -208,6 +210,7 @@ pub fn evaluate_state(
             fall: sim.fall,
             sim_time: sim.t,
             final_l: None,
+            confirmed: 0,
         };
     };
     // A fall in the same hold after the entry instant still counts against the run.
@@ -218,6 +221,7 @@ pub fn evaluate_state(
             fall: sim.fall,
             sim_time: sim.t,
             final_l: None,
+            confirmed: 0,
         };
     }
     let lib: &Library = fam.library();
@@ -230,11 +234,13 @@ pub fn evaluate_state(
                 fall: None,
                 sim_time: sim.t,
                 final_l: None,
+                confirmed: 0,
             };
         }
     };
     let mut pi0 = IoLin::new(params, vc, gains);
-    let goal = sim.steps.max(k_e) + spec.confirm_strikes;
+    let from = sim.steps.max(k_e);
+    let goal = from + spec.confirm_strikes;
     let mut last_post = None;
     while sim.fall.is_none() && sim.steps < goal {
         let (_, strikes) = step_hold(&mut sim, &mut pi0);
@@ -252,5 +258,6 @@ pub fn evaluate_state(
         fall: sim.fall,
         sim_time: sim.t,
         final_l: last_post.and_then(|p| fam.value(&p, beta_e).ok()),
+        confirmed: sim.steps.saturating_sub(from),
     }
 }

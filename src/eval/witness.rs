@@ -15,20 +15,21 @@
 //! segment of `segment_s`) or a residual on π0, `u = clamp(π0(x) + v_k)`; both keep
 //! `|u| ≤ u_max`, so every trajectory found is admissible. The search is the cross-entropy
 //! method with restarts (alternating the two parameterisations, the first restart seeded at
-//! π0 or zero torque), then a local refinement of the best sequence with argmin's
-//! Nelder–Mead. It stops at the first witness. It is deterministic for a seed; failing to
+//! π0 or zero torque), at three resolutions each (100, 50 and 25 ms segments by default,
+//! coarse to fine), seeded with bang-bang plans: [`crate::control::plan_search`]. The
+//! success goal's cost ranks the rollouts that entered and then fell by the strikes they
+//! completed under π0 and the time they survived, so the search can climb from an entry
+//! toward a confirmed one. It stops at the first witness, and a larger budget only
+//! continues the same sequence of plans. It is deterministic for a seed; failing to
 //! find a witness proves nothing (the search is incomplete).
 
-use argmin::core::{CostFunction, Error as ArgminError, Executor, State as _};
-use argmin::solver::neldermead::NelderMead;
-use rand::SeedableRng;
-use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::success::{EntryPhase, SuccessSpec, evaluate_state};
+use crate::control::plan_search::search_plans;
 pub use crate::control::shooting::Parameterisation;
-use crate::control::shooting::{PlanController, RunningMin, Start, gaussian, seed_plans};
+use crate::control::shooting::{PlanController, RunningMin, Start};
 use crate::control::{Controller, IoGains, IoLin, Observation};
 use crate::gait::LibraryError;
 use crate::reach::{TargetFamily, TargetIndex};
@@ -44,75 +45,11 @@ pub enum Goal {
     Success(SuccessSpec),
 }
 
-/// Settings of the search.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct SearchConfig {
-    /// Length of one piecewise-constant segment (s).
-    pub segment_s: f64,
-    /// Duration the sequence covers (s); the reach goal uses its horizon when shorter.
-    pub span_s: f64,
-    /// Rollouts at most (CEM and refinement together).
-    pub budget: usize,
-    /// CEM population per iteration.
-    pub population: usize,
-    /// CEM elites per iteration.
-    pub elites: usize,
-    /// CEM iterations per restart.
-    pub iterations: usize,
-    /// Share of the budget kept for the Nelder–Mead refinement.
-    pub refine_share: f64,
-}
-
-impl Default for SearchConfig {
-    fn default() -> Self {
-        Self {
-            segment_s: 0.025,
-            span_s: 1.2,
-            budget: 3000,
-            population: 48,
-            elites: 6,
-            iterations: 12,
-            refine_share: 0.2,
-        }
-    }
-}
-
-impl SearchConfig {
-    /// Checks the settings.
-    pub fn validate(&self) -> Result<(), SearchConfigError> {
-        if !(self.segment_s.is_finite() && (1e-3..=1.0).contains(&self.segment_s)) {
-            return Err(SearchConfigError::Segment(self.segment_s));
-        }
-        if !(self.span_s.is_finite() && self.span_s > 0.0 && self.span_s <= 10.0) {
-            return Err(SearchConfigError::Span(self.span_s));
-        }
-        if self.budget == 0 {
-            return Err(SearchConfigError::Budget);
-        }
-        if self.population < 2 || self.elites == 0 || self.elites >= self.population {
-            return Err(SearchConfigError::Cem(self.population, self.elites));
-        }
-        if !(0.0..1.0).contains(&self.refine_share) {
-            return Err(SearchConfigError::RefineShare(self.refine_share));
-        }
-        Ok(())
-    }
-}
-
-/// A setting of [`SearchConfig`] out of range.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum SearchConfigError {
-    #[error("the torque segment must last [0.001, 1] s, got {0}")]
-    Segment(f64),
-    #[error("the plan must span (0, 10] s, got {0}")]
-    Span(f64),
-    #[error("the rollout budget must be at least 1")]
-    Budget,
-    #[error("CEM needs population >= 2 and 1 <= elites < population, got {0} and {1}")]
-    Cem(usize, usize),
-    #[error("the refinement share must lie in [0, 1), got {0}")]
-    RefineShare(f64),
-}
+/// Settings of the search: the multi-resolution cross-entropy search of
+/// [`crate::control::plan_search`] (its `segment_s` is the finest segment).
+pub use crate::control::plan_search::{
+    PlanSearchConfig as SearchConfig, PlanSearchConfigError as SearchConfigError,
+};
 
 /// The system a search runs on.
 #[derive(Clone, Debug)]
@@ -174,7 +111,7 @@ impl<'a> Problem<'a> {
 }
 
 /// The best trajectory found from one state.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Witness {
     /// Whether the trajectory meets the goal.
     pub found: bool,
@@ -184,9 +121,12 @@ pub struct Witness {
     /// `V(T, x)` either way). Success: a ranking cost (< 0 when found).
     pub cost: f64,
     pub parameterisation: Parameterisation,
+    /// The segment length of `sequence` (s): the search's levels differ in it.
+    pub segment_s: f64,
     /// The segment values (`u_k` or `v_k`), one per `segment_s`.
     pub sequence: Vec<f64>,
-    /// Rollouts spent.
+    /// Rollouts spent: up to and including the witness, else the whole budget. The
+    /// search is anytime, so the witness is found by every budget of at least this many.
     pub rollouts: usize,
 }
 
@@ -211,7 +151,14 @@ fn rollout_cost(
             let out = evaluate_state(p.params, p.cfg, p.family, p.gains, &spec, &mut probe, x0);
             let cost = match out.phase {
                 EntryPhase::Success => -1.0,
-                EntryPhase::FellAfterEntry => 1e-3,
+                // Ranked within (0, 1e-3]: more strikes confirmed under π0, then longer
+                // survival after the entry, is closer to success.
+                EntryPhase::FellAfterEntry => {
+                    let survived = out.entry.map_or(0.0, |e| (out.sim_time - e.0).max(0.0));
+                    let progress = (out.confirmed as f64 + 1.0 - (-survived).exp())
+                        / (spec.confirm_strikes as f64 + 1.0);
+                    1e-3 * (1.0 - progress).max(1e-6)
+                }
                 EntryPhase::NoEntry | EntryPhase::FellBeforeEntry => 2e-3 + probe.l.best.max(0.0),
             };
             (cost, out.entry.map(|e| e.0))
@@ -264,100 +211,83 @@ impl Controller for MinL<'_> {
     }
 }
 
-/// Searches for a witness from `x0`; deterministic for `seed`.
+/// Searches for a witness from `x0`; deterministic for `seed`, anytime in the budget (see
+/// [`crate::control::plan_search`]).
 pub fn search(p: &Problem<'_>, cfg: &SearchConfig, x0: &[f64; 4], seed: u64) -> Witness {
-    let u_max = p.params.torque_limit_nm;
-    let span = match p.goal {
-        Goal::Reach { horizon } => horizon.min(cfg.span_s),
-        Goal::Success(_) => cfg.span_s,
+    let cfg = SearchConfig {
+        span_s: match p.goal {
+            Goal::Reach { horizon } => horizon.min(cfg.span_s),
+            Goal::Success(_) => cfg.span_s,
+        },
+        ..*cfg
     };
-    let dims = ((span / cfg.segment_s).ceil() as usize).max(1);
-    let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let found = |c: f64| match p.goal {
         Goal::Reach { .. } => c <= 0.0,
         Goal::Success(_) => c < 0.0,
     };
-    let mut spent = 0usize;
-    let mut best = Witness {
-        found: false,
-        time: None,
-        cost: f64::INFINITY,
-        parameterisation: Parameterisation::Pi0Residual,
-        sequence: vec![0.0; dims],
-        rollouts: 0,
+    let r = search_plans(
+        &cfg,
+        p.params.torque_limit_nm,
+        seed,
+        found,
+        |par, seg, seq| rollout_cost(p, par, seq, seg, x0).0,
+    );
+    // The time is that of the best plan's rollout (run once more: the search keeps costs).
+    let time = if r.cost.is_finite() {
+        rollout_cost(p, r.parameterisation, &r.sequence, r.segment_s, x0).1
+    } else {
+        None
     };
-    let eval = |par: Parameterisation, seq: &[f64], spent: &mut usize, best: &mut Witness| {
-        *spent += 1;
-        let (c, t) = rollout_cost(p, par, seq, cfg.segment_s, x0);
-        if c < best.cost {
-            best.cost = c;
-            best.time = t;
-            best.parameterisation = par;
-            best.sequence = seq.to_vec();
-            best.found = found(c);
-        }
-        c
-    };
-    // π0 itself, then zero torque and the two bang inputs.
-    for (par, seq) in seed_plans(dims, u_max) {
-        if best.found {
-            break;
-        }
-        eval(par, &seq, &mut spent, &mut best);
+    Witness {
+        found: r.found,
+        time,
+        cost: r.cost,
+        parameterisation: r.parameterisation,
+        segment_s: r.segment_s,
+        sequence: r.sequence,
+        rollouts: r.rollouts,
     }
-    let cem_budget = ((cfg.budget as f64) * (1.0 - cfg.refine_share)) as usize;
-    let mut restart = 0usize;
-    while !best.found && spent + cfg.population <= cem_budget {
-        let par = if restart.is_multiple_of(2) {
-            Parameterisation::Pi0Residual
-        } else {
-            Parameterisation::OpenLoop
-        };
-        let (mut mean, mut sd) = match par {
-            Parameterisation::Pi0Residual => (vec![0.0; dims], vec![0.5 * u_max; dims]),
-            Parameterisation::OpenLoop => (vec![0.0; dims], vec![u_max; dims]),
-        };
-        let mut scored: Vec<(f64, Vec<f64>)> = Vec::with_capacity(cfg.population);
-        for _ in 0..cfg.iterations {
-            if best.found || spent + cfg.population > cem_budget {
-                break;
-            }
-            scored.clear();
-            for _ in 0..cfg.population {
-                let s: Vec<f64> = (0..dims)
-                    .map(|k| {
-                        (mean[k] + sd[k] * gaussian(&mut rng)).clamp(-2.0 * u_max, 2.0 * u_max)
-                    })
-                    .collect();
-                let c = eval(par, &s, &mut spent, &mut best);
-                scored.push((c, s));
-                if best.found {
-                    break;
-                }
-            }
-            scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let elites = &scored[..cfg.elites.min(scored.len())];
-            for k in 0..dims {
-                let m = elites.iter().map(|e| e.1[k]).sum::<f64>() / elites.len() as f64;
-                let v =
-                    elites.iter().map(|e| (e.1[k] - m).powi(2)).sum::<f64>() / elites.len() as f64;
-                mean[k] = 0.7 * m + 0.3 * mean[k];
-                sd[k] = (0.7 * v.sqrt() + 0.3 * sd[k]).max(0.05 * u_max);
-            }
+}
+
+/// A [`Witness`] as a file row: JSON has no infinity, so an infinite cost (no rollout
+/// scored) is `null`.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct WitnessRow {
+    pub found: bool,
+    pub time: Option<f64>,
+    pub cost: Option<f64>,
+    pub parameterisation: Parameterisation,
+    pub segment_s: f64,
+    pub sequence: Vec<f64>,
+    pub rollouts: usize,
+}
+
+impl From<&Witness> for WitnessRow {
+    fn from(w: &Witness) -> Self {
+        Self {
+            found: w.found,
+            time: w.time,
+            cost: w.cost.is_finite().then_some(w.cost),
+            parameterisation: w.parameterisation,
+            segment_s: w.segment_s,
+            sequence: w.sequence.clone(),
+            rollouts: w.rollouts,
         }
-        restart += 1;
     }
-    if !best.found && spent < cfg.budget && best.cost.is_finite() {
-        let left = cfg.budget - spent;
-        let par = best.parameterisation;
-        let start = best.sequence.clone();
-        refine(&start, left, |s| {
-            let c = eval(par, s, &mut spent, &mut best);
-            (c, best.found)
-        });
+}
+
+impl From<WitnessRow> for Witness {
+    fn from(r: WitnessRow) -> Self {
+        Self {
+            found: r.found,
+            time: r.time,
+            cost: r.cost.unwrap_or(f64::INFINITY),
+            parameterisation: r.parameterisation,
+            segment_s: r.segment_s,
+            sequence: r.sequence,
+            rollouts: r.rollouts,
+        }
     }
-    best.rollouts = spent;
-    best
 }
 
 /// The seed of state `i` of a batch: independent of the thread that runs it.
@@ -368,22 +298,85 @@ pub fn state_seed(seed: u64, i: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Searches every state in parallel (rayon); `progress` is called once per finished state.
-/// The result is the same for a seed whatever the thread count.
+/// Searches every state in parallel (rayon). `known[i]`, where given, is state `i`'s
+/// witness from an earlier run of the same search (a checkpoint): kept, not searched
+/// again. `on_done(i, w)` is called once per state searched here. The result is the same
+/// for a seed whatever the thread count, and whether or not a checkpoint was used.
 pub fn search_all(
     p: &Problem<'_>,
     cfg: &SearchConfig,
     states: &[[f64; 4]],
     seed: u64,
-    progress: impl Fn() + Sync,
+    known: &[Option<Witness>],
+    on_done: impl Fn(usize, &Witness) + Sync,
 ) -> Vec<Witness> {
     states
         .par_iter()
         .enumerate()
-        .map(|(i, x)| {
-            let w = search(p, cfg, x, state_seed(seed, i));
-            progress();
-            w
+        .map(|(i, x)| match known.get(i).cloned().flatten() {
+            Some(w) => w,
+            None => {
+                let w = search(p, cfg, x, state_seed(seed, i));
+                on_done(i, &w);
+                w
+            }
+        })
+        .collect()
+}
+
+/// One row of a budget-convergence table: what a search with this budget witnesses.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ConvergenceRow {
+    pub budget: usize,
+    pub witnessed: usize,
+    pub n: usize,
+    /// `witnessed / n`.
+    pub share: f64,
+    /// Wilson 95 % interval of the share.
+    pub wilson95: [f64; 2],
+    /// Rollouts a run at this budget spends (the search is anytime: each state's
+    /// `min(rollouts, budget)`).
+    pub rollouts: usize,
+    /// Wall time of a run at this budget, estimated as the measured run's wall time times
+    /// its share of the rollouts (s).
+    pub wall_s_est: f64,
+}
+
+/// The witnessed share at each budget (ascending), read off one anytime search run at a
+/// budget of at least the largest: a state counts at budget `b` when its witness was found
+/// within `b` rollouts. `wall_s` is the measured run's search time.
+pub fn convergence(witnesses: &[Witness], budgets: &[usize], wall_s: f64) -> Vec<ConvergenceRow> {
+    let total: usize = witnesses.iter().map(|w| w.rollouts).sum();
+    budgets
+        .iter()
+        .map(|&b| {
+            let witnessed = witnesses
+                .iter()
+                .filter(|w| w.found && w.rollouts <= b)
+                .count();
+            let rollouts: usize = witnesses.iter().map(|w| w.rollouts.min(b)).sum();
+            let n = witnesses.len();
+            ConvergenceRow {
+                budget: b,
+                witnessed,
+                n,
+                share: if n == 0 {
+                    0.0
+                } else {
+                    witnessed as f64 / n as f64
+                },
+                wilson95: crate::control::calibration::wilson(
+                    witnessed,
+                    n,
+                    crate::control::calibration::Z_95,
+                ),
+                rollouts,
+                wall_s_est: if total == 0 {
+                    0.0
+                } else {
+                    wall_s * rollouts as f64 / total as f64
+                },
+            }
         })
         .collect()
 }
@@ -399,7 +392,11 @@ pub struct AuditedState {
     pub witness_cost: f64,
     pub rollouts: usize,
     pub parameterisation: Parameterisation,
-    /// The witness's plan (segment values, one per `search.segment_s`, in
+    /// The plan's segment length (s); absent in files older than the multi-resolution
+    /// search, whose plans all have the file's `search.segment_s`.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub segment_s: Option<f64>,
+    /// The witness's plan (segment values, one per `segment_s`, in
     /// `parameterisation`): replaying it through the simulator reproduces the trajectory.
     /// Empty when no witness was found or the row was reused from an older file.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
@@ -461,58 +458,6 @@ impl AuditSummary {
     }
 }
 
-/// The Nelder–Mead problem: each cost call is one rollout until the goal is met or the
-/// budget is spent; after that every call is a no-op returning `f64::MAX` (argmin unwraps
-/// cost errors inside its shrink step, so an error cannot stop it).
-/// One rollout of a plan: `(cost, goal met)`.
-type RolloutFn<'f> = &'f mut dyn FnMut(&[f64]) -> (f64, bool);
-
-struct Refine<'f> {
-    f: std::cell::RefCell<RolloutFn<'f>>,
-    left: std::cell::Cell<usize>,
-}
-
-impl CostFunction for Refine<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
-        if self.left.get() == 0 {
-            return Ok(f64::MAX);
-        }
-        let (c, done) = (self.f.borrow_mut())(x);
-        self.left.set(if done { 0 } else { self.left.get() - 1 });
-        Ok(if c.is_finite() { c } else { f64::MAX })
-    }
-}
-
-/// Local refinement of `start` with at most `budget` cost calls; returns the iterations run.
-fn refine(start: &[f64], budget: usize, mut f: impl FnMut(&[f64]) -> (f64, bool)) -> u64 {
-    let n = start.len();
-    if budget <= n + 1 {
-        return 0;
-    }
-    let mut simplex = vec![start.to_vec()];
-    for k in 0..n {
-        let mut v = start.to_vec();
-        v[k] += if v[k] > 0.0 { -1.0 } else { 1.0 };
-        simplex.push(v);
-    }
-    let Ok(solver) = NelderMead::new(simplex).with_sd_tolerance(1e-6) else {
-        return 0;
-    };
-    let problem = Refine {
-        f: std::cell::RefCell::new(&mut f),
-        left: std::cell::Cell::new(budget),
-    };
-    match Executor::new(problem, solver)
-        .configure(|s| s.max_iters(budget as u64))
-        .run()
-    {
-        Ok(res) => res.state().get_iter(),
-        Err(_) => 0,
-    }
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
@@ -550,11 +495,47 @@ mod tests {
         let w = search(&p, &cfg, &x, 3);
         assert!(w.found, "no witness: cost {}", w.cost);
         assert!(w.rollouts > 1, "π0 alone must miss this state");
-        let (c, t) = rollout_cost(&p, w.parameterisation, &w.sequence, cfg.segment_s, &x);
+        let (c, t) = rollout_cost(&p, w.parameterisation, &w.sequence, w.segment_s, &x);
         assert!(c <= 0.0 && t == w.time);
         // Deterministic for a seed.
         let w2 = search(&p, &cfg, &x, 3);
         assert_eq!(w2.sequence, w.sequence);
+    }
+
+    #[test]
+    fn the_convergence_table_reads_every_budget_off_one_run() {
+        let w = |found: bool, rollouts: usize| Witness {
+            found,
+            time: None,
+            cost: if found { -1.0 } else { 1.0 },
+            parameterisation: Parameterisation::OpenLoop,
+            segment_s: 0.025,
+            sequence: vec![],
+            rollouts,
+        };
+        // Found within 10, 500 and 3000 rollouts; two misses after the whole 4000.
+        let ws = [
+            w(true, 10),
+            w(true, 500),
+            w(true, 3000),
+            w(false, 4000),
+            w(false, 4000),
+        ];
+        let t = convergence(&ws, &[100, 1000, 4000], 12.0);
+        assert_eq!(t.iter().map(|r| r.witnessed).collect::<Vec<_>>(), [1, 2, 3]);
+        assert_eq!(t[0].rollouts, 10 + 4 * 100);
+        assert_eq!(t[2].rollouts, 10 + 500 + 3000 + 8000);
+        assert!((t[2].wall_s_est - 12.0).abs() < 1e-12);
+        assert!((t[1].share - 0.4).abs() < 1e-12);
+        assert!(t[1].wilson95[0] < 0.4 && t[1].wilson95[1] > 0.4);
+        // A row survives a file (no infinity in JSON).
+        let inf = Witness {
+            cost: f64::INFINITY,
+            ..w(false, 7)
+        };
+        let row: WitnessRow =
+            serde_json::from_str(&serde_json::to_string(&WitnessRow::from(&inf)).unwrap()).unwrap();
+        assert_eq!(Witness::from(row), inf);
     }
 
     #[test]
