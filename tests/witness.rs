@@ -369,3 +369,82 @@ fn witnessed_switching_takes_a_gait_only_on_a_simulated_path() {
     assert!(sw.events.is_empty(), "{:?}", sw.events);
     assert!(t.is_some_and(|t| t <= 0.5), "β*'s own plan missed L");
 }
+
+/// `audit --checkpoint` resumes: a run cut off mid-line (a torn last row) and rerun gives
+/// the rows of an uninterrupted run, the convergence table reads off the same search, and
+/// another audit's checkpoint is refused with a message that names it.
+#[test]
+fn an_audit_resumed_from_a_torn_checkpoint_equals_an_uninterrupted_one() {
+    let dir = std::env::temp_dir().join(format!("gaitreach-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ckpt = dir.join("audit.jsonl");
+    let ckpt_s = ckpt.to_str().unwrap();
+    let args = [
+        "audit",
+        "--samples",
+        "5",
+        "--seed",
+        "4",
+        "--budgets",
+        "20,40",
+        "--json",
+    ];
+    let run = |extra: &[&str]| {
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend_from_slice(extra);
+        let out = gaitreach(&a);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let whole = run(&[]);
+    let first = run(&["--checkpoint", ckpt_s]);
+    assert_eq!(first["states"], whole["states"]);
+    let text = std::fs::read_to_string(&ckpt).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1 + 5, "a header and one row per state");
+    // Keep the header, two rows and half of the third: a kill mid-write.
+    let torn = format!(
+        "{}\n{}\n{}\n{}",
+        lines[0],
+        lines[1],
+        lines[2],
+        &lines[3][..lines[3].len() / 2]
+    );
+    std::fs::write(&ckpt, torn).unwrap();
+    let resumed = run(&["--checkpoint", ckpt_s]);
+    assert_eq!(resumed["states"], whole["states"]);
+    let counts = |j: &serde_json::Value| -> Vec<(u64, u64)> {
+        let rows = j["convergence"].as_array().unwrap();
+        rows.iter()
+            .map(|r| {
+                (
+                    r["budget"].as_u64().unwrap(),
+                    r["witnessed"].as_u64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(counts(&resumed), counts(&whole));
+    let rows = resumed["convergence"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert!(rows[0]["witnessed"].as_u64() <= rows[1]["witnessed"].as_u64());
+    // Another audit (another seed) must not reuse this file.
+    let other = gaitreach(&[
+        "audit",
+        "--samples",
+        "5",
+        "--seed",
+        "5",
+        "--budget",
+        "20",
+        "--checkpoint",
+        ckpt_s,
+    ]);
+    assert_eq!(other.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("audit.jsonl"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
