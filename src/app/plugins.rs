@@ -166,6 +166,10 @@ pub trait LiveController: Controller {
     fn last_decision(&self) -> Option<SwitchDecision> {
         None
     }
+    /// Pauses (or resumes) the controller's expensive search, for the rest of a frame
+    /// whose CPU budget is spent (see [`crate::control::Osp::pause_search`]); the
+    /// controller keeps acting, cheaply. Nothing to pause by default.
+    fn pause_search(&mut self, _paused: bool) {}
 }
 
 /// Builds a controller for the app, or says why it cannot (shown to the user).

@@ -105,7 +105,11 @@ impl Controller for OspLive {
     }
 }
 
-impl LiveController for OspLive {}
+impl LiveController for OspLive {
+    fn pause_search(&mut self, paused: bool) {
+        self.osp.pause_search(paused);
+    }
+}
 
 /// OSP with gait switching (Algorithm 1) and the model's δ(β).
 struct SwitchLive {
@@ -140,6 +144,9 @@ impl Controller for SwitchLive {
 }
 
 impl LiveController for SwitchLive {
+    fn pause_search(&mut self, paused: bool) {
+        self.sw.osp.pause_search(paused);
+    }
     fn last_decision(&self) -> Option<SwitchDecision> {
         let d = self.sw.last_decision();
         let desired = self.sw.beta_star();

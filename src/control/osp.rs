@@ -404,6 +404,8 @@ pub struct Osp {
     scratch: RunTrace,
     /// `V(T, x; β)` that a caller computed at an instant (see [`Osp::note_value`]).
     noted: Option<NotedValue>,
+    /// The plan search waits (see [`Osp::pause_search`]).
+    search_paused: bool,
 }
 
 /// A value `V(T, x; β)` known at time `t`: the same query, bit for bit, is not computed
@@ -492,6 +494,7 @@ impl Osp {
             rng: Pcg64Mcg::seed_from_u64(0x05ee_d0f5_4007),
             scratch: RunTrace::default(),
             noted: None,
+            search_paused: false,
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
             sim: lib.sim_config(),
@@ -508,6 +511,15 @@ impl Osp {
 
     pub fn beta(&self) -> f64 {
         self.beta
+    }
+
+    /// Pauses the shooting law's plan search (a live view whose frame budget is spent) or
+    /// resumes it. While paused, a plan that enters is followed without re-checks and
+    /// nothing is searched: the one-step rule acts where no plan enters. A search in
+    /// progress waits, and a replanning that fell due runs at the first call after the
+    /// pause. Batch runs never pause, so their outcomes do not depend on the machine.
+    pub fn pause_search(&mut self, paused: bool) {
+        self.search_paused = paused;
     }
 
     /// Whether the shooting law follows a plan whose simulated path enters the target of
@@ -888,7 +900,8 @@ impl Osp {
         if self.in_target(&x) {
             return None; // inside the target: π0
         }
-        let due = obs.t >= self.shot_checked + self.cfg.shooting_period_s - 1e-9;
+        let due =
+            !self.search_paused && obs.t >= self.shot_checked + self.cfg.shooting_period_s - 1e-9;
         if due {
             self.shot_checked = obs.t;
         }
@@ -913,7 +926,7 @@ impl Osp {
             if !self.plan.as_ref().is_some_and(|p| p.enters) {
                 return None;
             }
-        } else if self.search.is_some() {
+        } else if self.search.is_some() && !self.search_paused {
             self.search_on(obs);
             if !self.plan.as_ref().is_some_and(|p| p.enters) {
                 return None;

@@ -14,6 +14,14 @@ pub const MAX_HOLDS_PER_UPDATE: usize = 500;
 /// CPU time (ms) the app lets the simulation take per frame; the rest waits for the next
 /// frames (see [`SimHarness::update_within`]).
 pub const SIM_FRAME_MS: f64 = 2.5;
+/// Share of a long frame's real time the controller's search may take (at least
+/// [`SIM_FRAME_MS`]): a frame of 133 ms (software WebGL) lets a plan search after a push
+/// run for 33 ms, a 60 fps frame for 4 ms. Once it is spent the search pauses for the rest
+/// of the frame and the holds go on cheaply (see [`SimHarness::update_within`]).
+pub const SEARCH_FRAME_SHARE: f64 = 0.25;
+/// Share of a long frame's real time the simulation may take in all (at least
+/// `4 × SIM_FRAME_MS`); past it the frame's remaining holds wait for the next frames.
+pub const SIM_FRAME_SHARE: f64 = 0.5;
 /// Real time over which the achieved simulation rate is measured (s).
 pub const RATE_WINDOW_S: f64 = 1.0;
 /// Simulated time of one single step (s).
@@ -85,11 +93,15 @@ impl SimHarness {
         self.update_within(real_dt_s, None)
     }
 
-    /// [`Self::update`] with a CPU budget: `Some((ms, now_ms))` stops simulating once
-    /// `now_ms()` has advanced `ms` since the start, and keeps the holds not simulated in
-    /// the accumulator for the next frames (up to [`MAX_FRAME_DT_S`] × speed of them; the
-    /// rest is dropped). Slow machines then run in slow motion, and
-    /// [`Self::achieved_rate`] says how slow, instead of stretching every frame.
+    /// [`Self::update`] with a CPU budget: `Some((ms, now_ms))` lets the controller search
+    /// (OSP's plan search) until `now_ms()` has advanced `max(ms, SEARCH_FRAME_SHARE ×
+    /// frame)` since the start, then pauses the search for the frame's remaining holds
+    /// (the one-step rule acts; see [`crate::control::Osp::pause_search`]), so that the
+    /// expensive decisions after a push do not turn into slow motion. It stops simulating
+    /// at `max(4 × ms, SIM_FRAME_SHARE × frame)` and keeps the holds not simulated in the
+    /// accumulator for the next frames (up to [`MAX_FRAME_DT_S`] × speed of them; the rest
+    /// is dropped). Slow machines then run in slow motion, and [`Self::achieved_rate`] says
+    /// how slow, instead of stretching every frame.
     pub fn update_within(
         &mut self,
         real_dt_s: f64,
@@ -119,20 +131,32 @@ impl SimHarness {
             self.accumulator_s -= due as f64 * hold;
         }
         let t0 = self.sim.t;
+        let frame_ms = 1e3 * real_dt_s.min(MAX_FRAME_DT_S);
         let mut done = 0;
+        let mut paused = false;
         for k in 0..step_holds + due {
             if self.sim.fall.is_some() {
                 break;
             }
-            // Single steps always run; the clock's holds stop when the budget is spent.
+            // Single steps always run; the clock's holds pause the search, then stop, when
+            // the budget is spent.
             if k >= step_holds
                 && let (Some((ms, now)), Some(t_start)) = (budget, started)
-                && now() - t_start > ms
             {
-                break;
+                let spent = now() - t_start;
+                if spent > (4.0 * ms).max(SIM_FRAME_SHARE * frame_ms) {
+                    break;
+                }
+                if !paused && spent > ms.max(SEARCH_FRAME_SHARE * frame_ms) {
+                    paused = true;
+                    self.controller.pause_search(true);
+                }
             }
             self.hold_step();
             done += 1;
+        }
+        if paused {
+            self.controller.pause_search(false);
         }
         if self.samples_since_feasibility >= FEASIBILITY_EVERY_SAMPLES {
             self.refresh_feasibility();

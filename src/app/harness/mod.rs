@@ -18,8 +18,8 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 pub use clock::{
-    MAX_FRAME_DT_S, MAX_HOLDS_PER_UPDATE, RATE_WINDOW_S, SIM_FRAME_MS, SINGLE_STEP_S, SPEED_RANGE,
-    SPEED_STEPS, clean_speed, speed_step, speed_text,
+    MAX_FRAME_DT_S, MAX_HOLDS_PER_UPDATE, RATE_WINDOW_S, SEARCH_FRAME_SHARE, SIM_FRAME_MS,
+    SIM_FRAME_SHARE, SINGLE_STEP_S, SPEED_RANGE, SPEED_STEPS, clean_speed, speed_step, speed_text,
 };
 pub use history::{GaitChange, HISTORY_S, SAMPLE_EVERY_HOLDS, Sample, VALUE_EVERY_SAMPLES, World};
 pub use pushes::{PushPreview, PushRecord, PushSpec};
