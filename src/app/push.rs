@@ -25,12 +25,25 @@ pub struct Grab {
     pub along_m: f64,
 }
 
+/// A drag moved less than this (points) is a tap: it pushes nothing.
+pub const TAP_PT: f32 = 6.0;
+
 /// The drag in progress.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PushTool {
     pub grab: Option<Grab>,
+    /// Where the press began (screen).
+    pub origin: Option<Pos2>,
     /// Current pointer (screen).
     pub pointer: Option<Pos2>,
+    /// A touch drag not yet decided: a push once it moves mostly sideways, a scroll of the
+    /// page once it moves mostly up or down.
+    pub undecided: bool,
+    /// A touch drag that scrolls the page instead of pushing.
+    pub scrolling: bool,
+    /// The walker was running when the push began: paused for the drag (the preview is
+    /// of the state the push meets), resumed on release.
+    pub resume: bool,
     /// Where the readout was drawn in the last frame (screen).
     pub last_readout: Option<Rect>,
 }
@@ -115,24 +128,86 @@ impl PushTool {
         })
     }
 
-    /// Handles the pointer on the walker canvas; queues the push on release.
-    pub fn interact(&mut self, resp: &egui::Response, h: &mut SimHarness, tf: &ViewTransform) {
+    /// Handles the pointer on the walker canvas. A press on the robot starts a push: the
+    /// walker pauses while the user drags (so the preview is of the state the push is
+    /// applied to), and the release queues the push and resumes. A drag shorter than
+    /// [`TAP_PT`] is a tap and pushes nothing. With a finger, the drag pushes only once it
+    /// has moved mostly sideways; a mostly vertical one scrolls `ui` (the page's column)
+    /// instead.
+    pub fn interact(
+        &mut self,
+        ui: &mut egui::Ui,
+        resp: &egui::Response,
+        h: &mut SimHarness,
+        tf: &ViewTransform,
+    ) {
         if resp.drag_started() {
             let origin = resp.ctx.input(|i| i.pointer.press_origin());
+            let touch = resp.ctx.input(|i| i.any_touches());
             self.grab = origin.and_then(|p| pick(h, tf, p));
+            self.origin = origin;
+            self.undecided = touch;
+            self.scrolling = false;
+            if self.grab.is_some() && !touch {
+                self.begin(h);
+            }
+        }
+        if self.scrolling {
+            ui.scroll_with_delta(Vec2::new(0.0, resp.drag_delta().y));
         }
         if self.grab.is_some() {
             if let Some(p) = resp.interact_pointer_pos() {
                 self.pointer = Some(p);
             }
-            if resp.drag_stopped() {
-                if let Some(spec) = self.spec(h, tf) {
-                    h.queue(Action::Push(spec));
+            if self.undecided
+                && let (Some(o), Some(p)) = (self.origin, self.pointer)
+                && (p - o).length() >= TAP_PT
+            {
+                self.undecided = false;
+                if (p - o).x.abs() >= (p - o).y.abs() {
+                    self.begin(h);
+                } else {
+                    // A vertical swipe: scroll, from where the finger started.
+                    self.grab = None;
+                    self.scrolling = true;
+                    ui.scroll_with_delta(Vec2::new(0.0, (p - o).y));
                 }
-                self.grab = None;
-                self.pointer = None;
             }
         }
+        if resp.drag_stopped() {
+            let moved = match (self.origin, self.pointer) {
+                (Some(o), Some(p)) => (p - o).length() >= TAP_PT,
+                _ => false,
+            };
+            if self.grab.is_some()
+                && !self.undecided
+                && moved
+                && let Some(spec) = self.spec(h, tf)
+            {
+                h.queue(Action::Push(spec));
+            }
+            if std::mem::take(&mut self.resume) {
+                h.queue(Action::Play);
+            }
+            self.grab = None;
+            self.origin = None;
+            self.pointer = None;
+            self.undecided = false;
+            self.scrolling = false;
+        }
+    }
+
+    /// A push begins: pause a running walker until the release.
+    fn begin(&mut self, h: &mut SimHarness) {
+        if h.mode() == super::harness::RunMode::Running && h.fall().is_none() {
+            h.queue(Action::Pause);
+            self.resume = true;
+        }
+    }
+
+    /// Whether a push is being dragged (decided: not a tap or a scroll yet to be told).
+    pub fn dragging(&self) -> bool {
+        self.grab.is_some() && !self.undecided
     }
 
     /// Draws the arrow (to the capped impulse, not past it), the readout (kept inside
@@ -145,7 +220,7 @@ impl PushTool {
         tf: &ViewTransform,
     ) -> bool {
         self.last_readout = None;
-        let (Some(grab), Some(pointer)) = (self.grab, self.pointer) else {
+        let (Some(grab), Some(pointer), true) = (self.grab, self.pointer, self.dragging()) else {
             return false;
         };
         let Some(spec) = self.spec(h, tf) else {

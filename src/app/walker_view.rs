@@ -75,7 +75,7 @@ impl WalkerView {
         };
         self.last_transform = Some(tf);
         self.last_rect = Some(rect);
-        push.interact(&resp, h, &tf);
+        push.interact(ui, &resp, h, &tf);
 
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 0.0, Color32::from_rgb(22, 26, 32));

@@ -60,6 +60,12 @@ pub enum WebError {
     NoCanvas,
     #[error("#gaitreach_canvas is not a canvas")]
     NotACanvas,
+    #[error(
+        "this page needs WebGL, and this browser gives it none: enable hardware acceleration \
+         (or WebGL) in the browser's settings, or open the page in another browser. The desktop \
+         app (`cargo run --release`) needs no browser."
+    )]
+    NoWebGl,
     #[error("eframe could not start on the canvas: {0}")]
     Eframe(String),
     #[error("cannot create a file input: {0}")]
@@ -72,8 +78,9 @@ fn document() -> Option<web_sys::Document> {
     web_sys::window()?.document()
 }
 
-/// Replaces the page with a readable error.
-pub fn show_error(msg: &str) {
+/// Replaces the page with a readable error; `reload` adds the advice to reload and report
+/// (not for a browser that lacks what the page needs).
+pub fn show_error(msg: &str, reload: bool) {
     let Some(doc) = document() else {
         return;
     };
@@ -84,9 +91,12 @@ pub fn show_error(msg: &str) {
         el.remove();
     }
     if let Some(el) = doc.get_element_by_id("error") {
-        el.set_text_content(Some(&format!(
-            "gaitreach could not start.\n\n{msg}\n\nReload the page; if it persists, report this message."
-        )));
+        let advice = if reload {
+            "\n\nReload the page; if it persists, report this message."
+        } else {
+            ""
+        };
+        el.set_text_content(Some(&format!("gaitreach could not start.\n\n{msg}{advice}")));
         let _ = el.set_attribute("style", "display:block");
     }
 }
@@ -122,12 +132,12 @@ pub fn start(mut config: AppConfig) {
     std::panic::set_hook(Box::new(|info| {
         let msg = info.to_string();
         web_sys::console::error_1(&format!("gaitreach panicked: {msg}").into());
-        show_error(&msg);
+        show_error(&msg, true);
     }));
     wasm_bindgen_futures::spawn_local(async move {
         if let Err(e) = run(config).await {
             web_sys::console::error_1(&format!("gaitreach failed to start: {e}").into());
-            show_error(&e.to_string());
+            show_error(&e.to_string(), !matches!(e, WebError::NoWebGl));
         }
     });
 }
@@ -139,11 +149,20 @@ async fn run(config: AppConfig) -> Result<(), WebError> {
         .ok_or(WebError::NoCanvas)?
         .dyn_into::<web_sys::HtmlCanvasElement>()
         .map_err(|_| WebError::NotACanvas)?;
-    create_gl_context(&canvas);
+    if !create_gl_context(&canvas) {
+        return Err(WebError::NoWebGl);
+    }
+    // eframe listens to `touchmove` on the document, where browsers make listeners passive:
+    // a `preventDefault` there only logs an error. The canvas's CSS `touch-action: none`
+    // keeps the browser's own panning and zooming off it instead.
+    let options = eframe::WebOptions {
+        should_prevent_default: Box::new(|e| !matches!(e, egui::Event::PointerMoved(_))),
+        ..Default::default()
+    };
     eframe::WebRunner::new()
         .start(
             canvas,
-            eframe::WebOptions::default(),
+            options,
             Box::new(move |cc| {
                 let app = GaitreachApp::new(config);
                 PROFILE.set(Some(app.profile.clone()));
@@ -160,18 +179,19 @@ async fn run(config: AppConfig) -> Result<(), WebError> {
 /// context per kind). egui anti-aliases its shapes itself (feathering), as the desktop app
 /// does with no multisampling; the browser's default 4× MSAA only multiplies the fill and
 /// resolve work, which under software WebGL (SwiftShader) costs the page's two cores. WebGL2
-/// first, WebGL1 where it is missing, as eframe's `BestFirst`; where neither can be made,
-/// eframe reports it.
-fn create_gl_context(canvas: &web_sys::HtmlCanvasElement) {
+/// first, WebGL1 where it is missing, as eframe's `BestFirst`. False where neither can be
+/// made.
+fn create_gl_context(canvas: &web_sys::HtmlCanvasElement) -> bool {
     let attrs = js_sys::Object::new();
     for (key, value) in [("antialias", false), ("depth", false), ("stencil", false)] {
         let _ = js_sys::Reflect::set(&attrs, &key.into(), &value.into());
     }
-    for kind in ["webgl2", "webgl"] {
-        if let Ok(Some(_)) = canvas.get_context_with_context_options(kind, &attrs) {
-            return;
-        }
-    }
+    ["webgl2", "webgl"].into_iter().any(|kind| {
+        matches!(
+            canvas.get_context_with_context_options(kind, &attrs),
+            Ok(Some(_))
+        )
+    })
 }
 
 /// Asks for the status line: the next frame, which this schedules, writes `#status`.

@@ -398,6 +398,7 @@ impl SimHarness {
         self.world = World::default();
         self.switches.clear();
         self.last_push = None;
+        self.pushes_applied = 0;
         self.notice = None;
         // The controller starts on the reset gait; π0 if its kind cannot (and the notice
         // says why).

@@ -35,12 +35,9 @@ pub struct PushPreview {
     pub x_plus: [f64; 4],
     /// `V(T, x⁺; β*)` and `δ(β*)`, when a value model is loaded.
     pub value_at_desired: Option<(f64, f64)>,
-    /// `(β, V(T, x⁺; β), feasible)` over the library range, when a value model is loaded.
+    /// `(β, V(T, x⁺; β), feasible)` over the library's gaits, when a value model is loaded.
     pub feasible: Vec<(f64, f64, bool)>,
 }
-
-/// Gaits over the library range in a push preview.
-const PREVIEW_GAITS: usize = 32;
 
 impl SimHarness {
     pub fn last_push(&self) -> Option<PushRecord> {
@@ -114,21 +111,21 @@ impl SimHarness {
         let Some(vm) = &self.value else {
             return out;
         };
-        let (lo, hi) = self.library.range();
-        let mut betas: Vec<f64> = (0..PREVIEW_GAITS)
-            .map(|k| lo + (hi - lo) * k as f64 / (PREVIEW_GAITS - 1) as f64)
-            .collect();
+        // The library's gaits, the candidates of gait switching: the set the feasibility
+        // panel shows right after the push, computed the same way.
+        let n = self.betas.len();
+        let mut betas = self.betas.clone();
         betas.push(self.beta_star);
         let values = values_at_horizon(vm.function.as_ref(), &x_plus, &betas);
         if values.len() != betas.len() {
             return out;
         }
-        out.feasible = betas[..PREVIEW_GAITS]
+        out.feasible = betas[..n]
             .iter()
             .zip(&values)
             .map(|(&b, &v)| (b, v, v.is_finite() && v <= vm.delta(b)))
             .collect();
-        out.value_at_desired = Some((values[PREVIEW_GAITS], vm.delta(self.beta_star)));
+        out.value_at_desired = Some((values[n], vm.delta(self.beta_star)));
         out
     }
 }
