@@ -383,7 +383,7 @@ fn the_push_readout_stays_inside_the_view_and_the_impulse_is_capped() {
     h.run_steps(1);
     let live = h.state().live().unwrap();
     let tf = live.view.last_transform.unwrap();
-    let mut tool = live.push;
+    let mut tool = live.push.clone();
     tool.pointer = Some(hip + egui::vec2(-5000.0, 3000.0));
     let spec = tool.spec(&live.harness, &tf).unwrap();
     let p = spec.impulse_ns[0].hypot(spec.impulse_ns[1]);
@@ -576,4 +576,76 @@ fn panels_are_cleared_not_filled() {
             "{theme:?}"
         );
     }
+}
+
+/// A push dragged while the walker runs: the walker stands still for the drag (the preview
+/// is of the state the push meets), the release applies the push and resumes, and what the
+/// preview claimed (the feasible gaits, β* certified or not) is what the panel's snapshot
+/// at `x⁺` says. A press released within a few points is a tap: no push.
+#[test]
+fn a_push_dragged_while_walking_meets_the_previewed_state_and_a_tap_pushes_nothing() {
+    let mut h = app_harness(synthetic_config());
+    h.run_steps(40);
+    let hip = {
+        let live = h.state().live().unwrap();
+        assert_eq!(live.harness.mode(), RunMode::Running);
+        live.view.hip_on_screen(&live.harness).unwrap()
+    };
+    // A tap: press and release 2 points away.
+    h.hover_at(hip);
+    h.run_steps(1);
+    h.drag_at(hip);
+    h.run_steps(1);
+    h.hover_at(hip + egui::vec2(2.0, 0.0));
+    h.run_steps(1);
+    h.drop_at(hip + egui::vec2(2.0, 0.0));
+    h.run_steps(2);
+    assert_eq!(
+        h.state().live().unwrap().harness.pushes_applied(),
+        0,
+        "a tap pushed"
+    );
+    assert_eq!(h.state().live().unwrap().harness.mode(), RunMode::Running);
+
+    let hip = {
+        let live = h.state().live().unwrap();
+        live.view.hip_on_screen(&live.harness).unwrap()
+    };
+    let drag = egui::vec2(70.0, -10.0);
+    h.hover_at(hip);
+    h.run_steps(1);
+    h.drag_at(hip);
+    h.run_steps(1);
+    let mut during = Vec::new();
+    for k in 1..=6 {
+        h.hover_at(hip + drag * (k as f32 / 6.0));
+        h.run_steps(1);
+        during.push(h.state().live().unwrap().harness.state());
+    }
+    assert_eq!(h.state().live().unwrap().harness.mode(), RunMode::Paused);
+    assert!(
+        during.windows(2).skip(1).all(|w| w[0] == w[1]),
+        "the walker stood still while dragged"
+    );
+    let claim = h
+        .state()
+        .live()
+        .unwrap()
+        .push
+        .last_claim
+        .clone()
+        .expect("a preview while dragging");
+    let x_previewed = h.state().live().unwrap().harness.state();
+    h.drop_at(hip + drag);
+    h.run_steps(3);
+    let live = h.state().live().unwrap();
+    assert_eq!(live.harness.mode(), RunMode::Running, "resumed");
+    let rec = live.harness.last_push().expect("the drag pushed");
+    assert_eq!(rec.x_before, <[f64; 4]>::from(x_previewed));
+    let at = live
+        .harness
+        .feasibility_at_push()
+        .expect("a snapshot at x+");
+    assert_eq!(claim.feasible, at.feasible().collect::<Vec<_>>());
+    assert_eq!(claim.certified, Some(at.desired.1 <= 0.0));
 }

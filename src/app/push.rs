@@ -28,8 +28,17 @@ pub struct Grab {
 /// A drag moved less than this (points) is a tap: it pushes nothing.
 pub const TAP_PT: f32 = 6.0;
 
+/// What the last drawn preview claimed: the gaits feasible at `x⁺` and whether β* is
+/// certified there (for the page's status line: the e2e test compares it with the panel
+/// after the release).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PreviewClaim {
+    pub feasible: Vec<f64>,
+    pub certified: Option<bool>,
+}
+
 /// The drag in progress.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct PushTool {
     pub grab: Option<Grab>,
     /// Where the press began (screen).
@@ -46,6 +55,8 @@ pub struct PushTool {
     pub resume: bool,
     /// Where the readout was drawn in the last frame (screen).
     pub last_readout: Option<Rect>,
+    /// The preview of the last frame that drew one (kept after the release).
+    pub last_claim: Option<PreviewClaim>,
 }
 
 /// World position of a grabbed point for the state `x`, stance foot at `foot_x`.
@@ -235,6 +246,15 @@ impl PushTool {
         ]);
         let preview = h.preview_push(&spec);
         let ok = preview.value_at_desired.map(|(v, d)| v <= d);
+        self.last_claim = Some(PreviewClaim {
+            feasible: preview
+                .feasible
+                .iter()
+                .filter(|f| f.2)
+                .map(|f| f.0)
+                .collect(),
+            certified: ok,
+        });
         let colour = match ok {
             Some(true) => Color32::from_rgb(60, 200, 90),
             Some(false) => Color32::from_rgb(230, 70, 60),

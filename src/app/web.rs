@@ -96,7 +96,9 @@ pub fn show_error(msg: &str, reload: bool) {
         } else {
             ""
         };
-        el.set_text_content(Some(&format!("gaitreach could not start.\n\n{msg}{advice}")));
+        el.set_text_content(Some(&format!(
+            "gaitreach could not start.\n\n{msg}{advice}"
+        )));
         let _ = el.set_attribute("style", "display:block");
     }
 }
@@ -249,6 +251,8 @@ pub fn report_status(app: &GaitreachApp) {
         "last_ddq": h.last_push().map(|p| p.ddq),
         "fall": h.fall().map(|f| f.name()),
         "hip_px": hip,
+        "px_per_m": live.view.last_transform.map(|t| t.pixels_per_m),
+        "paused": h.mode() == super::harness::RunMode::Paused,
         "beta_active": h.active_beta(),
         "beta_star": h.desired_beta(),
         "controller": h.controller_kind().label(),
@@ -266,6 +270,14 @@ pub fn report_status(app: &GaitreachApp) {
         "reason": super::feasibility::reason(h).1,
         "slice": slice,
         "readout": live.push.last_readout.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+        "preview": live.push.last_claim.as_ref().map(|c| serde_json::json!({
+            "feasible": c.feasible,
+            "certified": c.certified,
+        })),
+        "at_push": h.feasibility_at_push().map(|f| serde_json::json!({
+            "feasible": f.feasible().collect::<Vec<_>>(),
+            "certified": f.desired.1 <= 0.0,
+        })),
     });
     if let Some(el) = doc.get_element_by_id("status") {
         el.set_text_content(Some(&status.to_string()));

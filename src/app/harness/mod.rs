@@ -105,6 +105,8 @@ pub struct SimHarness {
     /// differ), newest first.
     gait_cache: [Option<Gait>; 2],
     feasibility: Option<Feasibility>,
+    /// The snapshot at the last push's `x⁺`.
+    feasibility_at_push: Option<Feasibility>,
     samples_since_feasibility: usize,
     segment: u64,
 }
@@ -147,6 +149,7 @@ impl SimHarness {
             notice: None,
             gait_cache: [Some(gait), None],
             feasibility: None,
+            feasibility_at_push: None,
             samples_since_feasibility: 0,
             segment: 0,
         };
@@ -399,6 +402,7 @@ impl SimHarness {
         self.switches.clear();
         self.last_push = None;
         self.pushes_applied = 0;
+        self.feasibility_at_push = None;
         self.notice = None;
         // The controller starts on the reset gait; π0 if its kind cannot (and the notice
         // says why).

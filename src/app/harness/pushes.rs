@@ -4,6 +4,7 @@
 use nalgebra::Vector2;
 
 use super::SimHarness;
+use super::value::Feasibility;
 use crate::control::switching::values_at_horizon;
 
 /// An impulse applied at a point of the robot.
@@ -79,6 +80,13 @@ impl SimHarness {
         self.apply_jump(Some(spec), ddq);
         self.record_sample();
         self.refresh_feasibility();
+        self.feasibility_at_push = self.feasibility.clone();
+    }
+
+    /// The feasible-set snapshot taken at the last push's `x⁺` (what the panel showed right
+    /// after it, before the walker moved on).
+    pub fn feasibility_at_push(&self) -> Option<&Feasibility> {
+        self.feasibility_at_push.as_ref()
     }
 
     /// Applies a velocity jump now and records it; the plots open a new segment.
