@@ -10,6 +10,10 @@ use egui::{Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, Textur
 use super::harness::SimHarness;
 use super::slice::{DEFAULT_BUDGET, LEVELS, SLICE_Q1, SLICE_Q2, SliceCache, SliceGrid, SliceSpec};
 
+/// A current-velocities slice whose velocities differ from the state's by more than this
+/// (rad/s) shows the state as stale.
+pub const STALE_DQ: f64 = 0.05;
+
 /// Time the slice may take per frame (ms), at most.
 pub const SLICE_FRAME_MS: f64 = 2.5;
 /// Time the simulation and the slice may take together per frame (ms): the slice gets what
@@ -416,11 +420,20 @@ impl BrtSlicePanel {
             }
         }
         let x = h.state();
+        // The dot is the state on this slice only where the slice is of its velocities: a
+        // current-velocities slice of older ones marks it stale (a hollow grey ring).
+        let stale = self.velocities == Velocities::Current
+            && ((x[2] - spec.velocities[0]).abs() > STALE_DQ
+                || (x[3] - spec.velocities[1]).abs() > STALE_DQ);
         if x.iter().all(|v| v.is_finite()) {
             let p = to_screen([x[0], x[1]]);
             if rect.expand(4.0).contains(p) {
-                painter.circle_stroke(p, 5.0, Stroke::new(2.0, Color32::BLACK));
-                painter.circle_filled(p, 3.0, Color32::from_rgb(255, 240, 0));
+                if stale {
+                    painter.circle_stroke(p, 5.0, Stroke::new(1.5, Color32::from_gray(150)));
+                } else {
+                    painter.circle_stroke(p, 5.0, Stroke::new(2.0, Color32::BLACK));
+                    painter.circle_filled(p, 3.0, Color32::from_rgb(255, 240, 0));
+                }
             }
         }
         let n = LEVELS[level];
@@ -440,7 +453,11 @@ impl BrtSlicePanel {
             "q1 in [{:.1}, {:.1}] (across), q2 in [{:.1}, {:.1}] (up); β = {:.4}, dq = ({:+.2}, {:+.2}); {status}",
             spec.q1.0, spec.q1.1, spec.q2.0, spec.q2.1, spec.beta, spec.velocities[0], spec.velocities[1]
         ));
-        ui.label("white: V = 0 (BRT edge), yellow: V = δ, blue: gait orbit, dot: state");
+        ui.label(if stale {
+            "white: V = 0 (BRT edge), yellow: V = δ, blue: gait orbit, grey ring: state (the slice is of older velocities)"
+        } else {
+            "white: V = 0 (BRT edge), yellow: V = δ, blue: gait orbit, dot: state"
+        });
     }
 
     fn upload(&mut self, ctx: &egui::Context, grid: &SliceGrid) {

@@ -313,12 +313,12 @@ impl PushTool {
                 Some(_) => (
                     Tone::Warn,
                     format!(
-                        "after this push β* is not certified; {} (not a prediction of a fall: the BRT is an inner estimate)",
+                        "after this push β* is not certified; {} certified (not a prediction of a fall: the BRT is an inner estimate)",
                         match margins.iter().filter(|(_, m)| *m <= 0.0).count() {
                             0 => "no gait is".to_string(),
                             k => format!("{k} of {} gaits are", margins.len()),
                         }
-                    ) + " certified",
+                    ),
                 ),
                 None => (Tone::Plain, String::new()),
             };

@@ -10,6 +10,9 @@ pub const SLICE_Q1: (f64, f64) = (-0.3, 0.3);
 pub const SLICE_Q2: (f64, f64) = (-1.0, 1.0);
 /// Grid sizes of the refinement levels (cells per side).
 pub const LEVELS: [usize; 4] = [12, 24, 48, 96];
+/// Cells of one job handed to a helper ([`SliceCache::jobs_to_finish`]): an eighth of the
+/// finest level.
+pub const JOB_CELLS: usize = 1152;
 /// Default queries per frame.
 pub const DEFAULT_BUDGET: usize = 1536;
 
@@ -278,24 +281,32 @@ impl SliceCache {
     }
 
     /// Every job that finishes the computation in progress: the rest of the current level,
-    /// then each finer level whole (empty when there is nothing to compute). A helper that
-    /// takes them all at once computes ahead without waiting for each result to be taken.
+    /// then each finer level, in pieces of at most [`JOB_CELLS`] (empty when there is
+    /// nothing to compute). A helper that takes them all at once computes ahead without
+    /// waiting for each result to be taken, and each piece it hands back moves
+    /// [`Self::progress`] on (the caption's live percentage).
     pub fn jobs_to_finish(&self) -> Vec<SliceJob> {
         let Some(first) = self.next_job(usize::MAX) else {
             return Vec::new();
         };
-        let finer = LEVELS
-            .iter()
-            .enumerate()
-            .skip(first.level + 1)
-            .map(|(level, &n)| SliceJob {
-                level,
-                n,
-                start: 0,
-                count: n * n,
-                ..first
-            });
-        std::iter::once(first).chain(finer).collect()
+        let levels = LEVELS.iter().enumerate().skip(first.level);
+        let mut out = Vec::new();
+        for (level, &n) in levels {
+            let from = if level == first.level { first.start } else { 0 };
+            let mut start = from;
+            while start < n * n {
+                let count = JOB_CELLS.min(n * n - start);
+                out.push(SliceJob {
+                    level,
+                    n,
+                    start,
+                    count,
+                    ..first
+                });
+                start += count;
+            }
+        }
+        out
     }
 
     /// The values of `job`'s queries, in order. Kept where the computation still is where
@@ -598,7 +609,14 @@ mod tests {
         let mut c = SliceCache::default();
         c.request(spec(0.1, -0.5));
         let jobs = c.jobs_to_finish();
-        assert_eq!(jobs.len(), LEVELS.len());
+        assert!(jobs.iter().all(|j| j.count <= JOB_CELLS));
+        assert_eq!(
+            jobs.len(),
+            LEVELS
+                .iter()
+                .map(|n| (n * n).div_ceil(JOB_CELLS))
+                .sum::<usize>()
+        );
         assert_eq!(
             jobs.iter().map(|j| j.count).sum::<usize>(),
             LEVELS.iter().map(|n| n * n).sum::<usize>()

@@ -141,6 +141,36 @@ fn draw_trail(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
     }
 }
 
+/// A fallen walker as it lies: the figure (`hip`, `swing_foot`, world m) turned about the
+/// stance foot, toward the side the hip leans, until the hip is `rest` above the ground;
+/// the swing foot, where that turn takes it under the ground, lies on it.
+pub fn toppled(foot: [f64; 2], hip: [f64; 2], swing_foot: [f64; 2], rest: f64) -> [[f64; 2]; 2] {
+    let dir = if hip[0] >= foot[0] { -1.0 } else { 1.0 };
+    let turn = |p: [f64; 2], a: f64| {
+        let (s, c) = (a * dir).sin_cos();
+        let (dx, dy) = (p[0] - foot[0], p[1] - foot[1]);
+        [foot[0] + c * dx - s * dy, foot[1] + s * dx + c * dy]
+    };
+    // The hip's height falls monotonically over the turn (it starts on the side it leans
+    // to): bisection for the angle where it reaches `rest`.
+    let (mut lo, mut hi) = (0.0, std::f64::consts::PI);
+    if turn(hip, lo)[1] > rest {
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if turn(hip, mid)[1] > rest {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+    } else {
+        hi = 0.0;
+    }
+    let mut s = turn(swing_foot, hi);
+    s[1] = s[1].max(0.0);
+    [turn(hip, hi), s]
+}
+
 fn draw_robot(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
     let x = h.state();
     if !x.iter().all(|v| v.is_finite()) {
@@ -150,7 +180,11 @@ fn draw_robot(painter: &egui::Painter, h: &SimHarness, tf: &ViewTransform) {
     let foot = [h.world().stance_foot_x, 0.0];
     let hip = h.hip_in_world();
     let sw = p.swing_foot_position(x[0], x[1]);
-    let swing_foot = [foot[0] + sw[0], sw[1]];
+    let mut swing_foot = [foot[0] + sw[0], sw[1]];
+    let mut hip = hip;
+    if h.fall().is_some() {
+        [hip, swing_foot] = toppled(foot, hip, swing_foot, 0.02 * p.leg_length_m);
+    }
     let (f, hp, s) = (
         tf.to_screen(foot),
         tf.to_screen(hip),
@@ -252,5 +286,37 @@ fn draw_overlay(painter: &egui::Painter, rect: Rect, h: &SimHarness, text: &str)
             rect.top() + 0.35 * rect.height(),
         );
         painter.galley(pos, g, Color32::WHITE);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::toppled;
+
+    #[test]
+    fn a_toppled_walker_lies_with_its_hip_on_the_ground() {
+        let foot = [0.3, 0.0];
+        for (hip, swing) in [
+            ([0.5, 0.98], [0.75, 0.1]),
+            ([0.1, 0.97], [-0.2, 0.2]),
+            ([0.3, 1.0], [0.3, 0.0]),
+        ] {
+            let [h2, s2] = toppled(foot, hip, swing, 0.02);
+            let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+            assert!(
+                (d(foot, h2) - d(foot, hip)).abs() < 1e-9,
+                "the stance leg keeps its length"
+            );
+            assert!(
+                (h2[1] - 0.02).abs() < 1e-9,
+                "the hip rests on the ground: {h2:?}"
+            );
+            assert!(
+                s2[1] >= 0.0,
+                "the swing foot is not under the ground: {s2:?}"
+            );
+            // Toward the side the hip leaned (forward when upright).
+            assert!((h2[0] - foot[0]) * (hip[0] - foot[0]) >= 0.0 && h2[0] != foot[0]);
+        }
     }
 }
