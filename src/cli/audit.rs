@@ -87,6 +87,10 @@ pub struct Args {
     /// search keeps and which it adds.
     #[arg(long)]
     baseline: Option<PathBuf>,
+    /// Write the budget-convergence plot (SVG: the witnessed share and its Wilson 95 %
+    /// interval over the budgets) to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     /// Search for the evaluation's success (entry before strike 2, then 3 strikes under
     /// π0) instead of reaching L within T.
     #[arg(long)]
@@ -178,6 +182,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     });
     if let Some(path) = &a.out {
         super::write_file(path, &serde_json::to_string_pretty(&obj)?)?;
+    }
+    if let Some(path) = &a.plot {
+        let goal = if a.success { "success" } else { "reach" };
+        let title = format!(
+            "witnessed share over the search budget: {goal} goal, β = {}, {} states",
+            a.beta,
+            states.len()
+        );
+        super::write_file(path, &convergence_svg(&table, &title))?;
     }
     if a.json {
         println!("{obj}");
@@ -552,6 +565,33 @@ fn print_summary(a: &Args, setup: &Setup, s: &AuditSummary, search_s: f64) {
             pct(k, m)
         );
     }
+}
+
+/// The convergence table as a plot: share and Wilson 95 % bounds (%) over log₂ budget.
+fn convergence_svg(table: &[ConvergenceRow], title: &str) -> String {
+    use gaitreach::eval::svg::{PALETTE, Panel, Series, panels_row};
+    let series =
+        |name: &str, color: &str, markers: bool, f: &dyn Fn(&ConvergenceRow) -> f64| Series {
+            name: name.to_string(),
+            color: color.to_string(),
+            points: table
+                .iter()
+                .map(|r| ((r.budget as f64).log2(), 100.0 * f(r)))
+                .collect(),
+            markers,
+        };
+    let panel = Panel {
+        title: String::new(),
+        xlabel: "log2(rollouts per state)".into(),
+        ylabel: "witnessed share (%)".into(),
+        series: vec![
+            series("share", PALETTE[0], true, &|r| r.share),
+            series("share", PALETTE[0], false, &|r| r.share),
+            series("Wilson 95 % low", PALETTE[5], false, &|r| r.wilson95[0]),
+            series("Wilson 95 % high", PALETTE[5], false, &|r| r.wilson95[1]),
+        ],
+    };
+    panels_row(title, &[panel], 640.0, 400.0)
 }
 
 fn print_convergence(table: &[ConvergenceRow]) {

@@ -1,13 +1,15 @@
 //! `gaitreach bounds`: replays the witnesses of reach audits (`gaitreach audit --out`)
 //! into a bounds file for the trainer's witness hinge (`witness_bounds` in a config).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use gaitreach::eval::witness::{Goal, Problem, trace};
 use gaitreach::reach::TargetFamily;
 use gaitreach::reach::learned::train::{BOUNDS_SCHEMA, BoundTrace, BoundsFile, Miss};
 use rayon::prelude::*;
+
+use super::audit::AuditFile;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -31,88 +33,17 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    if a.stride == 0 {
-        return Err(super::usage("--stride must be at least 1"));
-    }
-    if let Some(d) = a.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(super::usage(format!(
-            "--duration must be positive, got {d}"
-        )));
-    }
+    check_args(&a)?;
     let lib = super::simulate::load_library(a.gaits.as_ref())?;
     let family = TargetFamily::new(lib.clone());
     let mut traces = Vec::new();
     let mut misses = Vec::new();
     let mut sources = Vec::new();
     for path in &a.audits {
-        let f = super::audit::read_audit(path)?;
-        if f.goal != "reach" {
-            return Err(super::usage(format!(
-                "{}: a {} audit; bounds come from reach audits (without --success)",
-                path.display(),
-                f.goal
-            )));
-        }
-        let problem = Problem::new(&family, f.beta, Goal::Reach { horizon: f.horizon })
-            .map_err(|e| super::usage(format!("{}: β = {}: {e}", path.display(), f.beta)))?;
-        let duration = a.duration.unwrap_or(2.0 * f.horizon);
-        let found: Vec<usize> = (0..f.states.len())
-            .filter(|&i| f.witnesses[i].found && !f.witnesses[i].sequence.is_empty())
-            .collect();
-        let mut replayed: Vec<BoundTrace> = found
-            .par_iter()
-            .map(|&i| {
-                let w = &f.witnesses[i];
-                let tr = trace(
-                    &problem,
-                    w.parameterisation,
-                    &w.sequence,
-                    w.segment_s,
-                    &f.states[i],
-                    duration,
-                );
-                BoundTrace {
-                    beta: f.beta,
-                    hold_s: tr.hold_s,
-                    stride: a.stride,
-                    xs: tr.xs.iter().step_by(a.stride).copied().collect(),
-                    l: tr.l,
-                }
-            })
-            .collect();
-        // A replay must reproduce its witness: enter L within the horizon.
-        let horizon_samples = |t: &BoundTrace| (f.horizon / t.hold_s).round() as usize;
-        let before = replayed.len();
-        replayed.retain(|t| t.l.iter().take(horizon_samples(t) + 1).any(|&v| v <= 1e-9));
-        if replayed.len() < before {
-            eprintln!(
-                "{}: {} of {before} witnesses did not enter L when replayed (dropped; was the audit made with another gait library?)",
-                path.display(),
-                before - replayed.len()
-            );
-        }
-        println!(
-            "{}: β {}, {} witnesses of {} states replayed ({} s each)",
-            path.display(),
-            f.beta,
-            replayed.len(),
-            f.states.len(),
-            duration
-        );
-        traces.extend(replayed);
-        misses.extend(
-            (0..f.states.len())
-                .filter(|&i| !f.witnesses[i].found)
-                .map(|i| Miss {
-                    beta: f.beta,
-                    x: f.states[i],
-                    horizon: f.horizon,
-                    rollouts: f.witnesses[i].rollouts,
-                }),
-        );
-        sources.push(format!("{} ({})", path.display(), f.command));
+        let r = replay_audit(&a, &family, path)?;
+        traces.extend(r.traces);
+        misses.extend(r.misses);
+        sources.push(r.source);
     }
     if traces.is_empty() {
         return Err(super::usage(
@@ -138,4 +69,112 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Refuses a zero stride and a non-positive duration.
+fn check_args(a: &Args) -> anyhow::Result<()> {
+    if a.stride == 0 {
+        return Err(super::usage("--stride must be at least 1"));
+    }
+    if let Some(d) = a.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(super::usage(format!(
+            "--duration must be positive, got {d}"
+        )));
+    }
+    Ok(())
+}
+
+/// What one audit file adds to the bounds file.
+struct Replayed {
+    /// Its witnesses, replayed (those that still enter L within the horizon).
+    traces: Vec<BoundTrace>,
+    /// The states it found no witness for.
+    misses: Vec<Miss>,
+    /// The file and the command that made it.
+    source: String,
+}
+
+/// Replays the witnesses of the reach audit at `path`; says how many it kept.
+fn replay_audit(a: &Args, family: &TargetFamily, path: &Path) -> anyhow::Result<Replayed> {
+    let f = super::audit::read_audit(path)?;
+    if f.goal != "reach" {
+        return Err(super::usage(format!(
+            "{}: a {} audit; bounds come from reach audits (without --success)",
+            path.display(),
+            f.goal
+        )));
+    }
+    let problem = Problem::new(family, f.beta, Goal::Reach { horizon: f.horizon })
+        .map_err(|e| super::usage(format!("{}: β = {}: {e}", path.display(), f.beta)))?;
+    let duration = a.duration.unwrap_or(2.0 * f.horizon);
+    let mut replayed = replay_witnesses(a, &f, &problem, duration);
+    // A replay must reproduce its witness: enter L within the horizon.
+    let horizon_samples = |t: &BoundTrace| (f.horizon / t.hold_s).round() as usize;
+    let before = replayed.len();
+    replayed.retain(|t| t.l.iter().take(horizon_samples(t) + 1).any(|&v| v <= 1e-9));
+    if replayed.len() < before {
+        eprintln!(
+            "{}: {} of {before} witnesses did not enter L when replayed (dropped; was the audit made with another gait library?)",
+            path.display(),
+            before - replayed.len()
+        );
+    }
+    println!(
+        "{}: β {}, {} witnesses of {} states replayed ({} s each)",
+        path.display(),
+        f.beta,
+        replayed.len(),
+        f.states.len(),
+        duration
+    );
+    let misses = (0..f.states.len())
+        .filter(|&i| !f.witnesses[i].found)
+        .map(|i| Miss {
+            beta: f.beta,
+            x: f.states[i],
+            horizon: f.horizon,
+            rollouts: f.witnesses[i].rollouts,
+        })
+        .collect();
+    Ok(Replayed {
+        traces: replayed,
+        misses,
+        source: format!("{} ({})", path.display(), f.command),
+    })
+}
+
+/// Each found witness's plan replayed for `duration` from its state, every `--stride`-th
+/// state kept.
+fn replay_witnesses(
+    a: &Args,
+    f: &AuditFile,
+    problem: &Problem<'_>,
+    duration: f64,
+) -> Vec<BoundTrace> {
+    let found: Vec<usize> = (0..f.states.len())
+        .filter(|&i| f.witnesses[i].found && !f.witnesses[i].sequence.is_empty())
+        .collect();
+    found
+        .par_iter()
+        .map(|&i| {
+            let w = &f.witnesses[i];
+            let tr = trace(
+                problem,
+                w.parameterisation,
+                &w.sequence,
+                w.segment_s,
+                &f.states[i],
+                duration,
+            );
+            BoundTrace {
+                beta: f.beta,
+                hold_s: tr.hold_s,
+                stride: a.stride,
+                xs: tr.xs.iter().step_by(a.stride).copied().collect(),
+                l: tr.l,
+            }
+        })
+        .collect()
 }

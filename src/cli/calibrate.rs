@@ -69,6 +69,45 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    check_args(&a)?;
+    let loaded = Loaded::load(&a)?;
+    if a.verify_only {
+        return verify_only(
+            &a,
+            &loaded.vf,
+            &loaded.value_id,
+            &loaded.targets,
+            &loaded.betas,
+        );
+    }
+    let cfg = calibrate_config(&a);
+    let (mut calib, earlier) = open_calibration(&a, loaded.vf.horizon(), cfg.samples)?;
+    let bar = rollout_bar(loaded.betas.len() * (cfg.samples + a.verify));
+    let start = Instant::now();
+    let earlier_wall_s = set_provenance(&a, &mut calib, loaded.value_id, &cfg.osp, earlier)?;
+    for &beta in &loaded.betas {
+        bar.set_message(format!("β {beta:.4}"));
+        let level = calibrate_gait(&loaded.vf, &loaded.targets, beta, &cfg, &|n| {
+            bar.inc(n as u64)
+        });
+        calib.levels.retain(|l| (l.beta - beta).abs() > 1e-12);
+        calib.levels.push(level);
+        calib.levels.sort_by(|x, y| x.beta.total_cmp(&y.beta));
+        calib.generator.wall_time_s = earlier_wall_s + start.elapsed().as_secs_f64();
+        write(&calib, &a.out)?;
+    }
+    bar.finish();
+    print_levels(&calib);
+    println!(
+        "wrote {} in {:.0} s",
+        a.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Refuses out-of-range ε, confidence, period, draw budget and start level.
+fn check_args(a: &Args) -> anyhow::Result<()> {
     if !(a.eps > 0.0 && a.eps < 1.0 && a.conf > 0.0 && a.conf < 1.0) {
         return Err(super::usage("--eps and --conf must lie in (0, 1)"));
     }
@@ -84,37 +123,66 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.start_delta
         )));
     }
-    let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
-    let lib = super::simulate::load_library(None)?;
-    let betas = match (a.beta, a.all) {
-        (Some(b), _) => {
-            lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
-            vec![b]
-        }
-        (None, true) => lib.betas(),
-        (None, false) => return Err(super::usage("give --beta B or --all")),
-    };
-    let targets = Arc::new(TargetFamily::new(lib));
-    if a.verify_only {
-        return verify_only(&a, &vf, &value_id, &targets, &betas);
+    Ok(())
+}
+
+/// The value to calibrate, its id, the gaits to calibrate and their targets.
+struct Loaded {
+    vf: gaitreach::control::SharedValue,
+    value_id: String,
+    betas: Vec<f64>,
+    targets: Arc<TargetFamily>,
+}
+
+impl Loaded {
+    /// Loads the value and the embedded library; `--beta` must lie in the library's range.
+    fn load(a: &Args) -> anyhow::Result<Self> {
+        let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
+        let lib = super::simulate::load_library(None)?;
+        let betas = match (a.beta, a.all) {
+            (Some(b), _) => {
+                lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
+                vec![b]
+            }
+            (None, true) => lib.betas(),
+            (None, false) => return Err(super::usage("give --beta B or --all")),
+        };
+        Ok(Self {
+            vf,
+            value_id,
+            betas,
+            targets: Arc::new(TargetFamily::new(lib)),
+        })
     }
+}
+
+/// The calibration procedure's settings from the command line.
+fn calibrate_config(a: &Args) -> CalibrateConfig {
     let needed = required_samples(a.eps, a.conf, a.outliers);
-    let samples = a.samples.unwrap_or(needed);
-    let cfg = CalibrateConfig {
-        samples,
+    CalibrateConfig {
+        samples: a.samples.unwrap_or(needed),
         outliers: a.outliers,
         max_rounds: a.rounds,
         verify_samples: a.verify,
-        osp: osp_config(&a),
+        osp: osp_config(a),
         seed: a.seed,
         max_draws: a.max_draws,
         start_delta: a.start_delta,
-    };
+    }
+}
+
+/// The calibration to write into: the existing `--out` when one gait is added (it must
+/// share the guarantee), else a fresh one; with the earlier provenance when merging.
+fn open_calibration(
+    a: &Args,
+    horizon: f64,
+    samples: usize,
+) -> anyhow::Result<(Calibration, Option<CalibrationProvenance>)> {
     let mut calib = match std::fs::read_to_string(&a.out) {
         Ok(text) if a.beta.is_some() => Calibration::from_json(&text).with_context(|| {
             format!("{} exists but is not a valid calibration", a.out.display())
         })?,
-        _ => Calibration::uncalibrated(vf.horizon()),
+        _ => Calibration::uncalibrated(horizon),
     };
     // One gait into an existing calibration: its levels must share the guarantee, the
     // value and the controller; the provenance then lists both commands.
@@ -145,53 +213,63 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         a.rounds
     };
-    calib.horizon_s = vf.horizon();
+    calib.horizon_s = horizon;
     calib.schema = CALIBRATION_SCHEMA;
-    let bar = ProgressBar::new((betas.len() * (samples + a.verify)) as u64);
+    Ok((calib, earlier))
+}
+
+/// The progress bar over `total` rollouts.
+fn rollout_bar(total: usize) -> ProgressBar {
+    let bar = ProgressBar::new(total as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} rollouts ({msg}) eta {eta}",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let start = Instant::now();
+    bar
+}
+
+/// Sets this run's provenance (merged after the earlier one's, which must name the same
+/// value and controller); returns the earlier run's wall time.
+fn set_provenance(
+    a: &Args,
+    calib: &mut Calibration,
+    value_id: String,
+    osp: &OspConfig,
+    earlier: Option<CalibrationProvenance>,
+) -> anyhow::Result<f64> {
     // Provenance is taken at the start and written with every gait: a run that is
     // stopped keeps a complete record of what it finished.
     calib.generator = CalibrationProvenance {
         command: super::command_line(),
         commit: super::git_commit(),
         value: value_id,
-        controller: controller_label(&cfg.osp),
+        controller: controller_label(osp),
         wall_time_s: 0.0,
     };
-    let mut earlier_wall_s = 0.0;
-    if let Some(e) = earlier {
-        if e.value != calib.generator.value || e.controller != calib.generator.controller {
-            return Err(super::usage(format!(
-                "{} calibrates {} under {}; this run would use {} under {} (use a new --out)",
-                a.out.display(),
-                e.value,
-                e.controller,
-                calib.generator.value,
-                calib.generator.controller
-            )));
-        }
-        calib.generator.command = format!("{}; then {}", e.command, calib.generator.command);
-        if e.commit != calib.generator.commit {
-            calib.generator.commit = format!("{}; then {}", e.commit, calib.generator.commit);
-        }
-        earlier_wall_s = e.wall_time_s;
+    let Some(e) = earlier else {
+        return Ok(0.0);
+    };
+    if e.value != calib.generator.value || e.controller != calib.generator.controller {
+        return Err(super::usage(format!(
+            "{} calibrates {} under {}; this run would use {} under {} (use a new --out)",
+            a.out.display(),
+            e.value,
+            e.controller,
+            calib.generator.value,
+            calib.generator.controller
+        )));
     }
-    for &beta in &betas {
-        bar.set_message(format!("β {beta:.4}"));
-        let level = calibrate_gait(&vf, &targets, beta, &cfg, &|n| bar.inc(n as u64));
-        calib.levels.retain(|l| (l.beta - beta).abs() > 1e-12);
-        calib.levels.push(level);
-        calib.levels.sort_by(|x, y| x.beta.total_cmp(&y.beta));
-        calib.generator.wall_time_s = earlier_wall_s + start.elapsed().as_secs_f64();
-        write(&calib, &a.out)?;
+    calib.generator.command = format!("{}; then {}", e.command, calib.generator.command);
+    if e.commit != calib.generator.commit {
+        calib.generator.commit = format!("{}; then {}", e.commit, calib.generator.commit);
     }
-    bar.finish();
+    Ok(e.wall_time_s)
+}
+
+/// The table of levels: δ, certification, the rounds and the fresh check.
+fn print_levels(calib: &Calibration) {
     println!(
         "| β | δ | certified | rounds (violations/N; ≥: stopped at k+1) | fresh success | 95 % CI |"
     );
@@ -223,12 +301,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             ci
         );
     }
-    println!(
-        "wrote {} in {:.0} s",
-        a.out.display(),
-        start.elapsed().as_secs_f64()
-    );
-    Ok(())
 }
 
 /// The OSP law the rollouts run: the defaults with the command's period and shooting.
@@ -268,37 +340,9 @@ fn verify_only(
     if a.verify == 0 {
         return Err(super::usage("--verify-only needs --verify N with N > 0"));
     }
-    let text = std::fs::read_to_string(&a.out).with_context(|| {
-        format!(
-            "--verify-only reads the calibration to check: {} (run `gaitreach calibrate --all` first)",
-            a.out.display()
-        )
-    })?;
-    let mut calib = Calibration::from_json(&text)
-        .with_context(|| format!("{} is not a valid calibration", a.out.display()))?;
-    if calib.generator.value != value_id {
-        return Err(super::usage(format!(
-            "{} calibrates {}, not {value_id}: check a calibration with the value it was made for (--value)",
-            a.out.display(),
-            calib.generator.value
-        )));
-    }
     let osp = osp_config(a);
-    if calib.generator.controller != controller_label(&osp) {
-        return Err(super::usage(format!(
-            "{} certifies {}; this build's law with these flags is {} (give the calibration's --period and --shooting)",
-            a.out.display(),
-            calib.generator.controller,
-            controller_label(&osp)
-        )));
-    }
-    let picked: Vec<usize> = calib
-        .levels
-        .iter()
-        .enumerate()
-        .filter(|(_, l)| l.certified && betas.iter().any(|b| (l.beta - b).abs() <= 1e-9))
-        .map(|(i, _)| i)
-        .collect();
+    let mut calib = read_checked_calibration(a, value_id, &osp)?;
+    let picked = certified_levels(&calib, betas);
     let bar = ProgressBar::new((picked.len() * a.verify) as u64);
     let command = super::command_line();
     let start = Instant::now();
@@ -349,6 +393,49 @@ fn verify_only(
         start.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The calibration in `--out`, refused unless it was made for this value and this law.
+fn read_checked_calibration(
+    a: &Args,
+    value_id: &str,
+    osp: &OspConfig,
+) -> anyhow::Result<Calibration> {
+    let text = std::fs::read_to_string(&a.out).with_context(|| {
+        format!(
+            "--verify-only reads the calibration to check: {} (run `gaitreach calibrate --all` first)",
+            a.out.display()
+        )
+    })?;
+    let calib = Calibration::from_json(&text)
+        .with_context(|| format!("{} is not a valid calibration", a.out.display()))?;
+    if calib.generator.value != value_id {
+        return Err(super::usage(format!(
+            "{} calibrates {}, not {value_id}: check a calibration with the value it was made for (--value)",
+            a.out.display(),
+            calib.generator.value
+        )));
+    }
+    if calib.generator.controller != controller_label(osp) {
+        return Err(super::usage(format!(
+            "{} certifies {}; this build's law with these flags is {} (give the calibration's --period and --shooting)",
+            a.out.display(),
+            calib.generator.controller,
+            controller_label(osp)
+        )));
+    }
+    Ok(calib)
+}
+
+/// Indices of the certified levels at the requested gaits.
+fn certified_levels(calib: &Calibration, betas: &[f64]) -> Vec<usize> {
+    calib
+        .levels
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.certified && betas.iter().any(|b| (l.beta - b).abs() <= 1e-9))
+        .map(|(i, _)| i)
+        .collect()
 }
 
 fn write(c: &Calibration, path: &std::path::Path) -> anyhow::Result<()> {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use gaitreach::eval::{Grid, GridSpec};
 use gaitreach::reach::grid::{
-    CompareOptions, Comparison, Confusion, GridFile, GridValue, compare as score,
+    CompareOptions, Comparison, Confusion, GridFile, GridHeader, GridValue, compare as score,
     comparison_picture,
 };
 use gaitreach::reach::{ValueFunction, ValueQuery};
@@ -101,28 +101,86 @@ pub fn comparison_json(c: &Comparison) -> serde_json::Value {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let file =
-        GridFile::read(&a.grid).map_err(|e| super::usage(format!("{}: {e}", a.grid.display())))?;
-    let grid = GridValue::new(file)?;
-    let h = grid.file.header.clone();
-    let lib = super::simulate::load_library(a.gaits.as_ref())?;
-    let gait_velocity = lib
-        .gait(h.beta)
-        .map(|g| [g.fixed_point[2], g.fixed_point[3]])
-        .map_err(|e| super::usage(format!("gait of the grid's β {}: {e}", h.beta)))?;
-    let slices = super::grid::slice_specs(&a.slice, gait_velocity)?;
-    let out_dir = a
-        .out_dir
-        .clone()
-        .unwrap_or_else(|| a.grid.parent().unwrap_or(Path::new(".")).to_path_buf());
-    std::fs::create_dir_all(&out_dir)?;
-    let t = a.time.unwrap_or(h.horizon);
-    if !t.is_finite() || t < 0.0 {
-        return Err(super::usage("--time must be finite and non-negative"));
+    let setup = Setup::load(&a)?;
+    print_grid(&a, &setup.header);
+    let Some(other) = load_other(&a, &setup)? else {
+        return Ok(());
+    };
+    let h = &setup.header;
+    let (b0, b1) = other.beta_range();
+    if !(h.beta >= b0 - 1e-12 && h.beta <= b1 + 1e-12) {
+        return Err(super::usage(format!(
+            "the value function covers β in [{b0}, {b1}], the grid is for β {}",
+            h.beta
+        )));
     }
-    if a.stride == 0 {
-        return Err(super::usage("--stride must be at least 1"));
+    let opts = CompareOptions {
+        t: setup.t,
+        stride: a.stride,
+        slices: setup.slices.clone(),
+        ..CompareOptions::default()
+    };
+    let c = score(&setup.grid, other.as_ref(), &opts);
+    println!(
+        "scored at t = {} s, every {} node(s) per axis",
+        setup.t, c.stride
+    );
+    print_line("whole grid", &c.whole);
+    let test_grid = score_test_grid(&setup, other.as_ref());
+    print_line("test-grid states", &test_grid);
+    write_slice_pictures(&setup, &c)?;
+    write_json(&a, &setup, &c, &test_grid)
+}
+
+/// The grid, its header, the library, the slices, the output folder and the time read.
+struct Setup {
+    grid: GridValue,
+    header: GridHeader,
+    lib: gaitreach::gait::Library,
+    slices: Vec<(String, [f64; 2])>,
+    out_dir: PathBuf,
+    t: f64,
+}
+
+impl Setup {
+    /// Reads the grid and the library, resolves the slices, creates the output folder and
+    /// checks `--time` and `--stride`.
+    fn load(a: &Args) -> anyhow::Result<Self> {
+        let file = GridFile::read(&a.grid)
+            .map_err(|e| super::usage(format!("{}: {e}", a.grid.display())))?;
+        let grid = GridValue::new(file)?;
+        let header = grid.file.header.clone();
+        let lib = super::simulate::load_library(a.gaits.as_ref())?;
+        let gait_velocity = lib
+            .gait(header.beta)
+            .map(|g| [g.fixed_point[2], g.fixed_point[3]])
+            .map_err(|e| super::usage(format!("gait of the grid's β {}: {e}", header.beta)))?;
+        let slices = super::grid::slice_specs(&a.slice, gait_velocity)?;
+        let out_dir = a
+            .out_dir
+            .clone()
+            .unwrap_or_else(|| a.grid.parent().unwrap_or(Path::new(".")).to_path_buf());
+        std::fs::create_dir_all(&out_dir)?;
+        let t = a.time.unwrap_or(header.horizon);
+        if !t.is_finite() || t < 0.0 {
+            return Err(super::usage("--time must be finite and non-negative"));
+        }
+        if a.stride == 0 {
+            return Err(super::usage("--stride must be at least 1"));
+        }
+        Ok(Self {
+            grid,
+            header,
+            lib,
+            slices,
+            out_dir,
+            t,
+        })
     }
+}
+
+/// The grid file's one-line description.
+fn print_grid(a: &Args, h: &GridHeader) {
     println!(
         "grid {} : shape {:?}, β {}, T {} s, remap {}, {} nodes inside at T",
         a.grid.display(),
@@ -132,68 +190,79 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         h.remap,
         h.nodes_inside.last().copied().unwrap_or(0)
     );
-    let other: Box<dyn ValueFunction> = match a.value.as_ref() {
+}
+
+/// The value function to score (default: the embedded asset); with `--value none`, writes
+/// the grid's slice pictures instead and returns `None`.
+fn load_other(a: &Args, setup: &Setup) -> anyhow::Result<Option<Box<dyn ValueFunction>>> {
+    match a.value.as_ref() {
         Some(p) if p.as_os_str() == "none" => {
-            let stem_path = out_dir.join(
+            let stem_path = setup.out_dir.join(
                 a.grid
                     .file_name()
                     .map_or_else(|| PathBuf::from("grid"), PathBuf::from),
             );
-            for p in super::grid::write_slices(&grid, t, &stem_path, &slices)? {
+            for p in super::grid::write_slices(&setup.grid, setup.t, &stem_path, &setup.slices)? {
                 println!("wrote {}", p.display());
             }
-            return Ok(());
+            Ok(None)
         }
-        Some(p) => load_value(p)?,
-        None => Box::new(
+        Some(p) => Ok(Some(load_value(p)?)),
+        None => Ok(Some(Box::new(
             gaitreach::reach::learned::LearnedValue::embedded()
                 .map_err(|e| anyhow::anyhow!("the embedded value asset is broken: {e}"))?,
-        ),
-    };
-    let (b0, b1) = other.beta_range();
-    if !(h.beta >= b0 - 1e-12 && h.beta <= b1 + 1e-12) {
-        return Err(super::usage(format!(
-            "the value function covers β in [{b0}, {b1}], the grid is for β {}",
-            h.beta
-        )));
+        ))),
     }
-    let opts = CompareOptions {
-        t,
-        stride: a.stride,
-        slices,
-        ..CompareOptions::default()
-    };
-    let c = score(&grid, other.as_ref(), &opts);
-    println!("scored at t = {t} s, every {} node(s) per axis", c.stride);
-    print_line("whole grid", &c.whole);
-    // Membership of the paper's test-grid states (the states the evaluation starts from).
-    let test = Grid::new(GridSpec::paper(), &lib.params());
+}
+
+/// Membership of the paper's test-grid states (the states the evaluation starts from).
+fn score_test_grid(setup: &Setup, other: &dyn ValueFunction) -> Confusion {
+    let test = Grid::new(GridSpec::paper(), &setup.lib.params());
     let queries: Vec<ValueQuery> = test
         .states
         .iter()
         .map(|x| ValueQuery {
-            t,
+            t: setup.t,
             x: *x,
-            beta: h.beta,
+            beta: setup.header.beta,
         })
         .collect();
     let mut test_grid = Confusion::default();
-    for (g, o) in grid.values(&queries).iter().zip(other.values(&queries)) {
+    for (g, o) in setup
+        .grid
+        .values(&queries)
+        .iter()
+        .zip(other.values(&queries))
+    {
         test_grid.add(*g <= 0.0, o <= 0.0);
     }
-    print_line("test-grid states", &test_grid);
+    test_grid
+}
+
+/// Each slice's scores and its grid | other | disagreement picture.
+fn write_slice_pictures(setup: &Setup, c: &Comparison) -> anyhow::Result<()> {
     for s in &c.slices {
         print_line(&format!("slice {}", s.label), &s.confusion);
-        let path = out_dir.join(format!("compare_{}.png", s.label));
-        comparison_picture(s, h.cap).write_png(&path)?;
+        let path = setup.out_dir.join(format!("compare_{}.png", s.label));
+        comparison_picture(s, setup.header.cap).write_png(&path)?;
         println!(
             "{:>16}  wrote {} (grid | other | disagreement)",
             "",
             path.display()
         );
     }
-    let mut j = comparison_json(&c);
-    j["test_grid"] = confusion_json(&test_grid);
+    Ok(())
+}
+
+/// compare.json: the comparison, the test-grid scores and where they came from.
+fn write_json(
+    a: &Args,
+    setup: &Setup,
+    c: &Comparison,
+    test_grid: &Confusion,
+) -> anyhow::Result<()> {
+    let mut j = comparison_json(c);
+    j["test_grid"] = confusion_json(test_grid);
     j["grid"] = json!(a.grid.display().to_string());
     j["value"] = json!(
         a.value
@@ -203,7 +272,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .to_string())
     );
     j["command"] = json!(super::command_line());
-    let path = out_dir.join("compare.json");
+    let path = setup.out_dir.join("compare.json");
     std::fs::write(&path, serde_json::to_string_pretty(&j)?)?;
     println!("wrote {}", path.display());
     Ok(())

@@ -8,8 +8,9 @@ use gaitreach::reach::ValueFunction;
 use gaitreach::reach::grid::{GridFile, GridFileError, GridValue};
 
 use gaitreach::eval::{
-    ControllerEntry, Limit, Rate, ReportExtras, SuccessSpec, SuiteOptions, builtin_controller,
-    presets, run_experiments, run_suite, value_controller, write_report,
+    ControllerEntry, Limit, Rate, ReportExtras, Scenario, ScenarioRun, SuccessSpec, SuiteOptions,
+    SuiteResult, builtin_controller, presets, run_experiments, run_suite, value_controller,
+    write_report,
 };
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,6 +125,43 @@ fn grid_controller(
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Suite::Paper = a.suite;
+    check_args(&a)?;
+    let loaded = Loaded::load(&a)?;
+    let entries = controller_entries(&a, &loaded)?;
+    let opts = SuiteOptions {
+        subsample: a.subsample,
+        seed: a.seed,
+        delta: loaded.delta,
+        progress: true,
+        share_base: !a.no_share,
+        ..SuiteOptions::default()
+    };
+    let vf_ref: Option<&dyn ValueFunction> = loaded.vf.as_deref().map(|v| v as &dyn ValueFunction);
+    let res = run_suite(&loaded.lib, &entries, vf_ref, &opts)?;
+    let experiments = Experiments::run(&a, &loaded.lib, &entries)?;
+    let mut extras = ReportExtras {
+        sensitivity: Vec::new(),
+        sensitivity_wall_s: 0.0,
+        experiments_wall_s: experiments.wall_s,
+        limit: a.limit.as_deref().map(read_limit).transpose()?,
+    };
+    add_sensitivity(&a, &loaded.lib, &entries, &opts, &mut extras)?;
+    let commit = super::git_commit();
+    write_report(
+        &res,
+        &experiments.scenarios,
+        &experiments.runs,
+        &extras,
+        &super::command_line(),
+        &commit,
+        &a.out,
+    )?;
+    print_summary(&res, &extras, &a.out);
+    Ok(())
+}
+
+/// Refuses bad sensitivity strikes, subsample and δ; sets up `--threads` worker threads.
+fn check_args(a: &Args) -> anyhow::Result<()> {
     if a.sensitivity.iter().any(|k| *k == 0 || *k > 20) {
         return Err(super::usage("--sensitivity strikes must be in 1..=20"));
     }
@@ -142,76 +180,125 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .build_global()
             .map_err(|e| anyhow::anyhow!("thread pool: {e}"))?;
     }
-    let lib = super::simulate::load_library(a.assets.gaits.as_ref())?;
-    let vf: Option<SharedValue> = match &a.assets.value {
-        Some(p) if p.as_os_str() == "none" => None,
-        Some(p) if std::fs::read(p).is_ok_and(|b| b.starts_with(gaitreach::reach::grid::MAGIC)) => {
-            Some(Arc::new(read_grid_value(p)?))
-        }
-        other => Some(super::value::load_value(other.as_ref())?.0),
-    };
-    let calib = super::value::load_calibration(
-        a.assets.calibration.as_ref(),
-        vf.as_ref()
-            .map_or(gaitreach::paper::HORIZON_S, |v| v.horizon()),
-    )?;
-    let delta = a
-        .delta
-        .unwrap_or_else(|| calib.delta(SuccessSpec::paper().beta));
+    Ok(())
+}
+
+/// What the suite evaluates with: the library, the value function (if any), its
+/// calibration and the reported level δ.
+struct Loaded {
+    lib: gaitreach::gait::Library,
+    vf: Option<SharedValue>,
+    calib: Calibration,
+    delta: f64,
+}
+
+impl Loaded {
+    /// Loads the library, the value (a grid file, a learned asset, or `none`) and δ.
+    fn load(a: &Args) -> anyhow::Result<Self> {
+        let lib = super::simulate::load_library(a.assets.gaits.as_ref())?;
+        let vf: Option<SharedValue> = match &a.assets.value {
+            Some(p) if p.as_os_str() == "none" => None,
+            Some(p)
+                if std::fs::read(p).is_ok_and(|b| b.starts_with(gaitreach::reach::grid::MAGIC)) =>
+            {
+                Some(Arc::new(read_grid_value(p)?))
+            }
+            other => Some(super::value::load_value(other.as_ref())?.0),
+        };
+        let calib = super::value::load_calibration(
+            a.assets.calibration.as_ref(),
+            vf.as_ref()
+                .map_or(gaitreach::paper::HORIZON_S, |v| v.horizon()),
+        )?;
+        let delta = a
+            .delta
+            .unwrap_or_else(|| calib.delta(SuccessSpec::paper().beta));
+        Ok(Self {
+            lib,
+            vf,
+            calib,
+            delta,
+        })
+    }
+}
+
+/// The controllers named by `--controllers`, then `osp-grid` with `--reference-grid`.
+fn controller_entries(a: &Args, loaded: &Loaded) -> anyhow::Result<Vec<ControllerEntry>> {
+    let lib = &loaded.lib;
     let mut entries: Vec<ControllerEntry> = Vec::new();
     for name in &a.controllers {
         let name = name.trim();
-        let e = match (builtin_controller(name, &lib), &vf) {
+        let e = match (builtin_controller(name, lib), &loaded.vf) {
             (Some(e), _) => Some(e),
-            (None, Some(vf)) => value_controller(name, &lib, vf.clone(), calib.clone()),
+            (None, Some(vf)) => value_controller(name, lib, vf.clone(), loaded.calib.clone()),
             (None, None) => None,
         };
         match e {
             Some(e) => entries.push(e),
-            None => {
-                let names = |value: bool| {
-                    gaitreach::control::SPECS
-                        .iter()
-                        .filter(|s| s.needs_value() == value)
-                        .map(|s| s.name)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                };
-                return Err(super::usage(format!(
-                    "unknown controller `{name}` (known: {}; {} with a value function)",
-                    names(false),
-                    names(true)
-                )));
-            }
+            None => return Err(unknown_controller(name)),
         }
     }
     if let Some(p) = &a.reference_grid {
-        entries.push(grid_controller(p, &lib, SuccessSpec::paper().beta)?);
+        entries.push(grid_controller(p, lib, SuccessSpec::paper().beta)?);
     }
-    let opts = SuiteOptions {
-        subsample: a.subsample,
-        seed: a.seed,
-        delta,
-        progress: true,
-        share_base: !a.no_share,
-        ..SuiteOptions::default()
+    Ok(entries)
+}
+
+/// The usage error for a controller name the registry does not know (or that needs a
+/// value function where there is none).
+fn unknown_controller(name: &str) -> anyhow::Error {
+    let names = |value: bool| {
+        gaitreach::control::SPECS
+            .iter()
+            .filter(|s| s.needs_value() == value)
+            .map(|s| s.name)
+            .collect::<Vec<_>>()
+            .join(", ")
     };
-    let vf_ref: Option<&dyn ValueFunction> = vf.as_deref().map(|v| v as &dyn ValueFunction);
-    let res = run_suite(&lib, &entries, vf_ref, &opts)?;
-    let scenarios = presets(&lib);
-    let t0 = std::time::Instant::now();
-    let runs = if a.no_experiments {
-        Vec::new()
-    } else {
-        run_experiments(&lib, &scenarios, &entries)?
-    };
-    let experiments_wall_s = t0.elapsed().as_secs_f64();
-    let mut extras = ReportExtras {
-        sensitivity: Vec::new(),
-        sensitivity_wall_s: 0.0,
-        experiments_wall_s,
-        limit: a.limit.as_deref().map(read_limit).transpose()?,
-    };
+    super::usage(format!(
+        "unknown controller `{name}` (known: {}; {} with a value function)",
+        names(false),
+        names(true)
+    ))
+}
+
+/// The experiment scenarios, their runs (none with `--no-experiments`) and their wall time.
+struct Experiments {
+    scenarios: Vec<Scenario>,
+    runs: Vec<ScenarioRun>,
+    wall_s: f64,
+}
+
+impl Experiments {
+    /// Runs every controller through the preset scenarios.
+    fn run(
+        a: &Args,
+        lib: &gaitreach::gait::Library,
+        entries: &[ControllerEntry],
+    ) -> anyhow::Result<Self> {
+        let scenarios = presets(lib);
+        let t0 = std::time::Instant::now();
+        let runs = if a.no_experiments {
+            Vec::new()
+        } else {
+            run_experiments(lib, &scenarios, entries)?
+        };
+        Ok(Self {
+            scenarios,
+            runs,
+            wall_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// io's success with entry allowed by each `--sensitivity` strike, and its wall time.
+fn add_sensitivity(
+    a: &Args,
+    lib: &gaitreach::gait::Library,
+    entries: &[ControllerEntry],
+    opts: &SuiteOptions,
+    extras: &mut ReportExtras,
+) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     if let Some(io) = entries.iter().find(|e| e.name == "io") {
         for &k in &a.sensitivity {
@@ -222,23 +309,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 },
                 ..opts.clone()
             };
-            let r = run_suite(&lib, std::slice::from_ref(io), None, &o)?;
+            let r = run_suite(lib, std::slice::from_ref(io), None, &o)?;
             if let Some(c) = r.controllers.first() {
                 extras.sensitivity.push((k, c.name.clone(), c.success));
             }
         }
     }
     extras.sensitivity_wall_s = t0.elapsed().as_secs_f64();
-    let commit = super::git_commit();
-    write_report(
-        &res,
-        &scenarios,
-        &runs,
-        &extras,
-        &super::command_line(),
-        &commit,
-        &a.out,
-    )?;
+    Ok(())
+}
+
+/// The grid counts, each controller's success (and NMPC's solver statistics), the times.
+fn print_summary(res: &SuiteResult, extras: &ReportExtras, out: &std::path::Path) {
     println!(
         "grid: {} states, {} filtered out, {} valid, {} evaluated",
         res.grid_total, res.grid_filtered_out, res.grid_valid, res.evaluated
@@ -265,9 +347,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     println!(
         "suite {:.1} s, experiments {:.1} s, sensitivity {:.1} s; report in {}",
         res.wall_s,
-        experiments_wall_s,
+        extras.experiments_wall_s,
         extras.sensitivity_wall_s,
-        a.out.display()
+        out.display()
     );
-    Ok(())
 }

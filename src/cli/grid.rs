@@ -5,10 +5,12 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use gaitreach::reach::grid::{
-    Axes, Band, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Remap, SCHEME, SolveOptions,
-    SolveProgress, System, WALKER_AXES, WalkerSystem, slice_raster, solve, value_panel,
+    Axes, Band, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Remap, SCHEME, Solution,
+    SolveOptions, SolveProgress, SolveStats, System, WALKER_AXES, WalkerSystem, slice_raster,
+    solve, value_panel,
 };
 use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
+use gaitreach::walker::Params;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::parse;
@@ -187,69 +189,145 @@ fn band_nodes(
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let wall = Instant::now();
-    let lib = super::simulate::load_library(a.gaits.as_ref())?;
-    let (b0, b1) = lib.range();
-    if !(a.beta >= b0 && a.beta <= b1) {
-        return Err(super::usage(format!(
-            "--beta {} is outside the gait library's range [{b0}, {b1}]",
-            a.beta
-        )));
-    }
-    if !(a.hold.is_finite() && a.hold > 0.0 && a.hold <= a.dt) {
-        return Err(super::usage("--hold must be in (0, dt]"));
-    }
-    let gait = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
-    let slices = slice_specs(&a.slice, [gait.fixed_point[2], gait.fixed_point[3]])?;
-    let shape = a.grid.unwrap_or(DEFAULT_SHAPE);
-    let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), shape)
-        .map_err(|e| super::usage(e.to_string()))?;
-    let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from(format!(
-            "runs/grid/beta{:.4}_T{:.2}.grid",
-            a.beta, a.horizon
-        ))
-    });
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    let remap = match a.remap {
-        RemapArg::On => Remap::Characteristic,
-        RemapArg::Off => Remap::Off,
+    let setup = Setup::load(&a)?;
+    let opts = solve_options(&a, &setup)?;
+    print_problem(&a, &setup);
+    let sol = solve_with_progress(&setup, &opts, wall)?;
+    let band = band_header(&a, &opts, &setup.axes);
+    let peak = peak_rss_mib();
+    let header = grid_header(&a, &setup, &sol, band, peak, wall);
+    let mut file = GridFile {
+        header,
+        values: sol.values,
     };
-    let params = lib.params();
-    let family = TargetFamily::new(lib);
-    let system = WalkerSystem::new(
-        &family,
-        a.beta,
-        WalkerSystem::bang_zero_bang(&params),
-        a.hold,
-        remap,
-    )?
-    .with_segments(a.segments)
-    .map_err(|e| super::usage(e.to_string()))?;
+    if let Some(fill) = a.sparse_below {
+        if !(fill.is_finite() && fill > 0.0) {
+            return Err(super::usage("--sparse-below must be positive"));
+        }
+        file.sparsify(fill);
+    }
+    file.write(&setup.out)?;
+    let grid = GridValue::new(file)?;
+    let pics = write_slices(&grid, a.horizon, &setup.out, &setup.slices)?;
+    print_report(&setup, &grid.file.header, &pics, &sol.stats);
+    println!(
+        "wall time {:.1} s, peak memory {}",
+        wall.elapsed().as_secs_f64(),
+        peak.map_or("unknown".to_string(), |m| format!("{m:.0} MiB"))
+    );
+    Ok(())
+}
+
+/// What the solve runs on: the box, the walker system, the output path and the slices.
+struct Setup {
+    params: Params,
+    slices: Vec<(String, [f64; 2])>,
+    shape: [usize; 4],
+    axes: Axes<4>,
+    out: PathBuf,
+    remap: Remap,
+    system: WalkerSystem,
+}
+
+impl Setup {
+    /// Checks the gait and the hold, builds the box and the system, creates the output folder.
+    fn load(a: &Args) -> anyhow::Result<Self> {
+        let lib = super::simulate::load_library(a.gaits.as_ref())?;
+        let (b0, b1) = lib.range();
+        if !(a.beta >= b0 && a.beta <= b1) {
+            return Err(super::usage(format!(
+                "--beta {} is outside the gait library's range [{b0}, {b1}]",
+                a.beta
+            )));
+        }
+        if !(a.hold.is_finite() && a.hold > 0.0 && a.hold <= a.dt) {
+            return Err(super::usage("--hold must be in (0, dt]"));
+        }
+        let gait = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
+        let slices = slice_specs(&a.slice, [gait.fixed_point[2], gait.fixed_point[3]])?;
+        let shape = a.grid.unwrap_or(DEFAULT_SHAPE);
+        let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), shape)
+            .map_err(|e| super::usage(e.to_string()))?;
+        let out = a.out.clone().unwrap_or_else(|| {
+            PathBuf::from(format!(
+                "runs/grid/beta{:.4}_T{:.2}.grid",
+                a.beta, a.horizon
+            ))
+        });
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let remap = match a.remap {
+            RemapArg::On => Remap::Characteristic,
+            RemapArg::Off => Remap::Off,
+        };
+        let params = lib.params();
+        let family = TargetFamily::new(lib);
+        let system = WalkerSystem::new(
+            &family,
+            a.beta,
+            WalkerSystem::bang_zero_bang(&params),
+            a.hold,
+            remap,
+        )?
+        .with_segments(a.segments)
+        .map_err(|e| super::usage(e.to_string()))?;
+        Ok(Self {
+            params,
+            slices,
+            shape,
+            axes,
+            out,
+            remap,
+            system,
+        })
+    }
+}
+
+/// The solver's options, with the band's nodes when `--band` is given.
+fn solve_options(a: &Args, setup: &Setup) -> anyhow::Result<SolveOptions> {
     let active = match &a.band {
         None => None,
-        Some(path) => Some(band_nodes(path, &system, a.beta, a.band_below, &axes)?),
+        Some(path) => Some(band_nodes(
+            path,
+            &setup.system,
+            a.beta,
+            a.band_below,
+            &setup.axes,
+        )?),
     };
-    let opts = SolveOptions {
+    Ok(SolveOptions {
         dt: a.dt,
         horizon: a.horizon,
         cap: a.cap,
         save_times: a.save_times.clone(),
         active,
-    };
+    })
+}
+
+/// The one-line description of the problem, on stderr.
+fn print_problem(a: &Args, setup: &Setup) {
     eprintln!(
         "grid {:?} ({} nodes), β {}, T {} s, Δ {} s, RK4 step {} s, remap {}, {} threads",
-        shape,
-        axes.len(),
+        setup.shape,
+        setup.axes.len(),
         a.beta,
         a.horizon,
         a.dt,
         a.hold,
-        remap.name(),
+        setup.remap.name(),
         rayon::current_num_threads()
     );
-    let bar = ProgressBar::new(axes.len() as u64);
+}
+
+/// Solves with a progress bar; without a terminal, log lines every 5 % of the setup and
+/// every DP step instead.
+fn solve_with_progress(
+    setup: &Setup,
+    opts: &SolveOptions,
+    wall: Instant,
+) -> anyhow::Result<Solution<4>> {
+    let bar = ProgressBar::new(setup.axes.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{msg:>16} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
@@ -285,9 +363,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
         }
     };
-    let sol = solve(&system, &axes, &opts, &progress).map_err(|e| super::usage(e.to_string()))?;
+    let sol = solve(&setup.system, &setup.axes, opts, &progress)
+        .map_err(|e| super::usage(e.to_string()))?;
     bar.finish();
-    let band = match (&a.band, &opts.active) {
+    Ok(sol)
+}
+
+/// The header's band record (and its line on stdout) when the solve was banded.
+fn band_header(a: &Args, opts: &SolveOptions, axes: &Axes<4>) -> Option<Band> {
+    match (&a.band, &opts.active) {
         (Some(from), Some(active)) => {
             println!(
                 "band: {} of {} nodes solved ({:.2} %)",
@@ -302,21 +386,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             })
         }
         _ => None,
-    };
-    let peak = peak_rss_mib();
-    let header = GridHeader {
+    }
+}
+
+/// The grid file's header: the problem, the saved times, provenance and cost.
+fn grid_header(
+    a: &Args,
+    setup: &Setup,
+    sol: &Solution<4>,
+    band: Option<Band>,
+    peak: Option<f64>,
+    wall: Instant,
+) -> GridHeader {
+    GridHeader {
         axes: WALKER_AXES.iter().map(|s| s.to_string()).collect(),
-        shape: shape.to_vec(),
-        lo: axes.lo.to_vec(),
-        hi: axes.hi.to_vec(),
+        shape: setup.shape.to_vec(),
+        lo: setup.axes.lo.to_vec(),
+        hi: setup.axes.hi.to_vec(),
         beta: a.beta,
         horizon: a.horizon,
         dt: a.dt,
         hold_s: a.hold,
-        controls: WalkerSystem::bang_zero_bang(&params),
+        controls: WalkerSystem::bang_zero_bang(&setup.params),
         segments: a.segments,
         scheme: SCHEME.to_string(),
-        remap: remap.name().to_string(),
+        remap: setup.remap.name().to_string(),
         cap: a.cap,
         times: sol.times.clone(),
         nodes_inside: sol
@@ -333,50 +427,35 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         downsampled: None,
         sparse: None,
         band,
-    };
-    let mut file = GridFile {
-        header,
-        values: sol.values,
-    };
-    if let Some(fill) = a.sparse_below {
-        if !(fill.is_finite() && fill > 0.0) {
-            return Err(super::usage("--sparse-below must be positive"));
-        }
-        file.sparsify(fill);
     }
-    file.write(&out)?;
-    let grid = GridValue::new(file)?;
-    let pics = write_slices(&grid, a.horizon, &out, &slices)?;
-    let h = &grid.file.header;
-    println!("wrote {}", out.display());
-    for p in &pics {
+}
+
+/// The files written, the BRT's size at each saved time, and where the time went.
+fn print_report(setup: &Setup, h: &GridHeader, pics: &[PathBuf], stats: &SolveStats) {
+    let nodes = setup.axes.len();
+    println!("wrote {}", setup.out.display());
+    for p in pics {
         println!("wrote {}", p.display());
     }
     for (t, n) in h.times.iter().zip(&h.nodes_inside) {
         println!(
             "t = {t:.3} s: {n} nodes inside ({:.3} % of {})",
-            100.0 * *n as f64 / axes.len() as f64,
-            axes.len()
+            100.0 * *n as f64 / nodes as f64,
+            nodes
         );
     }
     println!(
         "characteristics: {:.1} s ({:.2} µs per solved node, {:.1} % fell, {:.1} % left the box, {:.0} MiB)",
-        sol.stats.setup_s,
-        1e6 * sol.stats.setup_s / sol.stats.active_nodes.max(1) as f64,
-        100.0 * sol.stats.fallen_fraction,
-        100.0 * sol.stats.outside_fraction,
-        sol.stats.characteristic_bytes as f64 / (1 << 20) as f64
+        stats.setup_s,
+        1e6 * stats.setup_s / stats.active_nodes.max(1) as f64,
+        100.0 * stats.fallen_fraction,
+        100.0 * stats.outside_fraction,
+        stats.characteristic_bytes as f64 / (1 << 20) as f64
     );
     println!(
         "DP: {} steps in {:.1} s ({:.2} s/step)",
-        sol.stats.steps,
-        sol.stats.dp_s,
-        sol.stats.dp_s / sol.stats.steps.max(1) as f64
+        stats.steps,
+        stats.dp_s,
+        stats.dp_s / stats.steps.max(1) as f64
     );
-    println!(
-        "wall time {:.1} s, peak memory {}",
-        wall.elapsed().as_secs_f64(),
-        peak.map_or("unknown".to_string(), |m| format!("{m:.0} MiB"))
-    );
-    Ok(())
 }

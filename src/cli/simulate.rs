@@ -6,11 +6,11 @@ use std::sync::Arc;
 
 use gaitreach::control::registry::{self, Law, Setup};
 use gaitreach::control::{
-    Controller, Desired, Observation, OspDecision, Push, RolloutOptions, SPECS, SwitchEvent,
-    SwitchPolicy, rollout,
+    Controller, ControllerSpec, Desired, Observation, OspDecision, Push, Rollout, RolloutOptions,
+    SPECS, SwitchEvent, SwitchPolicy, rollout,
 };
 use gaitreach::gait::{Library, VirtualConstraint};
-use gaitreach::walker::{Sim, State};
+use gaitreach::walker::{Params, Sim, SimConfig, State};
 use serde_json::json;
 
 use super::parse;
@@ -83,6 +83,25 @@ pub fn load_library(path: Option<&PathBuf>) -> anyhow::Result<Library> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    check_args(&a)?;
+    let start = Start::load(&a)?;
+    let spec = registry::require(&a.controller).map_err(|e| super::usage(e.to_string()))?;
+    let setup = controller_setup(&a, spec, &start)?;
+    let mut ctrl = spec
+        .build(&setup)
+        .map_err(|e| super::usage(e.to_string()))?;
+    let mut decisions: Vec<OspDecision> = Vec::new();
+    let run = simulate(&a, &start, ctrl.as_mut(), &mut decisions);
+    if a.json {
+        print_json(&run, &decisions, ctrl.as_ref());
+    } else {
+        print_text(&a, spec.name, &start.x0, &run, &decisions, ctrl.as_ref());
+    }
+    Ok(())
+}
+
+/// Refuses a bad duration, hold or torque.
+fn check_args(a: &Args) -> anyhow::Result<()> {
     if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 600.0) {
         return Err(super::usage("--duration must be in (0, 600] s"));
     }
@@ -92,157 +111,211 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !a.torque.is_finite() {
         return Err(super::usage("--torque must be finite"));
     }
-    let lib = load_library(a.assets.gaits.as_ref())?;
-    let params = lib.params();
-    let mut cfg = lib.sim_config();
-    cfg.hold_s = a.hold;
-    let (vc, x_default) = match a.coeffs {
-        Some(coeffs) => {
-            if !(a.beta > 0.0 && a.beta < 0.5) {
-                return Err(super::usage("--beta must be in (0, 0.5) rad"));
+    Ok(())
+}
+
+/// What the run starts from: the library, the simulator's settings, the constraint and x0.
+struct Start {
+    lib: Library,
+    params: Params,
+    cfg: SimConfig,
+    vc: VirtualConstraint,
+    x0: State,
+}
+
+impl Start {
+    /// The library gait at `--beta` (or the `--coeffs` constraint) and the initial state.
+    fn load(a: &Args) -> anyhow::Result<Self> {
+        let lib = load_library(a.assets.gaits.as_ref())?;
+        let params = lib.params();
+        let mut cfg = lib.sim_config();
+        cfg.hold_s = a.hold;
+        let (vc, x_default) = match a.coeffs {
+            Some(coeffs) => {
+                if !(a.beta > 0.0 && a.beta < 0.5) {
+                    return Err(super::usage("--beta must be in (0, 0.5) rad"));
+                }
+                (
+                    VirtualConstraint {
+                        theta: a.beta,
+                        coeffs,
+                    },
+                    None,
+                )
             }
-            (
-                VirtualConstraint {
-                    theta: a.beta,
-                    coeffs,
-                },
-                None,
-            )
-        }
-        None => {
-            let g = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
-            (g.vc, Some(g.fixed_point))
-        }
-    };
-    let x0 = match (a.x0, x_default) {
-        (Some(x), _) => State::from(x),
-        (None, Some(x)) => x,
-        (None, None) => return Err(super::usage("--coeffs needs --x0")),
-    };
-    let spec = registry::require(&a.controller).map_err(|e| super::usage(e.to_string()))?;
-    let mut setup = Setup::new(Arc::new(lib.clone()), a.beta);
+            None => {
+                let g = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
+                (g.vc, Some(g.fixed_point))
+            }
+        };
+        let x0 = match (a.x0, x_default) {
+            (Some(x), _) => State::from(x),
+            (None, Some(x)) => x,
+            (None, None) => return Err(super::usage("--coeffs needs --x0")),
+        };
+        Ok(Self {
+            lib,
+            params,
+            cfg,
+            vc,
+            x0,
+        })
+    }
+}
+
+/// The registry setup of the controller: torque, hand-given constraint, and for the
+/// value-based laws the value function and its settings.
+fn controller_setup(a: &Args, spec: &ControllerSpec, start: &Start) -> anyhow::Result<Setup> {
+    let mut setup = Setup::new(Arc::new(start.lib.clone()), a.beta);
     // `rollout` clamps every torque to the limit (control::command).
     setup.torque = a.torque;
     if a.coeffs.is_some() {
-        setup.constraint = Some(vc);
+        setup.constraint = Some(start.vc);
     }
     if spec.needs_value() {
-        if a.coeffs.is_some() {
-            return Err(super::usage(
-                "--coeffs works with none, constant and io only",
-            ));
-        }
-        if let Some(p) = a.period
-            && !(p > 0.0 && p <= 0.05)
-        {
-            return Err(super::usage("--period must lie in (0, 0.05] s"));
-        }
-        let (vf, _) = super::value::load_value(a.assets.value.as_ref())?;
-        let mut osp_cfg = spec.osp_config().unwrap_or_default();
-        if let Some(p) = a.period {
-            osp_cfg.period_s = p;
-        }
-        if let Some(n) = a.shooting {
-            osp_cfg.shooting = n;
-        }
-        osp_cfg
-            .validate()
-            .map_err(|e| super::usage(e.to_string()))?;
-        setup.osp = Some(osp_cfg);
-        if matches!(spec.law, Law::Switch { .. }) {
-            if let Some(v) = &a.beta_schedule {
-                for &b in v {
-                    lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
-                }
-                setup.desired = Some(Desired::PerStep(v.clone()));
-            }
-            setup.calibration = Some(super::value::load_calibration(
-                a.assets.calibration.as_ref(),
-                vf.horizon(),
-            )?);
-            setup.policy = a.switch_policy;
-        }
-        setup.value = Some(vf);
+        add_value_law(a, spec, &start.lib, &mut setup)?;
     }
-    let mut ctrl = spec
-        .build(&setup)
+    Ok(setup)
+}
+
+/// The value function, OSP settings and (for gait switching) the schedule, calibration
+/// and policy of a value-based controller.
+fn add_value_law(
+    a: &Args,
+    spec: &ControllerSpec,
+    lib: &Library,
+    setup: &mut Setup,
+) -> anyhow::Result<()> {
+    if a.coeffs.is_some() {
+        return Err(super::usage(
+            "--coeffs works with none, constant and io only",
+        ));
+    }
+    if let Some(p) = a.period
+        && !(p > 0.0 && p <= 0.05)
+    {
+        return Err(super::usage("--period must lie in (0, 0.05] s"));
+    }
+    let (vf, _) = super::value::load_value(a.assets.value.as_ref())?;
+    let mut osp_cfg = spec.osp_config().unwrap_or_default();
+    if let Some(p) = a.period {
+        osp_cfg.period_s = p;
+    }
+    if let Some(n) = a.shooting {
+        osp_cfg.shooting = n;
+    }
+    osp_cfg
+        .validate()
         .map_err(|e| super::usage(e.to_string()))?;
-    let mut sim = Sim::new(params, cfg, x0);
-    let mut decisions: Vec<OspDecision> = Vec::new();
-    let run = {
-        let mut rec = Recorder {
-            inner: ctrl.as_mut(),
-            decisions: &mut decisions,
-        };
-        rollout(
-            &mut sim,
-            &mut rec,
-            &a.push,
-            RolloutOptions {
-                duration_s: a.duration,
-                max_steps: None,
-                record: a.json,
-            },
-            |_, _| {},
-        )
-    };
-    if a.json {
-        let obj = json!({
-            "final": run.final_state,
-            "time": run.final_time,
-            "impacts": run.impacts,
-            "fell": run.fall.is_some(),
-            "fall_reason": run.fall.map(|f| f.name()),
-            "trajectory": run.states,
-            "times": run.times,
-            "torques": run.torques,
-            "control": decisions,
-            "switches": ctrl.switches(),
-            "no_feasible_gait": ctrl.no_feasible_gait(),
-        });
-        println!("{obj}");
-    } else {
-        println!(
-            "controller {}, β {:.4}, x0 [{:.4}, {:.4}, {:.4}, {:.4}]",
-            spec.name, a.beta, x0[0], x0[1], x0[2], x0[3]
-        );
-        for ev in &run.impacts {
-            println!(
-                "  strike at t = {:.4} s: post [{:.5}, {:.5}, {:.5}, {:.5}]",
-                ev.t, ev.post[0], ev.post[1], ev.post[2], ev.post[3]
-            );
+    setup.osp = Some(osp_cfg);
+    if matches!(spec.law, Law::Switch { .. }) {
+        if let Some(v) = &a.beta_schedule {
+            for &b in v {
+                lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
+            }
+            setup.desired = Some(Desired::PerStep(v.clone()));
         }
-        for ev in ctrl.switches() {
-            println!(
-                "  gait switch at t = {:.4} s (step {}): {:.4} -> {:.4} (desired {:.4}{})",
-                ev.t,
-                ev.step,
-                ev.from,
-                ev.to,
-                ev.desired,
-                if ev.feasible {
-                    ""
-                } else {
-                    ", no feasible gait"
-                }
-            );
-        }
-        if let Some(d) = decisions.last() {
-            println!(
-                "  last OSP decision: β {:.4}, V(T) {:.4}, time to reach {:.4} s",
-                d.beta, d.value_at_horizon, d.ttr
-            );
-        }
-        match run.fall {
-            Some(f) => println!("fell at t = {:.4} s: {}", run.final_time, f.name()),
-            None => println!(
-                "walked {} steps in {:.3} s without falling",
-                run.impacts.len(),
-                run.final_time
-            ),
-        }
+        setup.calibration = Some(super::value::load_calibration(
+            a.assets.calibration.as_ref(),
+            vf.horizon(),
+        )?);
+        setup.policy = a.switch_policy;
     }
+    setup.value = Some(vf);
     Ok(())
+}
+
+/// The closed-loop run, keeping every fresh OSP decision in `decisions`.
+fn simulate(
+    a: &Args,
+    start: &Start,
+    ctrl: &mut dyn Controller,
+    decisions: &mut Vec<OspDecision>,
+) -> Rollout {
+    let mut sim = Sim::new(start.params, start.cfg, start.x0);
+    let mut rec = Recorder {
+        inner: ctrl,
+        decisions,
+    };
+    rollout(
+        &mut sim,
+        &mut rec,
+        &a.push,
+        RolloutOptions {
+            duration_s: a.duration,
+            max_steps: None,
+            record: a.json,
+        },
+        |_, _| {},
+    )
+}
+
+/// The run as one JSON object.
+fn print_json(run: &Rollout, decisions: &[OspDecision], ctrl: &dyn Controller) {
+    let obj = json!({
+        "final": run.final_state,
+        "time": run.final_time,
+        "impacts": run.impacts,
+        "fell": run.fall.is_some(),
+        "fall_reason": run.fall.map(|f| f.name()),
+        "trajectory": run.states,
+        "times": run.times,
+        "torques": run.torques,
+        "control": decisions,
+        "switches": ctrl.switches(),
+        "no_feasible_gait": ctrl.no_feasible_gait(),
+    });
+    println!("{obj}");
+}
+
+/// The run as text: the strikes, the gait switches, the last decision and the outcome.
+fn print_text(
+    a: &Args,
+    name: &str,
+    x0: &State,
+    run: &Rollout,
+    decisions: &[OspDecision],
+    ctrl: &dyn Controller,
+) {
+    println!(
+        "controller {}, β {:.4}, x0 [{:.4}, {:.4}, {:.4}, {:.4}]",
+        name, a.beta, x0[0], x0[1], x0[2], x0[3]
+    );
+    for ev in &run.impacts {
+        println!(
+            "  strike at t = {:.4} s: post [{:.5}, {:.5}, {:.5}, {:.5}]",
+            ev.t, ev.post[0], ev.post[1], ev.post[2], ev.post[3]
+        );
+    }
+    for ev in ctrl.switches() {
+        println!(
+            "  gait switch at t = {:.4} s (step {}): {:.4} -> {:.4} (desired {:.4}{})",
+            ev.t,
+            ev.step,
+            ev.from,
+            ev.to,
+            ev.desired,
+            if ev.feasible {
+                ""
+            } else {
+                ", no feasible gait"
+            }
+        );
+    }
+    if let Some(d) = decisions.last() {
+        println!(
+            "  last OSP decision: β {:.4}, V(T) {:.4}, time to reach {:.4} s",
+            d.beta, d.value_at_horizon, d.ttr
+        );
+    }
+    match run.fall {
+        Some(f) => println!("fell at t = {:.4} s: {}", run.final_time, f.name()),
+        None => println!(
+            "walked {} steps in {:.3} s without falling",
+            run.impacts.len(),
+            run.final_time
+        ),
+    }
 }
 
 /// Passes control through and keeps every fresh value-function decision.

@@ -1,6 +1,6 @@
 //! `gaitreach train`: trains the Seq2seq value chain from a TOML config, resumable.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -37,22 +37,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let backend = a.backend.unwrap_or_else(Backend::build_default);
-    if !backend.compiled_in() {
-        // Not compiled in (or not offered): say so before touching the run directory.
-        let why = backend
-            .device()
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
-        return Err(super::usage(format!(
-            "--backend {backend}: {why} (this build has: {})",
-            Backend::available()
-                .iter()
-                .map(|b| b.name())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
-    }
+    check_backend(backend)?;
     // burn loads an optimiser record on its default device (a GPU in a build with `wgpu`)
     // before Adam's moments follow their parameters to the training device; naming the
     // chosen backend as that default keeps a CPU run off the GPU.
@@ -61,48 +46,94 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     unsafe { std::env::set_var("BURN_DEVICE", backend.name()) };
     let lib = Library::embedded()?;
     let mut trainer = match (&a.resume, &a.config) {
-        (Some(dir), _) => {
-            let missing = if a.fresh_optimizer {
-                MissingOptimiser::Restart
-            } else {
-                MissingOptimiser::Refuse
-            };
-            let t = Trainer::resume_on(dir, lib, missing, backend)
-                .with_context(|| format!("resuming {}", dir.display()))?;
-            if t.fresh_optimiser {
-                eprintln!(
-                    "warning: {} had no optimiser state; Adam restarts with zero moments (--fresh-optimizer)",
-                    dir.display()
-                );
-            }
-            t
-        }
-        (None, Some(path)) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
-            let cfg = TrainConfig::from_toml(&text)
-                .map_err(|e| super::usage(format!("bad config {}: {e}", path.display())))?;
-            let out = a
-                .out
-                .clone()
-                .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
-            let text = format!(
-                "# command: {}\n# commit: {}\n{text}",
-                super::command_line(),
-                super::git_commit()
-            );
-            Trainer::new_on(cfg, &text, &out, lib, backend)?
-        }
+        (Some(dir), _) => resume(&a, dir, lib, backend)?,
+        (None, Some(path)) => start(&a, path, lib, backend)?,
         (None, None) => return Err(super::usage("give --config FILE or --resume DIR")),
     };
+    let stop = stop_on_signal()?;
+    eprintln!("training on {}", trainer.backend_description());
+    let cfg = trainer.state.config.clone();
+    let outcome = train_with_progress(&a, &mut trainer, &cfg, &stop)?;
+    print_outcome(&a, &trainer, &cfg, outcome);
+    Ok(())
+}
+
+/// Refuses a backend this build does not have, before the run directory is touched.
+fn check_backend(backend: Backend) -> anyhow::Result<()> {
+    if backend.compiled_in() {
+        return Ok(());
+    }
+    // Not compiled in (or not offered): say so before touching the run directory.
+    let why = backend
+        .device()
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    Err(super::usage(format!(
+        "--backend {backend}: {why} (this build has: {})",
+        Backend::available()
+            .iter()
+            .map(|b| b.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    )))
+}
+
+/// `--resume DIR`: the run in `dir` from its last checkpoint.
+fn resume(a: &Args, dir: &Path, lib: Library, backend: Backend) -> anyhow::Result<Trainer> {
+    let missing = if a.fresh_optimizer {
+        MissingOptimiser::Restart
+    } else {
+        MissingOptimiser::Refuse
+    };
+    let t = Trainer::resume_on(dir, lib, missing, backend)
+        .with_context(|| format!("resuming {}", dir.display()))?;
+    if t.fresh_optimiser {
+        eprintln!(
+            "warning: {} had no optimiser state; Adam restarts with zero moments (--fresh-optimizer)",
+            dir.display()
+        );
+    }
+    Ok(t)
+}
+
+/// `--config FILE`: a new run in `--out` (default runs/<config name>), the config copied
+/// there with the command and commit on top.
+fn start(a: &Args, path: &Path, lib: Library, backend: Backend) -> anyhow::Result<Trainer> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
+    let cfg = TrainConfig::from_toml(&text)
+        .map_err(|e| super::usage(format!("bad config {}: {e}", path.display())))?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(&cfg.name));
+    let text = format!(
+        "# command: {}\n# commit: {}\n{text}",
+        super::command_line(),
+        super::git_commit()
+    );
+    Ok(Trainer::new_on(cfg, &text, &out, lib, backend)?)
+}
+
+/// A flag that Ctrl-C or SIGTERM raises: the trainer checkpoints and stops.
+fn stop_on_signal() -> anyhow::Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
             .context("installing the Ctrl-C/SIGTERM handler")?;
     }
-    eprintln!("training on {}", trainer.backend_description());
-    let cfg = trainer.state.config.clone();
+    Ok(stop)
+}
+
+/// Trains until done or stopped, with a progress bar (`--quiet`: log lines on stderr).
+fn train_with_progress(
+    a: &Args,
+    trainer: &mut Trainer,
+    cfg: &TrainConfig,
+    stop: &AtomicBool,
+) -> anyhow::Result<TrainOutcome> {
     let total = cfg.planned_iterations();
     let bar = if a.quiet {
         ProgressBar::hidden()
@@ -116,7 +147,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     bar.set_position(trainer.state.total_iterations);
     let quiet = a.quiet;
     let log_every = cfg.log_every.max(1);
-    let outcome = trainer.run(&stop, &mut |p| {
+    let outcome = trainer.run(stop, &mut |p| {
         let msg = format!(
             "k {}/{} it {}/{} h1 {:.4} h2 {:.4} h3 {:.4} h4 {:.4} sup {:.4} wit {:.4} anchor {:.4} {:.0} samples/s",
             p.interval + 1,
@@ -139,23 +170,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     })?;
     bar.finish();
+    Ok(outcome)
+}
+
+/// How the run ended and the command that exports or continues it.
+fn print_outcome(a: &Args, trainer: &Trainer, cfg: &TrainConfig, outcome: TrainOutcome) {
     let s = &trainer.state;
     match outcome {
         TrainOutcome::Finished => println!(
             "finished: {} iterations, {:.0} s of training; export with `gaitreach export --from {}`",
             s.total_iterations,
             s.wall_s,
-            trainer_dir(&a, &cfg).display()
+            trainer_dir(a, cfg).display()
         ),
         TrainOutcome::Stopped => println!(
             "stopped at sub-interval {}, iteration {} ({:.0} s); checkpoint written, continue with `gaitreach train --resume {}`",
             s.interval + 1,
             s.iteration,
             s.wall_s,
-            trainer_dir(&a, &cfg).display()
+            trainer_dir(a, cfg).display()
         ),
     }
-    Ok(())
 }
 
 fn trainer_dir(a: &Args, cfg: &TrainConfig) -> PathBuf {
