@@ -94,9 +94,22 @@ fn read_limit(path: &std::path::Path) -> anyhow::Result<Limit> {
     ) else {
         return Err(bad("missing summary.n, summary.witnessed or search.budget"));
     };
+    // The last doubling of the audit's convergence table (`audit --budgets`), if any.
+    let rows = j["convergence"].as_array().map(Vec::as_slice).unwrap_or_default();
+    let at = |r: &serde_json::Value| Some((r["budget"].as_u64()?, r["share"].as_f64()?));
+    let last_doubling = match rows {
+        [.., a, b] => match (at(a), at(b)) {
+            (Some((ba, sa)), Some((bb, sb))) if bb == 2 * ba => {
+                Some((ba as usize, 100.0 * (sb - sa)))
+            }
+            _ => None,
+        },
+        _ => None,
+    };
     Ok(Limit {
         success: Rate::new(w, n),
         budget: budget as usize,
+        last_doubling,
         source: path.display().to_string(),
         command: j["command"].as_str().unwrap_or("").to_string(),
     })

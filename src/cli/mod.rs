@@ -109,10 +109,21 @@ pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
 }
 
 /// The command line as typed.
+/// The command as typed, for the files it writes; an absolute path inside the current
+/// directory is written relative to it (no machine paths in committed reports).
 pub fn command_line() -> String {
-    let args: Vec<String> = std::env::args().collect();
+    let cwd = std::env::current_dir().ok();
+    let relative = |a: String| {
+        let p = std::path::Path::new(&a);
+        match cwd.as_deref().and_then(|c| p.strip_prefix(c).ok()) {
+            Some(rel) if p.is_absolute() && !rel.as_os_str().is_empty() => {
+                rel.display().to_string()
+            }
+            _ => a,
+        }
+    };
     let mut v = vec!["gaitreach".to_string()];
-    v.extend(args.into_iter().skip(1));
+    v.extend(std::env::args().skip(1).map(relative));
     v.join(" ")
 }
 

@@ -135,6 +135,9 @@ pub struct Limit {
     pub success: Rate,
     /// Rollouts per state at most.
     pub budget: usize,
+    /// The audit's last budget doubling (`--budgets`): the budget before it and the
+    /// percentage points the doubling added (`None` without such a table).
+    pub last_doubling: Option<(usize, f64)>,
     /// The audit file and its command.
     pub source: String,
     pub command: String,
@@ -323,7 +326,7 @@ fn report_md(
         res.options.spec.beta
     );
     let paper_of = |name: &str| match name {
-        "osp" => format!("{PAPER_OSP} % (the paper's one-step rule)"),
+        "osp" => format!("{PAPER_OSP} % (the paper's OSP; this row is our shooting law)"),
         "osp-paper" => format!("{PAPER_OSP} %"),
         "osp-switch-paper" => "n/a".to_string(),
         "osp-switch" => "n/a".to_string(),
@@ -343,9 +346,18 @@ fn report_md(
         );
     }
     if let Some(l) = &extras.limit {
+        let convergence = match l.last_doubling {
+            Some((from, added)) if added <= 0.5 => format!(
+                "; doubling the budget from {from} added {added:.2} points: converged by the ≤ 0.5-point rule"
+            ),
+            Some((from, added)) => format!(
+                "; doubling the budget from {from} added {added:.2} points: still rising"
+            ),
+            None => String::new(),
+        };
         let _ = writeln!(
             s,
-            "| **limit**: a success witness exists (`gaitreach audit --success`, ≤ {} rollouts/state; a lower bound on any controller) | — | {} |",
+            "| **limit**: a success witness exists (`gaitreach audit --success`, ≤ {} rollouts/state{convergence}; a lower bound on any controller) | — | {} |",
             l.budget,
             l.success.pretty()
         );
@@ -426,7 +438,12 @@ fn report_md(
     }
     for c in &res.controllers {
         if c.entered_betas.len() > 1 {
-            let _ = writeln!(s, "\n{} entered gaits: {:?}", c.name, c.entered_betas);
+            let entered: Vec<String> = c
+                .entered_betas
+                .iter()
+                .map(|(b, n)| format!("β {b:.5}: {n}"))
+                .collect();
+            let _ = writeln!(s, "\n{} entered gaits: {}", c.name, entered.join(", "));
         }
     }
     for c in &res.controllers {
