@@ -5,8 +5,10 @@
 
 use std::sync::Arc;
 
-use gaitreach::control::calibration::{Z_95, required_samples, scenario_levels, wilson};
-use gaitreach::control::osp::{control_set, osp_choose};
+use gaitreach::control::calibration::{
+    ScenarioOutcome, ScenarioSettings, Z_95, required_samples, scenario_levels, wilson,
+};
+use gaitreach::control::osp::{OneStepQuery, control_set, osp_choose};
 use gaitreach::control::{
     Calibration, Controller, Desired, GaitSwitching, Observation, Osp, OspConfig, Selection,
     feasible_gaits, select_gait,
@@ -64,6 +66,18 @@ fn osp_picks_the_minimiser_of_the_predicted_value() {
     let (params, sim) = (lib.params(), lib.sim_config());
     let x = State::new(0.1, -0.2, -0.7, 0.3);
     let controls = control_set(4.0, 17);
+    // Gait 0.13, t_i = 0, a 5 ms period; ties to `u_tie`.
+    let query = |u_tie: f64| OneStepQuery {
+        params: &params,
+        sim: &sim,
+        x,
+        t_in_step: 0.0,
+        beta: 0.13,
+        ttr: 0.0,
+        period_s: 0.005,
+        controls: &controls,
+        u_tie,
+    };
     assert_eq!(controls.len(), 17);
     assert_eq!((controls[0], controls[16], controls[8]), (-4.0, 4.0, 0.0));
     // V = dq2: the hip torque drives dq2 directly, so the most negative torque wins.
@@ -71,19 +85,13 @@ fn osp_picks_the_minimiser_of_the_predicted_value() {
         f: |x: &[f64; 4], _| x[3],
         rate: 0.0,
     };
-    let (u, _) = osp_choose(
-        &down, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 0.0,
-    )
-    .unwrap();
+    let u = osp_choose(&down, &query(0.0)).unwrap().torque;
     assert_eq!(u, -4.0);
     let up = Synthetic {
         f: |x: &[f64; 4], _| -x[3],
         rate: 0.0,
     };
-    let (u, _) = osp_choose(
-        &up, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 0.0,
-    )
-    .unwrap();
+    let u = osp_choose(&up, &query(0.0)).unwrap().torque;
     assert_eq!(u, 4.0);
     // An interior optimum: the predicted dq2 of u = 1.5 is the value's minimum.
     let mut xp = x;
@@ -94,10 +102,8 @@ fn osp_picks_the_minimiser_of_the_predicted_value() {
         f: move |x: &[f64; 4], _| (x[3] - aim).powi(2),
         rate: 0.0,
     };
-    let (u, v) = osp_choose(
-        &bowl, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 0.0,
-    )
-    .unwrap();
+    let c = osp_choose(&bowl, &query(0.0)).unwrap();
+    let (u, v) = (c.torque, c.objective);
     assert_eq!(u, 1.5);
     assert!(v < 1e-20);
     // Ties go to the torque nearest the tie-breaker (π0's).
@@ -105,10 +111,7 @@ fn osp_picks_the_minimiser_of_the_predicted_value() {
         f: |_: &[f64; 4], _| 1.0,
         rate: 0.0,
     };
-    let (u, _) = osp_choose(
-        &flat, &params, &sim, &x, 0.0, 0.13, 0.0, 0.005, &controls, 2.2,
-    )
-    .unwrap();
+    let u = osp_choose(&flat, &query(2.2)).unwrap().torque;
     assert_eq!(u, 2.0);
 }
 
@@ -305,8 +308,22 @@ fn uniform_values(seed: u64) -> impl FnMut(f64, usize) -> (Vec<(f64, f64)>, usiz
 fn calibration_recovers_a_known_safe_level() {
     // Samples are values v ~ U(-1, δ]; a rollout succeeds iff v < -0.3. The procedure must
     // lower δ to just below the smallest violating value seen (≈ -0.3) and then certify.
-    let (delta, certified, rounds, verification) =
-        scenario_levels(uniform_values(3), |v: &f64| *v < -0.3, 593, 0, 5, 1000);
+    let settings = |samples, outliers, max_rounds, verify_samples| ScenarioSettings {
+        samples,
+        outliers,
+        max_rounds,
+        verify_samples,
+    };
+    let ScenarioOutcome {
+        delta,
+        certified,
+        rounds,
+        verification,
+    } = scenario_levels(
+        uniform_values(3),
+        |v: &f64| *v < -0.3,
+        settings(593, 0, 5, 1000),
+    );
     assert!(certified);
     // Just below the smallest violator sampled, which lies barely above -0.3.
     assert!(delta < -0.299 && delta > -0.31, "δ = {delta}");
@@ -318,7 +335,9 @@ fn calibration_recovers_a_known_safe_level() {
     // With k outliers allowed the level may stay higher.
     // Success probability 0.999 everywhere: k = 5 usually certifies at δ = 0.
     let flaky = |v: &f64| ((v * 1e6).round() as i64) % 1000 != 0;
-    let (delta, certified, _, _) = scenario_levels(uniform_values(4), flaky, 700, 5, 3, 0);
+    let ScenarioOutcome {
+        delta, certified, ..
+    } = scenario_levels(uniform_values(4), flaky, settings(700, 5, 3, 0));
     assert!(certified && delta == 0.0, "δ {delta}");
 }
 
@@ -592,7 +611,7 @@ fn a_search_spread_over_calls_still_reaches_the_target() {
 /// calibration; deterministic for a seed, `None` where the set is (nearly) empty.
 #[test]
 fn a_fresh_check_of_a_level_is_deterministic_and_refuses_an_empty_set() {
-    use gaitreach::control::calibration::{Level, verify_level};
+    use gaitreach::control::calibration::{Level, VerifyConfig, verify_level};
     use gaitreach::control::{OspConfig, SharedValue};
     use gaitreach::reach::learned::LearnedValue;
     let vf: SharedValue = Arc::new(LearnedValue::embedded().unwrap());
@@ -606,10 +625,15 @@ fn a_fresh_check_of_a_level_is_deterministic_and_refuses_an_empty_set() {
         wall_time_s: 0.0,
         proposal: None,
     };
-    let cfg = OspConfig::default();
+    let check = |samples, max_draws| VerifyConfig {
+        samples,
+        osp: OspConfig::default(),
+        seed: 7,
+        max_draws,
+    };
     let deep = level(-0.3);
-    let a = verify_level(&vf, &targets, &deep, 16, cfg, 7, 2_000_000, &|_| {}).unwrap();
-    let b = verify_level(&vf, &targets, &deep, 16, cfg, 7, 2_000_000, &|_| {}).unwrap();
+    let a = verify_level(&vf, &targets, &deep, &check(16, 2_000_000), &|_| {}).unwrap();
+    let b = verify_level(&vf, &targets, &deep, &check(16, 2_000_000), &|_| {}).unwrap();
     assert_eq!(a, b);
     assert_eq!(a.samples, 16);
     assert!((a.rate - a.successes as f64 / 16.0).abs() < 1e-15);
@@ -621,5 +645,5 @@ fn a_fresh_check_of_a_level_is_deterministic_and_refuses_an_empty_set() {
         a.successes
     );
     // No state has V(T) <= -50: the check gives up after its draws instead of looping.
-    assert!(verify_level(&vf, &targets, &level(-50.0), 4, cfg, 7, 50_000, &|_| {}).is_none());
+    assert!(verify_level(&vf, &targets, &level(-50.0), &check(4, 50_000), &|_| {}).is_none());
 }

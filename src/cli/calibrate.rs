@@ -7,8 +7,8 @@ use std::time::Instant;
 use anyhow::Context;
 use gaitreach::control::OspConfig;
 use gaitreach::control::calibration::{
-    CALIBRATION_SCHEMA, CalibrateConfig, Calibration, CalibrationProvenance, calibrate_gait,
-    required_samples, verify_level,
+    CALIBRATION_SCHEMA, CalibrateConfig, Calibration, CalibrationProvenance, VerifyConfig,
+    calibrate_gait, required_samples, verify_level,
 };
 use gaitreach::reach::TargetFamily;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -346,20 +346,17 @@ fn verify_only(
     let bar = ProgressBar::new((picked.len() * a.verify) as u64);
     let command = super::command_line();
     let start = Instant::now();
+    let verify = VerifyConfig {
+        samples: a.verify,
+        osp,
+        seed: a.seed,
+        max_draws: a.max_draws,
+    };
     println!("| β | δ | fresh success | 95 % CI |");
     println!("|---|---|---|---|");
     for i in picked {
         let level = &calib.levels[i];
-        let check = verify_level(
-            vf,
-            targets,
-            level,
-            a.verify,
-            osp,
-            a.seed,
-            a.max_draws,
-            &|n| bar.inc(n as u64),
-        );
+        let check = verify_level(vf, targets, level, &verify, &|n| bar.inc(n as u64));
         let Some(mut check) = check else {
             bar.suspend(|| {
                 eprintln!(

@@ -292,8 +292,8 @@ impl Calibration {
 
 #[cfg(not(target_arch = "wasm32"))]
 pub use native::{
-    CalibrateConfig, calibrate_gait, lowest_violations, reaches_target, scenario_levels,
-    scenario_levels_from, verify_level,
+    CalibrateConfig, ScenarioOutcome, ScenarioSettings, VerifyConfig, calibrate_gait,
+    lowest_violations, reaches_target, scenario_levels, scenario_levels_from, verify_level,
 };
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -357,45 +357,54 @@ mod native {
             .is_some()
     }
 
-    /// A fresh empirical check of a calibrated level: `n` new states of `{V(T) ≤ δ}`, drawn
-    /// as the calibration's own check draws them (uniform on the level's proposal box, or
-    /// on the test domain without one), each rolled out under OSP as in the rounds. The
-    /// seed should differ from the calibration's, so the states are new. `None` when the
-    /// set yields fewer than `n` states in `max_draws` uniform draws.
-    #[allow(clippy::too_many_arguments)]
+    /// Settings of a fresh check of a calibrated level ([`verify_level`]).
+    #[derive(Clone, Copy, Debug)]
+    pub struct VerifyConfig {
+        /// Fresh states to roll out.
+        pub samples: usize,
+        /// The controller of the rollouts.
+        pub osp: OspConfig,
+        /// Seed of the draws (mixed with the level's β); should differ from the
+        /// calibration's, so the states are new.
+        pub seed: u64,
+        /// Give up after this many uniform draws.
+        pub max_draws: usize,
+    }
+
+    /// A fresh empirical check of a calibrated level: `cfg.samples` new states of
+    /// `{V(T) ≤ δ}`, drawn as the calibration's own check draws them (uniform on the
+    /// level's proposal box, or on the test domain without one), each rolled out under
+    /// OSP as in the rounds. `None` when the set yields fewer than `cfg.samples` states in
+    /// `cfg.max_draws` uniform draws.
     pub fn verify_level(
         vf: &SharedValue,
         targets: &Arc<TargetFamily>,
         level: &Level,
-        n: usize,
-        osp: OspConfig,
-        seed: u64,
-        max_draws: usize,
+        cfg: &VerifyConfig,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Option<Verification> {
+        let n = cfg.samples;
         let horizon = vf.horizon();
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed ^ level.beta.to_bits());
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ level.beta.to_bits());
         let region = level
             .proposal
             .as_ref()
             .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
-        let (fresh, _) = draw_inside(
-            vf,
-            targets,
-            level.beta,
-            level.delta,
+        let spec = DrawSpec {
+            beta: level.beta,
+            delta: level.delta,
             n,
-            &mut rng,
-            max_draws,
+            max_draws: cfg.max_draws,
             region,
-        );
+        };
+        let (fresh, _) = draw_inside(vf, targets, &spec, &mut rng);
         if fresh.len() < n {
             return None;
         }
         let ok = fresh
             .par_iter()
             .filter(|(x, _)| {
-                let ok = reaches_target(vf, targets, level.beta, osp, *x, horizon);
+                let ok = reaches_target(vf, targets, level.beta, cfg.osp, *x, horizon);
                 progress(1);
                 ok
             })
@@ -403,19 +412,32 @@ mod native {
         Some(Verification::of(ok, n))
     }
 
-    /// Draws `n` states of the test domain with `V(T, x; β) ≤ δ` (swing foot above the
-    /// ground); returns them with their values and the number of draws.
-    #[allow(clippy::too_many_arguments)]
-    fn draw_inside(
-        vf: &SharedValue,
-        targets: &TargetFamily,
+    /// What [`draw_inside`] draws: `n` states of gait `beta` with `V(T, x; β) ≤ delta`,
+    /// uniform on `region` (`(lo, hi)`), within `max_draws` uniform draws.
+    #[derive(Clone, Copy, Debug)]
+    struct DrawSpec {
         beta: f64,
         delta: f64,
         n: usize,
-        rng: &mut rand_pcg::Pcg64,
         max_draws: usize,
         region: ([f64; 4], [f64; 4]),
+    }
+
+    /// Draws `spec.n` states of `spec.region` with `V(T, x; β) ≤ δ` (swing foot above the
+    /// ground); returns them with their values and the number of draws.
+    fn draw_inside(
+        vf: &SharedValue,
+        targets: &TargetFamily,
+        spec: &DrawSpec,
+        rng: &mut rand_pcg::Pcg64,
     ) -> (Vec<(State, f64)>, usize) {
+        let DrawSpec {
+            beta,
+            delta,
+            n,
+            max_draws,
+            region,
+        } = *spec;
         let params = targets.library().params();
         let horizon = vf.horizon();
         let mut out = Vec::with_capacity(n);
@@ -447,26 +469,41 @@ mod native {
         (out, draws)
     }
 
+    /// The sizes of the procedure ([`scenario_levels`]).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub struct ScenarioSettings {
+        /// Samples per round, `N`.
+        pub samples: usize,
+        /// Violations a round may have and still certify, `k`.
+        pub outliers: usize,
+        /// Rounds at most, `M` (at least one runs).
+        pub max_rounds: usize,
+        /// Fresh samples of the check after a certified round (0: no check).
+        pub verify_samples: usize,
+    }
+
+    /// What the procedure found ([`scenario_levels`]).
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct ScenarioOutcome {
+        /// The final level δ (≤ 0).
+        pub delta: f64,
+        /// Whether the last round met the bound (at most `k` violations among `N`).
+        pub certified: bool,
+        /// Every round, in order.
+        pub rounds: Vec<Round>,
+        /// The check on fresh samples at δ, when certified and asked for.
+        pub verification: Option<Verification>,
+    }
+
     /// The procedure itself, over any sampler and judge: `draw(δ, n)` returns up to `n`
     /// samples with their values `≤ δ` and the number of draws it took; `judge` says
-    /// whether a sample succeeded. Returns `(δ, certified, rounds, verification)`.
+    /// whether a sample succeeded.
     pub fn scenario_levels<S: Sync>(
         draw: impl FnMut(f64, usize) -> (Vec<(S, f64)>, usize),
         judge: impl Fn(&S) -> bool + Sync,
-        samples: usize,
-        outliers: usize,
-        max_rounds: usize,
-        verify_samples: usize,
-    ) -> (f64, bool, Vec<Round>, Option<Verification>) {
-        scenario_levels_from(
-            0.0,
-            draw,
-            judge,
-            samples,
-            outliers,
-            max_rounds,
-            verify_samples,
-        )
+        settings: ScenarioSettings,
+    ) -> ScenarioOutcome {
+        scenario_levels_from(0.0, draw, judge, settings)
     }
 
     /// [`scenario_levels`] with the first round at `start ≤ 0` instead of 0.
@@ -474,11 +511,14 @@ mod native {
         start: f64,
         mut draw: impl FnMut(f64, usize) -> (Vec<(S, f64)>, usize),
         judge: impl Fn(&S) -> bool + Sync,
-        samples: usize,
-        outliers: usize,
-        max_rounds: usize,
-        verify_samples: usize,
-    ) -> (f64, bool, Vec<Round>, Option<Verification>) {
+        settings: ScenarioSettings,
+    ) -> ScenarioOutcome {
+        let ScenarioSettings {
+            samples,
+            outliers,
+            max_rounds,
+            verify_samples,
+        } = settings;
         let mut delta = start.min(0.0);
         let mut rounds = Vec::new();
         let mut certified = false;
@@ -510,7 +550,12 @@ mod native {
         } else {
             None
         };
-        (delta, certified, rounds, verification)
+        ScenarioOutcome {
+            delta,
+            certified,
+            rounds,
+            verification,
+        }
     }
 
     /// Samples judged per parallel chunk of [`lowest_violations`]: enough to keep both
@@ -561,7 +606,7 @@ mod native {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ beta.to_bits());
         let mut proposal: Option<Proposal> = None;
         let mut seen: Vec<([f64; 4], f64)> = Vec::new();
-        let (delta, certified, rounds, verification) = scenario_levels_from(
+        let outcome = scenario_levels_from(
             cfg.start_delta,
             |delta, n| {
                 let below: Vec<[f64; 4]> = seen
@@ -575,8 +620,14 @@ mod native {
                 let region = proposal
                     .as_ref()
                     .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
-                let (batch, draws) =
-                    draw_inside(vf, targets, beta, delta, n, &mut rng, cfg.max_draws, region);
+                let spec = DrawSpec {
+                    beta,
+                    delta,
+                    n,
+                    max_draws: cfg.max_draws,
+                    region,
+                };
+                let (batch, draws) = draw_inside(vf, targets, &spec, &mut rng);
                 seen.extend(batch.iter().map(|(x, v)| ((*x).into(), *v)));
                 (batch, draws)
             },
@@ -585,17 +636,19 @@ mod native {
                 progress(1);
                 ok
             },
-            cfg.samples,
-            cfg.outliers,
-            cfg.max_rounds,
-            cfg.verify_samples,
+            ScenarioSettings {
+                samples: cfg.samples,
+                outliers: cfg.outliers,
+                max_rounds: cfg.max_rounds,
+                verify_samples: cfg.verify_samples,
+            },
         );
         Level {
             beta,
-            delta,
-            certified,
-            rounds,
-            verification,
+            delta: outcome.delta,
+            certified: outcome.certified,
+            rounds: outcome.rounds,
+            verification: outcome.verification,
             wall_time_s: start.elapsed().as_secs_f64(),
             proposal,
         }
