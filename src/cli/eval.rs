@@ -95,7 +95,10 @@ fn read_limit(path: &std::path::Path) -> anyhow::Result<Limit> {
         return Err(bad("missing summary.n, summary.witnessed or search.budget"));
     };
     // The last doubling of the audit's convergence table (`audit --budgets`), if any.
-    let rows = j["convergence"].as_array().map(Vec::as_slice).unwrap_or_default();
+    let rows = j["convergence"]
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or_default();
     let at = |r: &serde_json::Value| Some((r["budget"].as_u64()?, r["share"].as_f64()?));
     let last_doubling = match rows {
         [.., a, b] => match (at(a), at(b)) {

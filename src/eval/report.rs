@@ -350,9 +350,9 @@ fn report_md(
             Some((from, added)) if added <= 0.5 => format!(
                 "; doubling the budget from {from} added {added:.2} points: converged by the ≤ 0.5-point rule"
             ),
-            Some((from, added)) => format!(
-                "; doubling the budget from {from} added {added:.2} points: still rising"
-            ),
+            Some((from, added)) => {
+                format!("; doubling the budget from {from} added {added:.2} points: still rising")
+            }
             None => String::new(),
         };
         let _ = writeln!(
