@@ -12,6 +12,7 @@
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
 import { serve, launch, firstFrame, quantile, threadCpuPerFrame } from './page.mjs';
+import { recovery } from './recovery.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import zlib from 'node:zlib';
@@ -277,68 +278,8 @@ try {
     await page.close();
   }
 
-  // Real time through a recovery: the simulated time per wall second in the 3 s after a
-  // push (up to a fall) against steady walking in the same page, for a moderate push, one
-  // that leaves no gait feasible and one that fells the walker. Each push is dragged from
-  // the hip of the walking robot (it pauses for the drag); what the preview claimed while
-  // dragging must be what the panel's snapshot at x+ says.
-  {
-    const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-    const errors = [];
-    page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
-    await page.goto(base);
-    await firstFrame(page);
-    await page.waitForTimeout(2000);
-    // [wall ms, simulated s, fall, pushes] at every animation frame for `ms`.
-    const series = (ms) => page.evaluate((ms) => new Promise((resolve) => {
-      const out = []; const w0 = performance.now();
-      const f = () => {
-        const s = JSON.parse(document.getElementById('status').textContent);
-        out.push([performance.now(), s.t, s.fall, s.pushes]);
-        window.wasmBindings.request_status();
-        if (performance.now() - w0 < ms) requestAnimationFrame(f); else resolve(out);
-      };
-      window.wasmBindings.request_status();
-      requestAnimationFrame(() => requestAnimationFrame(f));
-    }), ms);
-    // Up to the first sample that shows a fall (the clock stops there).
-    const rateOf = (ser) => {
-      let end = ser.findIndex((r) => r[2] != null);
-      if (end < 0) end = ser.length - 1;
-      const [a, b] = [ser[0], ser[end]];
-      return { rate: (b[1] - a[1]) / ((b[0] - a[0]) / 1000), sim_s: b[1] - a[1], fell: ser[end][2] };
-    };
-    const steady = rateOf(await series(3000)).rate;
-    figures.recovery_steady_rate = +steady.toFixed(3);
-    for (const [name, impulse] of [['moderate', 0.35], ['bfeas_empty', 0.9], ['fall', -0.6]]) {
-      await page.focus('#gaitreach_canvas');
-      await page.keyboard.press('r');
-      await page.waitForTimeout(1500);
-      const s0 = await status(page);
-      const [hx, hy] = s0.hip_px;
-      const dx = (impulse / 4.0) * s0.px_per_m;
-      await page.mouse.move(hx, hy);
-      await page.mouse.down();
-      for (let k = 1; k <= 8; k++) { await page.mouse.move(hx + (dx * k) / 8, hy); await page.waitForTimeout(30); }
-      const held = await status(page);
-      await page.mouse.up();
-      const ser = await series(3500);
-      const from = ser.findIndex((r) => r[3] > held.pushes);
-      const after = from >= 0 ? ser.slice(from).filter((r) => r[0] - ser[from][0] <= 3000) : [];
-      const r = after.length > 1 ? rateOf(after) : { rate: 0, sim_s: 0, fell: null };
-      const s1 = await status(page);
-      figures[`recovery_rate_${name}`] = +r.rate.toFixed(3);
-      figures[`recovery_sim_s_${name}`] = +r.sim_s.toFixed(2);
-      check(held.paused && from >= 0 && r.rate >= 0.8 * steady,
-        `${name} push (${impulse} N s): ×${r.rate.toFixed(2)} in the 3 s after it (steady ×${steady.toFixed(2)}; ${r.sim_s.toFixed(2)} s simulated${r.fell ? ', then ' + r.fell : ''}; B_feas at x+ ${JSON.stringify(s1.at_push?.feasible?.length)} gaits)`);
-      const same = JSON.stringify(held.preview) === JSON.stringify(s1.at_push);
-      check(same, `${name}: the preview (${JSON.stringify(held.preview)}) equals the panel at x+ (${JSON.stringify(s1.at_push)})`);
-      if (name === 'bfeas_empty') check(s1.at_push?.feasible?.length === 0, `${name}: no gait feasible after it`);
-      if (name === 'fall') check(r.fell != null, `${name}: the walker fell (${r.fell})`);
-    }
-    check(errors.length === 0, `recovery page: no console errors${errors.length ? ': ' + errors.join(' | ') : ''}`);
-    await page.close();
-  }
+  // Real time through a recovery, and the preview against the panel (web/recovery.mjs).
+  await recovery(browser, base, { check, figures });
 
   // Touch: a finger dragged from the hip pushes the robot (paused first), also in the
   // phone's scrolling column.
