@@ -43,7 +43,9 @@ const rateOf = (ser) => {
   return { rate: (b[1] - a[1]) / ((b[0] - a[0]) / 1000), sim_s: b[1] - a[1], fell: ser[end][2] };
 };
 
-export async function recovery(browser, base, { check, figures, ppm = null, tag = '' }) {
+// `chosen`: impulses by push name for a page whose status line has no preview (the
+// B_feas-emptying drag then takes the impulse another page's preview chose).
+export async function recovery(browser, base, { check, figures, ppm = null, tag = '', chosen = {} }) {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   const errors = [];
   page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
@@ -68,7 +70,8 @@ export async function recovery(browser, base, { check, figures, ppm = null, tag 
     await page.mouse.move(hx, hy);
     await page.mouse.down();
     let held = s0; let impulse = 0; let x = hx;
-    for (const p of impulses) {
+    const tries = !('preview' in s0) && chosen[name] != null ? [chosen[name]] : impulses;
+    for (const p of tries) {
       const to = hx + (p / 4.0) * pxPerM;
       for (let k = 1; k <= 6; k++) { await page.mouse.move(x + ((to - x) * k) / 6, hy); await page.waitForTimeout(25); }
       x = to; impulse = p;
@@ -81,6 +84,8 @@ export async function recovery(browser, base, { check, figures, ppm = null, tag 
     const after = from >= 0 ? ser.slice(from).filter((r) => r[0] - ser[from][0] <= 3000) : [];
     const r = after.length > 1 ? rateOf(after) : { rate: 0, sim_s: 0, fell: null };
     const s1 = await status(page);
+    figures[`recovery_impulse_${name}${tag}`] = impulse;
+    chosen[name] = chosen[name] ?? impulse;
     figures[`recovery_rate_${name}${tag}`] = +r.rate.toFixed(3);
     figures[`recovery_sim_s_${name}${tag}`] = +r.sim_s.toFixed(2);
     const paused = held.paused ?? true;
@@ -100,15 +105,19 @@ export async function recovery(browser, base, { check, figures, ppm = null, tag 
 if (import.meta.url === url.pathToFileURL(process.argv[1]).href) {
   const args = process.argv.slice(2);
   const k = args.indexOf('--ppm');
-  const ppm = k >= 0 ? +args.splice(k, 2)[1] : null;
+  // A page without px_per_m takes the one given, else the previous page's (same layout).
+  let ppm = k >= 0 ? +args.splice(k, 2)[1] : null;
   const browser = await launch();
   const figures = {};
+  const chosen = {};
   const check = (ok, what) => console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`);
   try {
     for (const dist of args) {
       const server = await serve(path.resolve(dist));
       console.log(`== ${dist}`);
-      await recovery(browser, `http://127.0.0.1:${server.address().port}/`, { check, figures, ppm, tag: `_${path.basename(path.resolve(dist, '..'))}` });
+      const tag = `_${path.basename(path.resolve(dist, '..'))}`;
+      await recovery(browser, `http://127.0.0.1:${server.address().port}/`, { check, figures, ppm, tag, chosen });
+      ppm = ppm ?? figures[`recovery_px_per_m${tag}`];
       server.close();
     }
   } finally {
