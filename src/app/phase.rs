@@ -15,7 +15,8 @@ const TRAJECTORY: Color32 = Color32::from_rgb(240, 150, 50);
 const ORBIT: Color32 = Color32::from_rgb(90, 200, 255);
 const TORQUE: Color32 = Color32::from_rgb(200, 120, 230);
 const BETA_ACTIVE: Color32 = Color32::from_rgb(120, 210, 130);
-const BETA_STAR: Color32 = Color32::from_rgb(230, 230, 230);
+// Mid grey: visible on the dark and the light theme alike.
+const BETA_STAR: Color32 = Color32::from_rgb(150, 150, 160);
 const VALUE: Color32 = Color32::from_rgb(240, 110, 95);
 const TTR: Color32 = Color32::from_rgb(90, 170, 255);
 

@@ -222,11 +222,15 @@ pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) 
     // The data frame: the axis name and the tick labels below it and to its left.
     let bottom = rect.bottom() - 2.0 * row - 2.0 * GAP;
     let y_span = (bottom - rect.top()).max(1.0);
-    let (y_step, y_ticks) = ticks(
-        bounds.min[1],
-        bounds.max[1],
-        (bounds.max[1] - bounds.min[1]) * f64::from(MIN_SPACING[1] / y_span),
-    );
+    let y_range = bounds.max[1] - bounds.min[1];
+    // At least three ticks where the labels fit (a row apart), halving the spacing asked.
+    let least = y_range * f64::from((row + GAP) / y_span);
+    let mut spacing = y_range * f64::from(MIN_SPACING[1] / y_span);
+    let (mut y_step, mut y_ticks) = ticks(bounds.min[1], bounds.max[1], spacing);
+    while y_ticks.len() < 3 && spacing > least {
+        spacing = (0.5 * spacing).max(least);
+        (y_step, y_ticks) = ticks(bounds.min[1], bounds.max[1], spacing);
+    }
     let y_labels: Vec<_> = y_ticks
         .iter()
         .map(|v| painter.layout_no_wrap(format_tick(*v, y_step), font.clone(), tick_color))
@@ -293,7 +297,9 @@ pub fn show(ui: &mut Ui, height: f32, axes: (&str, &str), traces: &[Trace<'_>]) 
     for &v in &x_ticks {
         let g = painter.layout_no_wrap(format_tick(v, x_step), font.clone(), tick_color);
         let x = bounds.to_screen(frame, [v, bounds.min[1]]).x;
-        let pos = pos2(x - 0.5 * g.size().x, frame.bottom() + GAP);
+        // Kept inside the plot's rect: the last label is not clipped at the right edge.
+        let left = (x - 0.5 * g.size().x).min(rect.right() - g.size().x);
+        let pos = pos2(left, frame.bottom() + GAP);
         shapes.push(Shape::galley(pos, g, tick_color));
     }
     for (&v, g) in y_ticks.iter().zip(y_labels) {
