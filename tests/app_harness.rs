@@ -268,7 +268,11 @@ fn push_preview_reports_value_and_feasible_set_without_changing_the_state() {
     let l = fam.value(&small.x_plus, h.desired_beta()).unwrap();
     assert!((v - (l - 0.2)).abs() < 1e-12);
     assert_eq!(delta, 0.0);
-    assert_eq!(small.feasible.len(), 32);
+    // Over the library's gaits, the set the feasibility panel shows after the push.
+    assert_eq!(
+        small.feasible.iter().map(|f| f.0).collect::<Vec<_>>(),
+        h.library().betas()
+    );
     for (b, vb, ok) in &small.feasible {
         assert_eq!(*ok, *vb <= 0.0, "β = {b}");
     }
@@ -571,21 +575,21 @@ fn the_feasible_set_is_refreshed_at_strikes_and_follows_beta_star() {
 fn a_cpu_budget_slows_the_simulation_down_and_says_so() {
     use std::cell::Cell;
     let mut h = harness(0.13);
-    // A fake clock that advances 0.125 ms per reading (one reading per hold): 8 holds per
-    // ms of budget.
+    // A fake clock that advances 1 ms per reading (one reading per hold). The search's
+    // budget is 2.5 ms; the simulation stops at max(4 × 2.5 ms, half the 50 ms frame).
     let clock = Cell::new(0.0);
     let now = || {
-        clock.set(clock.get() + 0.125);
+        clock.set(clock.get() + 1.0);
         clock.get()
     };
     let mut holds = Vec::new();
     for _ in 0..40 {
-        holds.push(h.update_within(0.05, Some((4.0, &now))));
+        holds.push(h.update_within(0.05, Some((2.5, &now))));
     }
-    // 50 holds are due per frame; the budget lets about 40 run.
-    assert!(holds.iter().all(|n| *n <= 48), "{holds:?}");
+    // 50 holds are due per frame; the simulation's share lets about 25 run.
+    assert!(holds.iter().all(|n| (20..=30).contains(n)), "{holds:?}");
     let r = h.achieved_rate().unwrap();
-    assert!(r < 0.97 && r > 0.5, "×{r}");
+    assert!(r < 0.7 && r > 0.3, "×{r}");
     let line = gaitreach::app::walker_view::speed_line(&h);
     assert!(
         line.contains("×1 asked") && !line.contains("×1 achieved"),
