@@ -1,9 +1,10 @@
 // Real time through a push recovery: the simulated time per wall second in the 3 s after a
 // push (up to a fall) against steady walking in the same page, for a moderate push, one
 // that leaves no gait feasible and one that fells the walker. Each push is dragged from the
-// hip of the walking robot (the page pauses it for the drag); the preview's claim while
-// dragging (`#status` `preview`) must equal the panel's snapshot at x+ (`at_push`). The
-// B_feas-emptying drag grows until the preview shows no feasible gait.
+// hip at the gait's fixed point (paused, reset) and the walk resumed, so every run pushes
+// the same state; the preview's claim while dragging (`#status` `preview`) must equal the
+// panel's snapshot at x+ (`at_push`). The B_feas-emptying drag grows until the preview
+// shows no feasible gait.
 //
 // Used by web/e2e.mjs; standalone it compares pages (before / after a change) in one run:
 //   node web/recovery.mjs DIST [DIST ...] [--ppm PX_PER_M]
@@ -60,9 +61,15 @@ export async function recovery(browser, base, { check, figures, ppm = null, tag 
     ['fall', [-0.6], () => true],
   ];
   for (const [name, impulses, enough] of pushes) {
+    // The same state every run: paused, reset to the gait's fixed point, the push dragged
+    // and applied there, then resumed (a push dragged on a walking robot pauses it too:
+    // tests/app_ui.rs).
     await page.focus('#gaitreach_canvas');
+    for (let k = 0; k < 3 && !(await status(page)).speed_line.includes('PAUSED'); k++) {
+      await page.keyboard.press('Space');
+    }
     await page.keyboard.press('r');
-    await page.waitForTimeout(1500);
+    await page.waitForTimeout(300);
     const s0 = await status(page);
     const [hx, hy] = s0.hip_px;
     const pxPerM = s0.px_per_m ?? ppm;
@@ -79,17 +86,22 @@ export async function recovery(browser, base, { check, figures, ppm = null, tag 
       if (enough(held)) break;
     }
     await page.mouse.up();
+    await page.waitForFunction((n) => (window.wasmBindings.request_status(), JSON.parse(document.getElementById('status').textContent)).pushes > n,
+      held.pushes, { timeout: 10000, polling: 'raf' }).catch(() => {});
+    const pushed = await status(page);
+    await page.keyboard.press('Space');
     const ser = await series(page, 3500);
-    const from = ser.findIndex((r) => r[3] > held.pushes);
-    const after = from >= 0 ? ser.slice(from).filter((r) => r[0] - ser[from][0] <= 3000) : [];
+    // From the first frame that simulated after the resume.
+    const from = ser.findIndex((r) => r[1] > pushed.t);
+    const start = from > 0 ? from - 1 : from;
+    const after = start >= 0 ? ser.slice(start).filter((r) => r[0] - ser[start][0] <= 3000) : [];
     const r = after.length > 1 ? rateOf(after) : { rate: 0, sim_s: 0, fell: null };
     const s1 = await status(page);
     figures[`recovery_impulse_${name}${tag}`] = impulse;
     chosen[name] = chosen[name] ?? impulse;
     figures[`recovery_rate_${name}${tag}`] = +r.rate.toFixed(3);
     figures[`recovery_sim_s_${name}${tag}`] = +r.sim_s.toFixed(2);
-    const paused = held.paused ?? true;
-    check(paused && from >= 0 && r.rate >= 0.8 * steady,
+    check(pushed.pushes > held.pushes && from >= 0 && r.rate >= 0.8 * steady,
       `${name} push (${impulse} N s): ×${r.rate.toFixed(2)} in the 3 s after it (steady ×${steady.toFixed(2)}; ${r.sim_s.toFixed(2)} s simulated${r.fell ? ', then ' + r.fell : ''})`);
     if ('at_push' in s1) {
       const same = JSON.stringify(held.preview) === JSON.stringify(s1.at_push);
