@@ -212,7 +212,7 @@ impl BrtSlicePanel {
     }
 
     /// Requests the current slice and refines it by one budget (no drawing). On the web the
-    /// page refines it further between frames ([`super::background::SliceRefiner`]), so a
+    /// page refines it further between frames (`super::background::SliceRefiner`), so a
     /// slice reaches full resolution in wall time however slow the frames are, without
     /// adding to a frame's CPU time.
     pub fn step(&mut self, h: &mut SimHarness) {

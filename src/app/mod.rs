@@ -288,7 +288,7 @@ fn panel_colour(visuals: &egui::Visuals) -> egui::Color32 {
 }
 
 impl eframe::App for GaitreachApp {
-    /// The panels' colour ([`unfilled_panels`]).
+    /// The panels' colour (`unfilled_panels`).
     fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
         panel_colour(visuals).to_normalized_gamma_f32()
     }

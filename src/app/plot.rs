@@ -61,8 +61,8 @@ const MAX_TICKS: f64 = 64.0;
 const GAP: f32 = 3.0;
 
 impl Bounds {
-    /// The bounding box of the points with both coordinates finite, widened by [`MARGIN`]
-    /// of its extent on each side. An axis with no extent, or one below [`FLAT`] of its
+    /// The bounding box of the points with both coordinates finite, widened by `MARGIN`
+    /// of its extent on each side. An axis with no extent, or one below `FLAT` of its
     /// values' size, gets ±10 % of its value (±0.5 at zero); no points at all, or bounds
     /// that overflow, give `[0, 1]`.
     pub fn around<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> Self {
@@ -124,7 +124,7 @@ impl Bounds {
 
 /// Round values in `[lo, hi]`, `step` apart: the smallest step of 1, 2 or 5 × 10^k that
 /// keeps them at least `min_step` apart. Empty where the range or `min_step` is not a
-/// positive finite number, or where there would be more than [`MAX_TICKS`].
+/// positive finite number, or where there would be more than `MAX_TICKS`.
 pub fn ticks(lo: f64, hi: f64, min_step: f64) -> (f64, Vec<f64>) {
     if !(lo.is_finite() && hi.is_finite() && hi > lo && min_step.is_finite() && min_step > 0.0)
         || (hi - lo) / min_step > MAX_TICKS

@@ -299,7 +299,7 @@ pub fn flow(
 /// Always inlined, as a fast path for the closed loop's usual hold: one whole RK4 step
 /// (`duration` equal to the step, one substep a hold) without a foot strike in it is taken
 /// here, with the same operations as the general loop's first and only iteration. Any
-/// other interval, and a step that crosses the guard, goes to [`flow_general`], out of
+/// other interval, and a step that crosses the guard, goes to `flow_general`, out of
 /// line, which recomputes that step (the same bits) and locates the strike. Keeping the
 /// loop, the event location and the impact map out of the caller's body took the closed
 /// loop under π0 from 114 to 100 ns a hold in a scratch bench (`reports/bench_history.md`).

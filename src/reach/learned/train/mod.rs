@@ -119,7 +119,7 @@ pub struct Progress {
     pub wall_s: f64,
 }
 
-/// How a call to [`train`] ended.
+/// How a call to `train` ended.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum TrainOutcome {
     Finished,
