@@ -11,7 +11,7 @@
 //
 // Usage: node web/e2e.mjs [dist_dir=dist] [out_dir=web/e2e-out]
 
-import { serve, launch, firstFrame, quantile, threadCpuPerFrame } from './page.mjs';
+import { serve, launch, firstFrame, quantile, status, threadCpuPerFrame } from './page.mjs';
 import { recovery } from './recovery.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
@@ -76,16 +76,6 @@ async function frameIntervals(page, n) {
   return ts.slice(1).map((t, i) => t - ts[i]);
 }
 
-// The page writes #status when asked (`request_status()`), at its next frame: ask, let two
-// frames pass, read. Polling predicates ask on every poll and read the last one written.
-const status = async (page) => {
-  await page.evaluate(() => new Promise((resolve) => {
-    window.wasmBindings.request_status();
-    requestAnimationFrame(() => requestAnimationFrame(resolve));
-  }));
-  const s = await page.textContent('#status');
-  return s ? JSON.parse(s) : null;
-};
 
 const failures = [];
 const check = (ok, what) => { console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}`); if (!ok) failures.push(what); };

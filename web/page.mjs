@@ -40,6 +40,17 @@ export function firstFrame(page) {
     null, { timeout: 60000, polling: 'raf' });
 }
 
+// The page writes #status when asked (`request_status()`), at its next frame: ask, let two
+// frames pass, read. Polling predicates ask on every poll and read the last one written.
+export const status = async (page) => {
+  await page.evaluate(() => new Promise((resolve) => {
+    window.wasmBindings.request_status();
+    requestAnimationFrame(() => requestAnimationFrame(resolve));
+  }));
+  const s = await page.textContent('#status');
+  return s ? JSON.parse(s) : null;
+};
+
 // Serves the trunk build `dist`, opens its default page at 1400x900 (as web/e2e.mjs's
 // default run does), waits for the first frame and 3 s more (the walk settles), runs
 // `body(page, browser)` and closes browser and server. Exits with 2 and a hint if `dist`

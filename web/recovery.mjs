@@ -10,18 +10,9 @@
 //   node web/recovery.mjs DIST [DIST ...] [--ppm PX_PER_M]
 // (--ppm for a page whose status line has no px_per_m; the checks of fields a page lacks
 // are skipped there.)
-import { serve, launch, firstFrame } from './page.mjs';
+import { serve, launch, firstFrame, status } from './page.mjs';
 import path from 'node:path';
 import url from 'node:url';
-
-const status = async (page) => {
-  await page.evaluate(() => new Promise((resolve) => {
-    window.wasmBindings.request_status();
-    requestAnimationFrame(() => requestAnimationFrame(resolve));
-  }));
-  const s = await page.textContent('#status');
-  return s ? JSON.parse(s) : null;
-};
 
 // [wall ms, simulated s, fall, pushes] at every animation frame for `ms`.
 const series = (page, ms) => page.evaluate((ms) => new Promise((resolve) => {
