@@ -444,7 +444,7 @@ fn search_with_checkpoint(
         .unwrap_or_else(std::sync::PoisonError::into_inner)
     {
         return Err(super::usage(format!(
-            "the checkpoint could not be written ({e}); the results below are complete but a rerun will search again"
+            "the checkpoint could not be written ({e}); the search finished but nothing was printed or saved: fix the checkpoint's path or disk and rerun (the rows it holds are kept)"
         )));
     }
     Ok(witnesses)
