@@ -31,6 +31,7 @@
 
 #[cfg(feature = "app")]
 pub mod app;
+pub mod bundle;
 pub mod control;
 pub mod eval;
 pub mod gait;

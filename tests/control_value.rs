@@ -384,7 +384,7 @@ fn proposal_box_covers_its_points_with_a_margin_inside_the_domain() {
         [0.1, -0.1, -0.3, 1.0],
         [0.05, 0.0, -0.4, 0.4],
     ];
-    let p = Proposal::around(&xs, 0.5).unwrap();
+    let p = Proposal::around(&xs, 0.5, &gaitreach::walker::StateBox::PAPER_TEST).unwrap();
     for r in 0..4 {
         let (lo, hi) = xs
             .iter()
@@ -397,7 +397,7 @@ fn proposal_box_covers_its_points_with_a_margin_inside_the_domain() {
         .map(|r| (p.hi[r] - p.lo[r]) / (TEST_DOMAIN_HI[r] - TEST_DOMAIN_LO[r]))
         .product();
     assert!((p.volume_fraction - vol).abs() < 1e-12 && vol > 0.0 && vol < 1.0);
-    assert!(Proposal::around(&[], 0.5).is_none());
+    assert!(Proposal::around(&[], 0.5, &gaitreach::walker::StateBox::PAPER_TEST).is_none());
 }
 
 #[test]

@@ -7,7 +7,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use gaitreach::control::calibration::{TEST_DOMAIN_HI, TEST_DOMAIN_LO};
 use gaitreach::control::{Osp, OspConfig};
 use gaitreach::eval::witness::{
     AuditSummary, AuditedState, ConvergenceRow, Goal, Parameterisation, Problem, SearchConfig,
@@ -48,9 +47,11 @@ pub struct Args {
     /// none with a grid; `none` for δ = 0).
     #[arg(long)]
     calibration: Option<PathBuf>,
-    /// Gait library file (default: the embedded one).
+    /// Gait library file (default: the walker's).
     #[arg(long)]
     gaits: Option<PathBuf>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
     /// Which states: the whole test grid.
     #[arg(long, value_enum, conflicts_with = "samples")]
     states: Option<StatesArg>,
@@ -220,22 +221,24 @@ struct Setup {
 
 impl Setup {
     fn load(a: &Args) -> anyhow::Result<Self> {
-        let lib = super::simulate::load_library(a.gaits.as_ref())?;
+        let walker = a.walker.open()?;
+        let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
         lib.bracket(a.beta)
             .map_err(|e| super::usage(format!("--beta: {e}")))?;
         let family = TargetFamily::new(lib.clone());
         // The audited value: a grid file or the learned asset.
-        let (value, value_id, learned): (Arc<dyn ValueFunction + Send + Sync>, String, bool) =
+        let (value, value_id, value_sha): (Arc<dyn ValueFunction + Send + Sync>, String, _) =
             match &a.grid {
                 Some(g) => {
-                    let v = super::compare::load_value(g)?;
-                    (Arc::from(v), g.display().to_string(), false)
+                    let v = super::compare::load_value(g, &lib)?;
+                    (Arc::from(v), g.display().to_string(), None)
                 }
                 None => {
-                    let (v, id) = super::value::load_value(a.value.as_ref())?;
-                    (v, id, true)
+                    let (v, id, sha) = super::value::load_value(a.value.as_ref(), &walker)?;
+                    (v, id, Some(sha))
                 }
             };
+        let learned = value_sha.is_some();
         let horizon = value.horizon();
         let (b_lo, b_hi) = value.beta_range();
         if a.beta < b_lo - 1e-9 || a.beta > b_hi + 1e-9 {
@@ -245,8 +248,15 @@ impl Setup {
             )));
         }
         let calib = match (&a.calibration, learned) {
-            (None, false) => super::value::load_calibration(Some(&PathBuf::from("none")), horizon)?,
-            (c, _) => super::value::load_calibration(c.as_ref(), horizon)?,
+            (None, false) => super::value::load_calibration(
+                Some(&PathBuf::from("none")),
+                horizon,
+                &walker,
+                None,
+            )?,
+            (c, _) => {
+                super::value::load_calibration(c.as_ref(), horizon, &walker, value_sha.as_deref())?
+            }
         };
         if a.check_controller.is_some() && !learned {
             return Err(super::usage(
@@ -326,7 +336,8 @@ fn states_from(a: &Args) -> &'static str {
 /// The audited states: the whole test grid, or `--samples` drawn from it (or uniformly).
 fn draw_states(a: &Args, setup: &Setup, problem: &Problem<'_>) -> anyhow::Result<Vec<[f64; 4]>> {
     let params = setup.lib.params();
-    let grid = Grid::new(GridSpec::paper(), &params);
+    let domain = setup.lib.test_domain();
+    let grid = Grid::new(GridSpec::over(&domain), &params);
     if a.states == Some(StatesArg::Paper) {
         if a.uniform || a.inside_only {
             return Err(super::usage(
@@ -348,7 +359,7 @@ fn draw_states(a: &Args, setup: &Setup, problem: &Problem<'_>) -> anyhow::Result
             .filter_map(|_| {
                 if a.uniform {
                     let x: [f64; 4] = std::array::from_fn(|r| {
-                        rng.random_range(TEST_DOMAIN_LO[r]..=TEST_DOMAIN_HI[r])
+                        rng.random_range(domain.lo[r]..=domain.hi[r])
                     });
                     let valid = params.swing_foot_height(x[0], x[1]) >= 0.0
                         && Sim::new(params, problem.cfg, State::from(x)).fall.is_none();

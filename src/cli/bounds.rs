@@ -26,15 +26,18 @@ pub struct Args {
     /// Keep the state at every k-th hold (`l` is kept at every hold).
     #[arg(long, default_value_t = 5)]
     stride: usize,
-    /// Gait library file (default: the embedded one).
+    /// Gait library file (default: the walker's).
     #[arg(long)]
     gaits: Option<PathBuf>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     check_args(&a)?;
-    let lib = super::simulate::load_library(a.gaits.as_ref())?;
+    let walker = a.walker.open()?;
+    let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
     let family = TargetFamily::new(lib.clone());
     let mut traces = Vec::new();
     let mut misses = Vec::new();

@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 
 use gaitreach::reach::ValueFunction;
-use gaitreach::reach::learned::LearnedValue;
 use serde_json::json;
 
 use super::parse;
@@ -22,18 +21,16 @@ pub struct Args {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
-    /// Value asset (value.json with value.bin beside it); default the embedded one.
+    /// Value asset (value.json with value.bin beside it); default the walker's.
     #[arg(long)]
     value: Option<PathBuf>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let value = match &a.value {
-        Some(p) => {
-            LearnedValue::from_path(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?
-        }
-        None => LearnedValue::embedded()?,
-    };
+    let walker = a.walker.open()?;
+    let (value, _) = walker.value(a.value.as_ref())?;
     let horizon = value.horizon();
     let (lo, hi) = value.beta_range();
     if !(lo..=hi).contains(&a.beta) {

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
+use gaitreach::bundle::files;
 use gaitreach::control::OspConfig;
 use gaitreach::control::calibration::{
     CALIBRATION_SCHEMA, CalibrateConfig, Calibration, CalibrationProvenance, VerifyConfig,
@@ -61,16 +62,27 @@ pub struct Args {
     shooting: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Value weights (default: the embedded asset).
+    /// Value weights (default: the walker's value.json).
     #[arg(long)]
     value: Option<PathBuf>,
-    #[arg(long, default_value = "assets/calibration.json")]
+    /// With --all: keep the gaits --out already holds (same settings and value) and
+    /// calibrate only the rest, so a stopped run carries on.
+    #[arg(long)]
+    resume: bool,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
+    /// Output file (default: DIR/calibration.json with --walker DIR, else
+    /// assets/calibration.json).
+    #[arg(long, default_value = "", hide_default_value = true)]
     out: PathBuf,
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+pub fn run(mut a: Args) -> anyhow::Result<()> {
     check_args(&a)?;
     let loaded = Loaded::load(&a)?;
+    if a.out.as_os_str().is_empty() {
+        a.out = loaded.walker.path(files::CALIBRATION);
+    }
     if a.verify_only {
         return verify_only(
             &a,
@@ -84,8 +96,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (mut calib, earlier) = open_calibration(&a, loaded.vf.horizon(), cfg.samples)?;
     let bar = rollout_bar(loaded.betas.len() * (cfg.samples + a.verify));
     let start = Instant::now();
-    let earlier_wall_s = set_provenance(&a, &mut calib, loaded.value_id, &cfg.osp, earlier)?;
+    let stamp = Stamp {
+        value_id: loaded.value_id.clone(),
+        walker_sha256: loaded.walker.bundle.walker_sha256.clone(),
+        value_sha256: loaded.value_sha256.clone(),
+    };
+    let earlier_wall_s = set_provenance(&a, &mut calib, stamp, &cfg.osp, earlier)?;
     for &beta in &loaded.betas {
+        if a.resume && calib.levels.iter().any(|l| (l.beta - beta).abs() <= 1e-12) {
+            bar.inc((cfg.samples + a.verify) as u64);
+            continue;
+        }
         bar.set_message(format!("β {beta:.4}"));
         let level = calibrate_gait(&loaded.vf, &loaded.targets, beta, &cfg, &|n| {
             bar.inc(n as u64)
@@ -128,17 +149,22 @@ fn check_args(a: &Args) -> anyhow::Result<()> {
 
 /// The value to calibrate, its id, the gaits to calibrate and their targets.
 struct Loaded {
+    walker: super::walker::Walker,
     vf: gaitreach::control::SharedValue,
     value_id: String,
+    value_sha256: String,
     betas: Vec<f64>,
     targets: Arc<TargetFamily>,
 }
 
 impl Loaded {
-    /// Loads the value and the embedded library; `--beta` must lie in the library's range.
+    /// Loads the walker's value and library; `--beta` must lie in the library's range.
     fn load(a: &Args) -> anyhow::Result<Self> {
-        let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
-        let lib = super::simulate::load_library(None)?;
+        let walker = a.walker.open()?;
+        let (lv, value_id) = walker.value(a.value.as_ref())?;
+        let value_sha256 = lv.meta().weights_sha256.clone().unwrap_or_default();
+        let vf: gaitreach::control::SharedValue = lv;
+        let lib = walker.library(None)?;
         let betas = match (a.beta, a.all) {
             (Some(b), _) => {
                 lib.bracket(b).map_err(|e| super::usage(e.to_string()))?;
@@ -148,8 +174,10 @@ impl Loaded {
             (None, false) => return Err(super::usage("give --beta B or --all")),
         };
         Ok(Self {
+            walker,
             vf,
             value_id,
+            value_sha256,
             betas,
             targets: Arc::new(TargetFamily::new(lib)),
         })
@@ -179,14 +207,15 @@ fn open_calibration(
     samples: usize,
 ) -> anyhow::Result<(Calibration, Option<CalibrationProvenance>)> {
     let mut calib = match std::fs::read_to_string(&a.out) {
-        Ok(text) if a.beta.is_some() => Calibration::from_json(&text).with_context(|| {
+        Ok(text) if a.beta.is_some() || a.resume => Calibration::from_json(&text).with_context(|| {
             format!("{} exists but is not a valid calibration", a.out.display())
         })?,
         _ => Calibration::uncalibrated(horizon),
     };
     // One gait into an existing calibration: its levels must share the guarantee, the
     // value and the controller; the provenance then lists both commands.
-    let earlier = (a.beta.is_some() && !calib.levels.is_empty()).then(|| calib.generator.clone());
+    let earlier = ((a.beta.is_some() || a.resume) && !calib.levels.is_empty())
+        .then(|| calib.generator.clone());
     if earlier.is_some()
         && (calib.eps != a.eps
             || calib.conf != a.conf
@@ -232,10 +261,17 @@ fn rollout_bar(total: usize) -> ProgressBar {
 
 /// Sets this run's provenance (merged after the earlier one's, which must name the same
 /// value and controller); returns the earlier run's wall time.
+/// What a calibration records of the value it calibrates.
+struct Stamp {
+    value_id: String,
+    walker_sha256: String,
+    value_sha256: String,
+}
+
 fn set_provenance(
     a: &Args,
     calib: &mut Calibration,
-    value_id: String,
+    stamp: Stamp,
     osp: &OspConfig,
     earlier: Option<CalibrationProvenance>,
 ) -> anyhow::Result<f64> {
@@ -244,14 +280,19 @@ fn set_provenance(
     calib.generator = CalibrationProvenance {
         command: super::command_line(),
         commit: super::git_commit(),
-        value: value_id,
+        value: stamp.value_id,
         controller: controller_label(osp),
         wall_time_s: 0.0,
+        walker_sha256: stamp.walker_sha256,
+        value_sha256: stamp.value_sha256,
     };
     let Some(e) = earlier else {
         return Ok(0.0);
     };
-    if e.value != calib.generator.value || e.controller != calib.generator.controller {
+    let other_value =
+        !e.value_sha256.is_empty() && e.value_sha256 != calib.generator.value_sha256;
+    if other_value || e.value != calib.generator.value || e.controller != calib.generator.controller
+    {
         return Err(super::usage(format!(
             "{} calibrates {} under {}; this run would use {} under {} (use a new --out)",
             a.out.display(),

@@ -34,14 +34,20 @@ pub struct Args {
     /// Folder for the pictures and compare.json (default: beside the grid file).
     #[arg(long)]
     out_dir: Option<PathBuf>,
-    /// Gait library file for the "gait" slice (default: the embedded one).
+    /// Gait library file for the "gait" slice (default: the walker's).
     #[arg(long)]
     gaits: Option<PathBuf>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
 }
 
 /// Loads the value function to score. Grid files are recognised by their magic bytes.
 /// Anything else is read as a learned value asset (`value.json`, `value.bin` beside it).
-pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction + Send + Sync>> {
+/// A value asset is read with the gait library `lib` (its walker's) as target.
+pub fn load_value(
+    path: &Path,
+    lib: &gaitreach::gait::Library,
+) -> anyhow::Result<Box<dyn ValueFunction + Send + Sync>> {
     let bytes = std::fs::read(path)
         .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
     if bytes.starts_with(gaitreach::reach::grid::MAGIC) {
@@ -49,7 +55,8 @@ pub fn load_value(path: &Path) -> anyhow::Result<Box<dyn ValueFunction + Send + 
             .map_err(|e| super::usage(format!("{}: {e}", path.display())))?;
         return Ok(Box::new(GridValue::new(file)?));
     }
-    let lv = gaitreach::reach::learned::LearnedValue::from_path(path).map_err(|e| {
+    let lv = gaitreach::reach::learned::LearnedValue::from_path_with_library(path, lib.clone())
+        .map_err(|e| {
         super::usage(format!(
             "{}: neither a grid file nor a value asset: {e}",
             path.display()
@@ -150,7 +157,8 @@ impl Setup {
             .map_err(|e| super::usage(format!("{}: {e}", a.grid.display())))?;
         let grid = GridValue::new(file)?;
         let header = grid.file.header.clone();
-        let lib = super::simulate::load_library(a.gaits.as_ref())?;
+        let walker = a.walker.open()?;
+        let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
         let gait_velocity = lib
             .gait(header.beta)
             .map(|g| [g.fixed_point[2], g.fixed_point[3]])
@@ -207,17 +215,16 @@ fn load_other(a: &Args, setup: &Setup) -> anyhow::Result<Option<Box<dyn ValueFun
             }
             Ok(None)
         }
-        Some(p) => Ok(Some(load_value(p)?)),
+        Some(p) => Ok(Some(load_value(p, &setup.lib)?)),
         None => Ok(Some(Box::new(
-            gaitreach::reach::learned::LearnedValue::embedded()
-                .map_err(|e| anyhow::anyhow!("the embedded value asset is broken: {e}"))?,
+            (*a.walker.open()?.value(None)?.0).clone(),
         ))),
     }
 }
 
 /// Membership of the paper's test-grid states (the states the evaluation starts from).
 fn score_test_grid(setup: &Setup, other: &dyn ValueFunction) -> Confusion {
-    let test = Grid::new(GridSpec::paper(), &setup.lib.params());
+    let test = Grid::new(GridSpec::over(&setup.lib.test_domain()), &setup.lib.params());
     let queries: Vec<ValueQuery> = test
         .states
         .iter()

@@ -9,23 +9,27 @@ use serde_json::json;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Value weights (value.json with value.bin beside it; default: the embedded asset).
+    /// Value weights (value.json with value.bin beside it; default: the walker's).
     #[arg(long)]
     value: Option<PathBuf>,
-    /// Calibration file (default: the embedded one).
+    /// Calibration file (default: the walker's).
     #[arg(long)]
     calibration: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let (vf, value_id) = super::value::load_value(a.value.as_ref())?;
+    let walker = a.walker.open()?;
+    let (vf, value_id, sha) = super::value::load_value(a.value.as_ref(), &walker)?;
     let horizon = vf.horizon();
-    let calib = super::value::load_calibration(a.calibration.as_ref(), horizon)?;
-    let lib = super::simulate::load_library(None)?;
-    let grid = Grid::new(GridSpec::paper(), &lib.params());
+    let calib =
+        super::value::load_calibration(a.calibration.as_ref(), horizon, &walker, Some(&sha))?;
+    let lib = super::simulate::load_library(None, &walker)?;
+    let grid = Grid::new(GridSpec::over(&lib.test_domain()), &lib.params());
     let mut rows = Vec::new();
     for level in &calib.levels {
         let beta = level.beta;

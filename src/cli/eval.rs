@@ -150,6 +150,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         delta: loaded.delta,
         progress: true,
         share_base: !a.no_share,
+        grid: gaitreach::eval::GridSpec::over(&loaded.lib.test_domain()),
         ..SuiteOptions::default()
     };
     let vf_ref: Option<&dyn ValueFunction> = loaded.vf.as_deref().map(|v| v as &dyn ValueFunction);
@@ -211,20 +212,26 @@ struct Loaded {
 impl Loaded {
     /// Loads the library, the value (a grid file, a learned asset, or `none`) and δ.
     fn load(a: &Args) -> anyhow::Result<Self> {
-        let lib = super::simulate::load_library(a.assets.gaits.as_ref())?;
-        let vf: Option<SharedValue> = match &a.assets.value {
-            Some(p) if p.as_os_str() == "none" => None,
+        let walker = a.assets.walker.open()?;
+        let lib = super::simulate::load_library(a.assets.gaits.as_ref(), &walker)?;
+        let (vf, sha): (Option<SharedValue>, Option<String>) = match &a.assets.value {
+            Some(p) if p.as_os_str() == "none" => (None, None),
             Some(p)
                 if std::fs::read(p).is_ok_and(|b| b.starts_with(gaitreach::reach::grid::MAGIC)) =>
             {
-                Some(Arc::new(read_grid_value(p)?))
+                (Some(Arc::new(read_grid_value(p)?)), None)
             }
-            other => Some(super::value::load_value(other.as_ref())?.0),
+            other => {
+                let (v, _, sha) = super::value::load_value(other.as_ref(), &walker)?;
+                (Some(v), Some(sha))
+            }
         };
         let calib = super::value::load_calibration(
             a.assets.calibration.as_ref(),
             vf.as_ref()
                 .map_or(gaitreach::paper::HORIZON_S, |v| v.horizon()),
+            &walker,
+            sha.as_deref(),
         )?;
         let delta = a
             .delta

@@ -10,12 +10,16 @@ pub struct Args {
     /// The run directory (as given to `train --out`).
     #[arg(long)]
     from: PathBuf,
-    /// Destination folder; writes value.bin and value.json there.
-    #[arg(long, default_value = "assets")]
-    to: PathBuf,
-    /// Gait β of the test-grid BRT figure.
-    #[arg(long, default_value_t = gaitreach::paper::BETA)]
-    test_beta: f64,
+    /// Destination folder; writes value.bin and value.json there (default: the --walker
+    /// bundle folder, else assets).
+    #[arg(long)]
+    to: Option<PathBuf>,
+    /// Gait β of the test-grid BRT figure (default: the paper's 0.13, or the middle gait of
+    /// a walker whose range does not hold it).
+    #[arg(long)]
+    test_beta: Option<f64>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
     /// A note recorded in value.json.
     #[arg(long, default_value = "")]
     note: String,
@@ -28,7 +32,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.from.display()
         )));
     }
-    let e = export_run(&a.from, &a.to, a.test_beta, &super::command_line(), &a.note)?;
+    let walker = a.walker.open()?;
+    let lib = walker.library(None)?;
+    check_trained_for(&a.from, &walker.bundle.walker_sha256)?;
+    let to = a.to.clone().unwrap_or_else(|| walker.path(""));
+    let test_beta = a.test_beta.unwrap_or_else(|| default_beta(&lib));
+    let e = export_run(&a.from, &to, &lib, test_beta, &super::command_line(), &a.note)?;
     let p = &e.meta.provenance;
     println!(
         "wrote {} and {}: {} iterations, {:.0} s training",
@@ -54,4 +63,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         100.0 * q.grid_fraction_in_target
     );
     Ok(())
+}
+
+/// The paper's β when the library holds it, else the library's middle gait.
+pub fn default_beta(lib: &gaitreach::gait::Library) -> f64 {
+    let (lo, hi) = lib.range();
+    let b = gaitreach::paper::BETA;
+    if (lo..=hi).contains(&b) {
+        b
+    } else {
+        lib.betas()[lib.betas().len() / 2]
+    }
+}
+
+/// A run records the walker it was started for (`walker.sha256`, written by `train`);
+/// exporting it for another walker is refused. Runs from before walker files have none.
+fn check_trained_for(run: &std::path::Path, walker_sha256: &str) -> anyhow::Result<()> {
+    let file = run.join(super::train::WALKER_STAMP);
+    match std::fs::read_to_string(&file) {
+        Ok(recorded) if recorded.trim() != walker_sha256 => Err(super::usage(format!(
+            "{} was trained for another walker (walker SHA-256 {}) than the one given ({walker_sha256}); pass the --walker it was trained for",
+            run.display(),
+            recorded.trim()
+        ))),
+        _ => Ok(()),
+    }
 }

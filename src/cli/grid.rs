@@ -9,7 +9,7 @@ use gaitreach::reach::grid::{
     SolveOptions, SolveProgress, SolveStats, System, WALKER_AXES, WalkerSystem, slice_raster,
     solve, value_panel,
 };
-use gaitreach::reach::{DOMAIN_HI, DOMAIN_LO, TargetFamily};
+use gaitreach::reach::TargetFamily;
 use gaitreach::walker::Params;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -67,9 +67,11 @@ pub struct Args {
     /// velocities); repeatable. Default: "gait" and "0,0".
     #[arg(long, allow_hyphen_values = true)]
     slice: Vec<String>,
-    /// Gait library file (default: the embedded one).
+    /// Gait library file (default: the walker's).
     #[arg(long)]
     gaits: Option<PathBuf>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
     /// Narrow band: solve only the nodes where the target or this coarser grid file (same
     /// β) at its horizon is below `--band-below`; the others read the cap. The banded BRT is
     /// inside the full one, and equal to it when the band holds every node whose value
@@ -232,7 +234,9 @@ struct Setup {
 impl Setup {
     /// Checks the gait and the hold, builds the box and the system, creates the output folder.
     fn load(a: &Args) -> anyhow::Result<Self> {
-        let lib = super::simulate::load_library(a.gaits.as_ref())?;
+        let walker = a.walker.open()?;
+        let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
+        let domain = walker.bundle.spec.training_domain;
         let (b0, b1) = lib.range();
         if !(a.beta >= b0 && a.beta <= b1) {
             return Err(super::usage(format!(
@@ -246,7 +250,7 @@ impl Setup {
         let gait = lib.gait(a.beta).map_err(|e| super::usage(e.to_string()))?;
         let slices = slice_specs(&a.slice, [gait.fixed_point[2], gait.fixed_point[3]])?;
         let shape = a.grid.unwrap_or(DEFAULT_SHAPE);
-        let axes = Axes::new(a.lo.unwrap_or(DOMAIN_LO), a.hi.unwrap_or(DOMAIN_HI), shape)
+        let axes = Axes::new(a.lo.unwrap_or(domain.lo), a.hi.unwrap_or(domain.hi), shape)
             .map_err(|e| super::usage(e.to_string()))?;
         let out = a.out.clone().unwrap_or_else(|| {
             PathBuf::from(format!(

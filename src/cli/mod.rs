@@ -15,6 +15,7 @@ mod parse;
 mod simulate;
 mod train;
 mod value;
+mod walker;
 
 use clap::{Parser, Subcommand};
 

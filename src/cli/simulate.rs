@@ -71,15 +71,9 @@ pub struct Args {
     assets: super::value::AssetArgs,
 }
 
-pub fn load_library(path: Option<&PathBuf>) -> anyhow::Result<Library> {
-    match path {
-        None => Ok(Library::embedded()?),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| super::usage(format!("cannot read {}: {e}", p.display())))?;
-            Library::from_json(&text).map_err(|e| super::usage(format!("{}: {e}", p.display())))
-        }
-    }
+/// The gait library: `--gaits` (checked against the walker) or the walker's.
+pub fn load_library(path: Option<&PathBuf>, walker: &super::walker::Walker) -> anyhow::Result<Library> {
+    walker.library(path)
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -126,7 +120,8 @@ struct Start {
 impl Start {
     /// The library gait at `--beta` (or the `--coeffs` constraint) and the initial state.
     fn load(a: &Args) -> anyhow::Result<Self> {
-        let lib = load_library(a.assets.gaits.as_ref())?;
+        let walker = a.assets.walker.open()?;
+        let lib = load_library(a.assets.gaits.as_ref(), &walker)?;
         let params = lib.params();
         let mut cfg = lib.sim_config();
         cfg.hold_s = a.hold;
@@ -196,7 +191,8 @@ fn add_value_law(
     {
         return Err(super::usage("--period must lie in (0, 0.05] s"));
     }
-    let (vf, _) = super::value::load_value(a.assets.value.as_ref())?;
+    let walker = a.assets.walker.open()?;
+    let (vf, _, sha) = super::value::load_value(a.assets.value.as_ref(), &walker)?;
     let mut osp_cfg = spec.osp_config().unwrap_or_default();
     if let Some(p) = a.period {
         osp_cfg.period_s = p;
@@ -218,6 +214,8 @@ fn add_value_law(
         setup.calibration = Some(super::value::load_calibration(
             a.assets.calibration.as_ref(),
             vf.horizon(),
+            &walker,
+            Some(&sha),
         )?);
         setup.policy = a.switch_policy;
     }

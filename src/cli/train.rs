@@ -33,7 +33,12 @@ pub struct Args {
     /// wgpu`). Default: flex (ndarray in an `ndarray` build). A run resumes on any backend.
     #[arg(long, value_name = "flex|ndarray|wgpu|cuda")]
     backend: Option<Backend>,
+    #[command(flatten)]
+    walker: super::walker::WalkerArg,
 }
+
+/// The file in a run folder naming the walker it trains for (its walker file's SHA-256).
+pub const WALKER_STAMP: &str = "walker.sha256";
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let backend = a.backend.unwrap_or_else(Backend::build_default);
@@ -44,10 +49,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // SAFETY: no other thread exists yet in this process (clap parsing and the dispatch to
     // this subcommand spawn none; the Ctrl-C handler and rayon start below).
     unsafe { std::env::set_var("BURN_DEVICE", backend.name()) };
-    let lib = Library::embedded()?;
+    let walker = a.walker.open()?;
+    let lib = walker.library(None)?;
     let mut trainer = match (&a.resume, &a.config) {
-        (Some(dir), _) => resume(&a, dir, lib, backend)?,
-        (None, Some(path)) => start(&a, path, lib, backend)?,
+        (Some(dir), _) => {
+            check_stamp(dir, &walker)?;
+            resume(&a, dir, lib, backend)?
+        }
+        (None, Some(path)) => start(&a, path, lib, &walker, backend)?,
         (None, None) => return Err(super::usage("give --config FILE or --resume DIR")),
     };
     let stop = stop_on_signal()?;
@@ -99,11 +108,33 @@ fn resume(a: &Args, dir: &Path, lib: Library, backend: Backend) -> anyhow::Resul
 
 /// `--config FILE`: a new run in `--out` (default runs/<config name>), the config copied
 /// there with the command and commit on top.
-fn start(a: &Args, path: &Path, lib: Library, backend: Backend) -> anyhow::Result<Trainer> {
+fn start(
+    a: &Args,
+    path: &Path,
+    lib: Library,
+    walker: &super::walker::Walker,
+    backend: Backend,
+) -> anyhow::Result<Trainer> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| super::usage(format!("cannot read {}: {e}", path.display())))?;
-    let cfg = TrainConfig::from_toml(&text)
+    let mut cfg = TrainConfig::from_toml(&text)
         .map_err(|e| super::usage(format!("bad config {}: {e}", path.display())))?;
+    // The walker's training domain, unless the config names one (it must then agree).
+    let domain = walker.bundle.spec.training_domain;
+    for (name, given, want) in [
+        ("domain_lo", &mut cfg.domain_lo, domain.lo),
+        ("domain_hi", &mut cfg.domain_hi, domain.hi),
+    ] {
+        match given {
+            Some(g) if *g != want => {
+                return Err(super::usage(format!(
+                    "{}: {name} = {g:?}, but the walker's training_domain has {want:?}; drop it from the config or change the walker file",
+                    path.display()
+                )));
+            }
+            _ => *given = Some(want),
+        }
+    }
     let out = a
         .out
         .clone()
@@ -113,7 +144,21 @@ fn start(a: &Args, path: &Path, lib: Library, backend: Backend) -> anyhow::Resul
         super::command_line(),
         super::git_commit()
     );
-    Ok(Trainer::new_on(cfg, &text, &out, lib, backend)?)
+    let trainer = Trainer::new_on(cfg, &text, &out, lib, backend)?;
+    super::write_file(&out.join(WALKER_STAMP), &walker.bundle.walker_sha256)?;
+    Ok(trainer)
+}
+
+/// A run resumes only for the walker it was started for.
+fn check_stamp(dir: &Path, walker: &super::walker::Walker) -> anyhow::Result<()> {
+    match std::fs::read_to_string(dir.join(WALKER_STAMP)) {
+        Ok(s) if s.trim() != walker.bundle.walker_sha256 => Err(super::usage(format!(
+            "{} trains for another walker (walker SHA-256 {}); pass the --walker it was started with",
+            dir.display(),
+            s.trim()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// A flag that Ctrl-C or SIGTERM raises: the trainer checkpoints and stops.

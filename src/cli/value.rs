@@ -1,10 +1,10 @@
 //! Loading the value function for the subcommands that need one.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use gaitreach::control::{Calibration, SharedValue};
-use gaitreach::reach::learned::LearnedValue;
+
+use super::walker::{Walker, WalkerArg};
 
 /// The asset files a subcommand may take instead of the embedded ones.
 #[derive(clap::Args, Debug, Default)]
@@ -16,42 +16,29 @@ pub struct AssetArgs {
     /// Calibration file for δ(β) (default: the embedded one; `none` for δ = 0).
     #[arg(long)]
     pub calibration: Option<PathBuf>,
-    /// Gait library file (default: the embedded one).
+    /// Gait library file (default: the walker's).
     #[arg(long)]
     pub gaits: Option<PathBuf>,
+    #[command(flatten)]
+    pub walker: WalkerArg,
 }
 
-/// The learned value function: the embedded asset, or `value.json` (with `value.bin`
-/// beside it) at `path`. Returns it with a short identity for provenance records.
-pub fn load_value(path: Option<&PathBuf>) -> anyhow::Result<(SharedValue, String)> {
-    let lv = match path {
-        None => LearnedValue::embedded()
-            .map_err(|e| anyhow::anyhow!("the embedded value asset is broken: {e}"))?,
-        Some(p) => {
-            LearnedValue::from_path(p).map_err(|e| super::usage(format!("{}: {e}", p.display())))?
-        }
-    };
-    let prov = &lv.meta().provenance;
-    let id = format!(
-        "{} ({}, commit {}, {} iterations)",
-        path.map_or("assets/value.json".to_string(), |p| p.display().to_string()),
-        prov.config_name,
-        prov.commit,
-        prov.iterations
-    );
-    Ok((Arc::new(lv), id))
+/// The learned value function of the walker (`--value` or the bundle's), with a short
+/// identity for provenance records and the SHA-256 of its weights.
+pub fn load_value(
+    path: Option<&PathBuf>,
+    walker: &Walker,
+) -> anyhow::Result<(SharedValue, String, String)> {
+    walker.shared_value(path)
 }
 
-/// The calibration: the embedded asset, a file, or none (δ = 0).
-pub fn load_calibration(path: Option<&PathBuf>, horizon: f64) -> anyhow::Result<Calibration> {
-    match path {
-        None => Calibration::embedded()
-            .map_err(|e| anyhow::anyhow!("the embedded calibration is broken: {e}")),
-        Some(p) if p.as_os_str() == "none" => Ok(Calibration::uncalibrated(horizon)),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| super::usage(format!("cannot read {}: {e}", p.display())))?;
-            Calibration::from_json(&text).map_err(|e| super::usage(format!("{}: {e}", p.display())))
-        }
-    }
+/// The calibration: the bundle's, a file, or none (δ = 0); checked against the value in
+/// use (the SHA-256 of its weights) when one is given.
+pub fn load_calibration(
+    path: Option<&PathBuf>,
+    horizon: f64,
+    walker: &Walker,
+    value_sha256: Option<&str>,
+) -> anyhow::Result<Calibration> {
+    walker.calibration(path, value_sha256, horizon)
 }

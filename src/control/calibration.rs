@@ -25,6 +25,8 @@
 //! are recorded per gait.
 
 use serde::{Deserialize, Serialize};
+
+use crate::walker::StateBox;
 use thiserror::Error;
 
 /// Schema version of `calibration.json`.
@@ -102,8 +104,9 @@ pub struct Proposal {
 
 impl Proposal {
     /// Bounding box of `xs`, widened by `margin` times its width per side, clipped to the
-    /// test domain; `None` without points.
-    pub fn around(xs: &[[f64; 4]], margin: f64) -> Option<Self> {
+    /// test domain `domain`; `None` without points.
+    pub fn around(xs: &[[f64; 4]], margin: f64, domain: &StateBox) -> Option<Self> {
+        let (dlo, dhi) = (domain.lo, domain.hi);
         let first = xs.first()?;
         let (mut lo, mut hi) = (*first, *first);
         for x in xs {
@@ -114,10 +117,10 @@ impl Proposal {
         }
         let mut frac = 1.0;
         for r in 0..4 {
-            let w = (hi[r] - lo[r]).max(1e-3 * (TEST_DOMAIN_HI[r] - TEST_DOMAIN_LO[r]));
-            lo[r] = (lo[r] - margin * w).max(TEST_DOMAIN_LO[r]);
-            hi[r] = (hi[r] + margin * w).min(TEST_DOMAIN_HI[r]);
-            frac *= (hi[r] - lo[r]) / (TEST_DOMAIN_HI[r] - TEST_DOMAIN_LO[r]);
+            let w = (hi[r] - lo[r]).max(1e-3 * (dhi[r] - dlo[r]));
+            lo[r] = (lo[r] - margin * w).max(dlo[r]);
+            hi[r] = (hi[r] + margin * w).min(dhi[r]);
+            frac *= (hi[r] - lo[r]) / (dhi[r] - dlo[r]);
         }
         Some(Self {
             lo,
@@ -136,6 +139,12 @@ pub struct CalibrationProvenance {
     pub value: String,
     pub controller: String,
     pub wall_time_s: f64,
+    /// SHA-256 of the walker file the calibrated value was made for (empty in older files).
+    #[serde(default)]
+    pub walker_sha256: String,
+    /// SHA-256 of the calibrated value's weights (`value.bin`; empty in older files).
+    #[serde(default)]
+    pub value_sha256: String,
 }
 
 /// δ(β) for the library, with the settings that produced it.
@@ -304,7 +313,7 @@ mod native {
     use rand::{Rng, SeedableRng};
     use rayon::prelude::*;
 
-    use super::{Level, Proposal, Round, TEST_DOMAIN_HI, TEST_DOMAIN_LO, Verification};
+    use super::{Level, Proposal, Round, Verification};
     use crate::control::osp::{Osp, OspConfig, SharedValue};
     use crate::control::shooting::{Start, reach_run};
     use crate::reach::{TargetFamily, TargetIndex};
@@ -386,10 +395,11 @@ mod native {
         let n = cfg.samples;
         let horizon = vf.horizon();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ level.beta.to_bits());
+        let domain = targets.library().test_domain();
         let region = level
             .proposal
             .as_ref()
-            .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
+            .map_or((domain.lo, domain.hi), |p| (p.lo, p.hi));
         let spec = DrawSpec {
             beta: level.beta,
             delta: level.delta,
@@ -606,6 +616,7 @@ mod native {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(cfg.seed ^ beta.to_bits());
         let mut proposal: Option<Proposal> = None;
         let mut seen: Vec<([f64; 4], f64)> = Vec::new();
+        let domain = targets.library().test_domain();
         let outcome = scenario_levels_from(
             cfg.start_delta,
             |delta, n| {
@@ -614,12 +625,12 @@ mod native {
                     .filter(|(_, v)| *v <= delta)
                     .map(|(x, _)| *x)
                     .collect();
-                if let Some(p) = Proposal::around(&below, 0.5) {
+                if let Some(p) = Proposal::around(&below, 0.5, &domain) {
                     proposal = Some(p);
                 }
                 let region = proposal
                     .as_ref()
-                    .map_or((TEST_DOMAIN_LO, TEST_DOMAIN_HI), |p| (p.lo, p.hi));
+                    .map_or((domain.lo, domain.hi), |p| (p.lo, p.hi));
                 let spec = DrawSpec {
                     beta,
                     delta,

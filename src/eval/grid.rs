@@ -8,8 +8,7 @@
 
 use serde::Serialize;
 
-use crate::paper::{TEST_DOMAIN_HI, TEST_DOMAIN_LO};
-use crate::walker::Params;
+use crate::walker::{Params, StateBox};
 
 /// The grid's axes.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -21,9 +20,15 @@ pub struct GridSpec {
 }
 
 impl GridSpec {
-    /// 12 × 22 × 5 × 5 = 6,600 over the test domain ([`crate::paper::TEST_DOMAIN_LO`]).
+    /// 12 × 22 × 5 × 5 = 6,600 over the paper's test domain ([`crate::paper::TEST_DOMAIN_LO`]).
     pub fn paper() -> Self {
-        let axis = |j: usize, n: usize| (TEST_DOMAIN_LO[j], TEST_DOMAIN_HI[j], n);
+        Self::over(&StateBox::PAPER_TEST)
+    }
+
+    /// The paper's 12 × 22 × 5 × 5 layout over a walker's test domain (see
+    /// [`crate::gait::Library::test_domain`]).
+    pub fn over(domain: &StateBox) -> Self {
+        let axis = |j: usize, n: usize| (domain.lo[j], domain.hi[j], n);
         Self {
             q1: axis(0, 12),
             q2: axis(1, 22),

@@ -6,7 +6,7 @@ use thiserror::Error;
 
 use super::IoGains;
 use super::VirtualConstraint;
-use crate::walker::{Params, SimConfig, State};
+use crate::walker::{Params, SimConfig, State, StateBox};
 
 /// Schema version written and accepted.
 pub const GAITS_SCHEMA: u32 = 1;
@@ -21,6 +21,10 @@ pub struct GaitProvenance {
     pub commit: String,
     pub objective: String,
     pub wall_time_s: f64,
+    /// SHA-256 of the walker file the library was made for (see
+    /// [`crate::walker::WalkerSpec::sha256`]); empty in files older than walker files.
+    #[serde(default)]
+    pub walker_sha256: String,
 }
 
 /// One gait: the constraint and its closed-loop periodic orbit under π0.
@@ -59,6 +63,9 @@ pub struct GaitFile {
     pub params: Params,
     pub sim: SimConfig,
     pub gains: IoGains,
+    /// The walker's test domain (the paper's in files that predate it).
+    #[serde(default)]
+    pub test_domain: StateBox,
     pub gaits: Vec<GaitRecord>,
 }
 
@@ -138,6 +145,10 @@ impl Library {
         if !(file.sim.hold_s > 0.0 && file.sim.hold_s.is_finite()) {
             return Err(bad(0, "hold period must be positive"));
         }
+        let d = &file.test_domain;
+        if !(0..4).all(|j| d.lo[j].is_finite() && d.hi[j].is_finite() && d.lo[j] < d.hi[j]) {
+            return Err(bad(0, "test domain must be finite with lo < hi on every axis"));
+        }
         let mut last_beta = f64::NEG_INFINITY;
         for (i, g) in file.gaits.iter().enumerate() {
             if !finite(&[g.beta, g.theta, g.period, g.peak_torque, g.spectral_radius]) {
@@ -173,6 +184,17 @@ impl Library {
 
     pub fn gains(&self) -> IoGains {
         self.file.gains
+    }
+
+    /// The walker's test domain: the evaluation's test grid, calibration's samples and the
+    /// audits' states lie in it.
+    pub fn test_domain(&self) -> StateBox {
+        self.file.test_domain
+    }
+
+    /// SHA-256 of the walker file this library was made for (empty if it predates them).
+    pub fn walker_sha256(&self) -> &str {
+        &self.file.generator.walker_sha256
     }
 
     pub fn records(&self) -> &[GaitRecord] {

@@ -21,7 +21,7 @@ use super::VirtualConstraint;
 use super::library::{GAITS_SCHEMA, GaitFile, GaitProvenance, GaitRecord};
 use super::orbit::{PeriodicOrbit, solve_periodic_orbit, spectral_radius};
 use super::{IoGains, IoLin};
-use crate::walker::{Params, SimConfig};
+use crate::walker::{Params, SimConfig, StateBox, WalkerSpec};
 
 /// Why a gait or the library could not be optimised.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -42,6 +42,22 @@ pub enum OptimiseError {
     NoPoint { beta: f64 },
     #[error("β = {beta:.5}: the optimum has no periodic orbit")]
     NoOptimumOrbit { beta: f64 },
+    #[error(
+        "β = {beta:.5}: no stable gait: the best orbit's spectral radius is {rho:.4} (≥ 1: the step-to-step map diverges); narrow the β range or raise the torque limit"
+    )]
+    Unstable { beta: f64, rho: f64 },
+    #[error(
+        "β = {beta:.5}: no feasible gait: the best orbit's vertical ground reaction falls to {grf:.3} N (the stance foot would lift off); narrow the β range or change the masses"
+    )]
+    NoGroundReaction { beta: f64, grf: f64 },
+    #[error(
+        "β = {beta:.5}: no feasible gait: the best orbit's step lasts {period:.3} s, past sim.max_step_s = {max_step:.3} s (a fall)"
+    )]
+    StepTooLong {
+        beta: f64,
+        period: f64,
+        max_step: f64,
+    },
 }
 
 /// Settings of the library optimisation.
@@ -56,11 +72,38 @@ pub struct OptimiseConfig {
     pub max_spectral_radius: f64,
     pub min_grf_n: f64,
     pub max_period_s: f64,
+    /// The walker's physical parameters.
+    pub params: Params,
+    /// The simulator's rules the gaits are periodic orbits of.
+    pub sim: SimConfig,
+    /// The walker's test domain, written into the library for its consumers.
+    pub test_domain: StateBox,
+}
+
+impl OptimiseConfig {
+    /// The settings for a walker file's gait family, body and rules.
+    pub fn for_walker(spec: &WalkerSpec) -> Self {
+        let sim = spec.sim_config();
+        Self {
+            count: spec.gaits.count,
+            beta_min: spec.gaits.beta_min,
+            beta_max: spec.gaits.beta_max,
+            // The paper's 1 s, or less where the fall rule is stricter.
+            max_period_s: (0.85 * sim.max_step_s).min(1.0),
+            params: spec.params(),
+            sim,
+            test_domain: spec.test_domain,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for OptimiseConfig {
     fn default() -> Self {
         Self {
+            params: Params::default(),
+            sim: SimConfig::default(),
+            test_domain: StateBox::PAPER_TEST,
             count: 21,
             beta_min: 0.072,
             beta_max: 0.145,
@@ -202,9 +245,34 @@ pub fn optimise_gait(
         .problem
         .as_ref()
         .ok_or_else(|| solver_err("the optimiser lost its problem".into()))?;
-    problem
+    let e = problem
         .evaluate([best[0], best[1], best[2], best[3]])
-        .ok_or(OptimiseError::NoOptimumOrbit { beta })
+        .ok_or(OptimiseError::NoOptimumOrbit { beta })?;
+    check_feasible(beta, &e, sim)?;
+    Ok(e)
+}
+
+/// Refuses an optimum that is not a stable, physical gait of the deployed loop: the
+/// penalties only steer the search, this says which rule the best point still breaks.
+fn check_feasible(beta: f64, e: &Evaluated, sim: &SimConfig) -> Result<(), OptimiseError> {
+    if !(e.rho < 1.0) {
+        return Err(OptimiseError::Unstable { beta, rho: e.rho });
+    }
+    let s = &e.orbit.step;
+    if !(s.min_grf > 0.0) {
+        return Err(OptimiseError::NoGroundReaction {
+            beta,
+            grf: s.min_grf,
+        });
+    }
+    if !(s.period < sim.max_step_s) {
+        return Err(OptimiseError::StepTooLong {
+            beta,
+            period: s.period,
+            max_step: sim.max_step_s,
+        });
+    }
+    Ok(())
 }
 
 fn round7(v: f64) -> f64 {
@@ -249,8 +317,8 @@ pub fn build_library(
             beta_max: cfg.beta_max,
         });
     }
-    let params = Params::default();
-    let sim = SimConfig::default();
+    let params = cfg.params;
+    let sim = cfg.sim;
     let gains = IoGains::default();
     let betas: Vec<f64> = (0..cfg.count)
         .map(|k| cfg.beta_min + (cfg.beta_max - cfg.beta_min) * k as f64 / (cfg.count - 1) as f64)
@@ -266,7 +334,10 @@ pub fn build_library(
         })
         .map(|(i, _)| i)
         .unwrap_or(0);
-    let seed_warm = ([-0.668839, 0.285101], published.theta);
+    // The published gait's post-impact rates, scaled by the walker's natural frequency
+    // √(g/l) (a factor of exactly 1 for the paper's walker).
+    let w = (params.gravity / params.leg_length_m).sqrt() / (9.81f64 / 1.0).sqrt();
+    let seed_warm = ([-0.668839 * w, 0.285101 * w], published.theta);
     let seed_gait = optimise_gait(
         &params,
         &sim,
@@ -307,6 +378,7 @@ pub fn build_library(
         params,
         sim,
         gains,
+        test_domain: cfg.test_domain,
         gaits,
     })
 }

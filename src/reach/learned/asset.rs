@@ -79,6 +79,9 @@ pub struct Provenance {
     pub quality: serde_json::Value,
     #[serde(default)]
     pub note: String,
+    /// SHA-256 of the walker file the value was trained for (empty in older files).
+    #[serde(default)]
+    pub walker_sha256: String,
 }
 
 /// `value.json`.
@@ -249,7 +252,7 @@ pub fn check_plausible(vf: &dyn ValueFunction, lib: &Library) -> Result<(), Asse
             });
         }
     }
-    let (lo, hi) = (crate::paper::TEST_DOMAIN_LO, crate::paper::TEST_DOMAIN_HI);
+    let (lo, hi) = (lib.test_domain().lo, lib.test_domain().hi);
     let (blo, bhi) = lib.range();
     let mut outside = Vec::new();
     for corner in 0..16 {

@@ -101,6 +101,16 @@ impl LearnedValue {
     /// From `value.json` and the `value.bin` beside it (same stem); `path` may name either.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_path(path: &std::path::Path) -> Result<Self, AssetError> {
+        let lib = Library::embedded().map_err(AssetError::Library)?;
+        Self::from_path_with_library(path, lib)
+    }
+
+    /// Like [`from_path`](Self::from_path) with a given gait library (another walker's).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn from_path_with_library(
+        path: &std::path::Path,
+        lib: Library,
+    ) -> Result<Self, AssetError> {
         let json = path.with_extension("json");
         let bin = path.with_extension("bin");
         let read_err = |p: &std::path::Path, e: std::io::Error| {
@@ -108,7 +118,7 @@ impl LearnedValue {
         };
         let meta = std::fs::read_to_string(&json).map_err(|e| read_err(&json, e))?;
         let weights = std::fs::read(&bin).map_err(|e| read_err(&bin, e))?;
-        Self::from_bytes(&meta, &weights)
+        Self::from_bytes_with_library(&meta, &weights, lib)
     }
 
     pub fn meta(&self) -> &AssetMeta {

@@ -171,6 +171,13 @@ pub struct TrainConfig {
     /// only the later ones (0, the default: train every sub-interval). Needs `init`.
     #[serde(default)]
     pub keep_intervals: usize,
+    /// The training domain's lower corner `(q1, q2, dq1, dq2)` (default: the paper's,
+    /// [`crate::reach::DOMAIN_LO`]; `gaitreach train --walker DIR` sets the walker's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub domain_lo: Option<[f64; 4]>,
+    /// The training domain's upper corner.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub domain_hi: Option<[f64; 4]>,
 }
 
 impl TrainConfig {
@@ -250,6 +257,12 @@ impl TrainConfig {
         a.w0 = self.w0;
         a.horizon = self.horizon;
         a.intervals = self.intervals;
+        if let Some(lo) = self.domain_lo {
+            a.domain_lo = lo;
+        }
+        if let Some(hi) = self.domain_hi {
+            a.domain_hi = hi;
+        }
         a
     }
 }

@@ -24,16 +24,17 @@ pub struct Exported {
     pub value: LearnedValue,
 }
 
-/// Writes `to/value.bin` and `to/value.json` from the finished run in `run`.
+/// Writes `to/value.bin` and `to/value.json` from the finished run in `run`, trained for
+/// the walker of `lib` (its walker file's SHA-256 is recorded in the provenance).
 pub fn export_run(
     run: &Path,
     to: &Path,
+    lib: &Library,
     test_beta: f64,
     export_command: &str,
     note: &str,
 ) -> Result<Exported> {
     let (state, chain) = load_finished(run)?;
-    let lib = Library::embedded()?;
     let target = TargetCache::new(lib.clone(), TARGET_WEIGHTS, TARGET_RADIUS);
     let residuals = evaluate_residuals(
         &chain.nets,
@@ -68,13 +69,14 @@ pub fn export_run(
             final_losses: residuals,
             quality: serde_json::Value::Null,
             note: note.to_string(),
+            walker_sha256: lib.walker_sha256().to_string(),
         },
     );
     meta.weights_sha256 = Some(sha256_hex(&bytes));
     let meta_json = serde_json::to_string(&meta).map_err(TrainError::json("value metadata"))?;
     let value =
-        LearnedValue::from_bytes(&meta_json, &bytes).map_err(TrainError::ExportDoesNotLoad)?;
-    let q = quality(&value, &lib, test_beta);
+        LearnedValue::from_bytes_with_library(&meta_json, &bytes, lib.clone()).map_err(TrainError::ExportDoesNotLoad)?;
+    let q = quality(&value, lib, test_beta);
     meta.provenance.quality =
         serde_json::to_value(&q).map_err(TrainError::json("quality figures"))?;
     std::fs::create_dir_all(to).map_err(TrainError::io("creating", to))?;
