@@ -142,8 +142,8 @@ impl BundleFiles {
         let value = match text(files::VALUE_JSON)? {
             None => None,
             Some(json) => {
-                let bin = std::fs::read(path(files::VALUE_BIN))
-                    .map_err(|e| io(files::VALUE_BIN, e))?;
+                let bin =
+                    std::fs::read(path(files::VALUE_BIN)).map_err(|e| io(files::VALUE_BIN, e))?;
                 Some((json, bin))
             }
         };
@@ -216,12 +216,13 @@ impl BundleFiles {
                 });
             }
             (Some((json, bin)), Some(lib)) => {
-                let v = LearnedValue::from_bytes_with_library(json, bin, lib.clone()).map_err(
-                    |e| BundleError::Invalid {
-                        file: self.name(files::VALUE_JSON),
-                        why: e.to_string(),
-                    },
-                )?;
+                let v =
+                    LearnedValue::from_bytes_with_library(json, bin, lib.clone()).map_err(|e| {
+                        BundleError::Invalid {
+                            file: self.name(files::VALUE_JSON),
+                            why: e.to_string(),
+                        }
+                    })?;
                 let recorded = &v.meta().provenance.walker_sha256;
                 if !sha_matches(recorded, &sha) {
                     return Err(other_walker(files::VALUE_JSON, recorded));
@@ -261,9 +262,7 @@ impl BundleFiles {
                 })?;
                 let value_sha = v.meta().weights_sha256.clone().unwrap_or_default();
                 check_calibration(&c, &value_sha, &sha).map_err(|e| match e {
-                    CalibMismatch::Walker(recorded) => {
-                        other_walker(files::CALIBRATION, &recorded)
-                    }
+                    CalibMismatch::Walker(recorded) => other_walker(files::CALIBRATION, &recorded),
                     CalibMismatch::Value { recorded, actual } => BundleError::OtherValue {
                         file: self.name(files::CALIBRATION),
                         value: self.name(files::VALUE_BIN),
@@ -395,9 +394,14 @@ mod tests {
     #[test]
     fn another_walkers_files_are_refused_naming_both() {
         let mut files = BundleFiles::embedded();
-        files.walker = files.walker.replace("hip_mass_kg = 1.0", "hip_mass_kg = 2.0");
+        files.walker = files
+            .walker
+            .replace("hip_mass_kg = 1.0", "hip_mass_kg = 2.0");
         let err = files.check().unwrap_err().to_string();
-        assert!(err.contains("embedded gaits.json was made for another walker"), "{err}");
+        assert!(
+            err.contains("embedded gaits.json was made for another walker"),
+            "{err}"
+        );
         assert!(err.contains("embedded walker.toml"), "{err}");
     }
 
@@ -410,7 +414,10 @@ mod tests {
         let err = files.check().unwrap_err();
         assert!(matches!(err, BundleError::OtherValue { .. }), "{err}");
         let msg = err.to_string();
-        assert!(msg.contains("calibration.json") && msg.contains("value.bin"), "{msg}");
+        assert!(
+            msg.contains("calibration.json") && msg.contains("value.bin"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -34,7 +34,15 @@ fn tiny_training_exports_loads_and_answers() {
     assert_eq!(seen as u64, cfg.iterations * cfg.intervals as u64);
     assert!(run.join("losses.jsonl").exists() && run.join("config.toml").exists());
     let to = tmp("tiny-asset");
-    let e = export_run(&run, &to, &gaitreach::gait::Library::embedded().unwrap(), 0.13, "test", "tiny test asset").expect("export");
+    let e = export_run(
+        &run,
+        &to,
+        &gaitreach::gait::Library::embedded().unwrap(),
+        0.13,
+        "test",
+        "tiny test asset",
+    )
+    .expect("export");
     assert_eq!(
         e.meta.provenance.iterations,
         cfg.iterations * cfg.intervals as u64
@@ -133,7 +141,15 @@ fn bad_assets_are_errors_not_panics() {
     tr.run(&AtomicBool::new(false), &mut |_| {})
         .expect("training");
     let to = tmp("bad-asset");
-    let e = export_run(&run, &to, &gaitreach::gait::Library::embedded().unwrap(), 0.13, "test", "").expect("export");
+    let e = export_run(
+        &run,
+        &to,
+        &gaitreach::gait::Library::embedded().unwrap(),
+        0.13,
+        "test",
+        "",
+    )
+    .expect("export");
     let json = std::fs::read_to_string(&e.json).expect("json");
     let bin = std::fs::read(&e.bin).expect("bin");
     assert!(LearnedValue::from_bytes(&json, &bin).is_ok());

@@ -28,7 +28,15 @@ fn train_export(text: &str, run: &Path, to: &Path) -> LearnedValue {
     let cfg = TrainConfig::from_toml(text).unwrap();
     let mut tr = Trainer::new(cfg, text, run, lib).unwrap();
     tr.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
-    export_run(run, to, &Library::embedded().unwrap(), 0.13, "test", "fine-tune test").unwrap();
+    export_run(
+        run,
+        to,
+        &Library::embedded().unwrap(),
+        0.13,
+        "test",
+        "fine-tune test",
+    )
+    .unwrap();
     LearnedValue::from_path(&to.join("value.json")).unwrap()
 }
 

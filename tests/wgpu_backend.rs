@@ -62,7 +62,15 @@ fn train(cfg: &TrainConfig, dir: &Path, backend: Backend) -> (Trainer, Vec<[f64;
 
 fn export(run: &Path, name: &str) -> LearnedValue {
     let to = common::fresh_tmp(name);
-    let e = export_run(run, &to, &gaitreach::gait::Library::embedded().unwrap(), 0.13, "test", "wgpu test").expect("export");
+    let e = export_run(
+        run,
+        &to,
+        &gaitreach::gait::Library::embedded().unwrap(),
+        0.13,
+        "test",
+        "wgpu test",
+    )
+    .expect("export");
     let v = LearnedValue::from_path(&to.join("value.json")).expect("exported asset loads");
     assert_eq!(v.meta().provenance.backend, e.meta.provenance.backend);
     let _ = std::fs::remove_dir_all(&to);

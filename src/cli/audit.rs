@@ -358,9 +358,8 @@ fn draw_states(a: &Args, setup: &Setup, problem: &Problem<'_>) -> anyhow::Result
         let batch: Vec<[f64; 4]> = (0..(4 * (n - out.len())).max(64))
             .filter_map(|_| {
                 if a.uniform {
-                    let x: [f64; 4] = std::array::from_fn(|r| {
-                        rng.random_range(domain.lo[r]..=domain.hi[r])
-                    });
+                    let x: [f64; 4] =
+                        std::array::from_fn(|r| rng.random_range(domain.lo[r]..=domain.hi[r]));
                     let valid = params.swing_foot_height(x[0], x[1]) >= 0.0
                         && Sim::new(params, problem.cfg, State::from(x)).fall.is_none();
                     valid.then_some(x)

@@ -73,16 +73,20 @@ pub struct Args {
     walker: super::walker::WalkerArg,
     /// Output file (default: DIR/calibration.json with --walker DIR, else
     /// assets/calibration.json).
-    #[arg(long, default_value = "", hide_default_value = true)]
+    #[arg(long = "out", value_name = "OUT")]
+    out_arg: Option<PathBuf>,
+    /// `--out` resolved against the walker.
+    #[arg(skip)]
     out: PathBuf,
 }
 
 pub fn run(mut a: Args) -> anyhow::Result<()> {
     check_args(&a)?;
     let loaded = Loaded::load(&a)?;
-    if a.out.as_os_str().is_empty() {
-        a.out = loaded.walker.path(files::CALIBRATION);
-    }
+    a.out = a
+        .out_arg
+        .clone()
+        .unwrap_or_else(|| loaded.walker.path(files::CALIBRATION));
     if a.verify_only {
         return verify_only(
             &a,
@@ -207,9 +211,11 @@ fn open_calibration(
     samples: usize,
 ) -> anyhow::Result<(Calibration, Option<CalibrationProvenance>)> {
     let mut calib = match std::fs::read_to_string(&a.out) {
-        Ok(text) if a.beta.is_some() || a.resume => Calibration::from_json(&text).with_context(|| {
-            format!("{} exists but is not a valid calibration", a.out.display())
-        })?,
+        Ok(text) if a.beta.is_some() || a.resume => {
+            Calibration::from_json(&text).with_context(|| {
+                format!("{} exists but is not a valid calibration", a.out.display())
+            })?
+        }
         _ => Calibration::uncalibrated(horizon),
     };
     // One gait into an existing calibration: its levels must share the guarantee, the
@@ -289,8 +295,7 @@ fn set_provenance(
     let Some(e) = earlier else {
         return Ok(0.0);
     };
-    let other_value =
-        !e.value_sha256.is_empty() && e.value_sha256 != calib.generator.value_sha256;
+    let other_value = !e.value_sha256.is_empty() && e.value_sha256 != calib.generator.value_sha256;
     if other_value || e.value != calib.generator.value || e.controller != calib.generator.controller
     {
         return Err(super::usage(format!(

@@ -57,11 +57,11 @@ pub fn load_value(
     }
     let lv = gaitreach::reach::learned::LearnedValue::from_path_with_library(path, lib.clone())
         .map_err(|e| {
-        super::usage(format!(
-            "{}: neither a grid file nor a value asset: {e}",
-            path.display()
-        ))
-    })?;
+            super::usage(format!(
+                "{}: neither a grid file nor a value asset: {e}",
+                path.display()
+            ))
+        })?;
     Ok(Box::new(lv))
 }
 
@@ -216,15 +216,16 @@ fn load_other(a: &Args, setup: &Setup) -> anyhow::Result<Option<Box<dyn ValueFun
             Ok(None)
         }
         Some(p) => Ok(Some(load_value(p, &setup.lib)?)),
-        None => Ok(Some(Box::new(
-            (*a.walker.open()?.value(None)?.0).clone(),
-        ))),
+        None => Ok(Some(Box::new((*a.walker.open()?.value(None)?.0).clone()))),
     }
 }
 
 /// Membership of the paper's test-grid states (the states the evaluation starts from).
 fn score_test_grid(setup: &Setup, other: &dyn ValueFunction) -> Confusion {
-    let test = Grid::new(GridSpec::over(&setup.lib.test_domain()), &setup.lib.params());
+    let test = Grid::new(
+        GridSpec::over(&setup.lib.test_domain()),
+        &setup.lib.params(),
+    );
     let queries: Vec<ValueQuery> = test
         .states
         .iter()

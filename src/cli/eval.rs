@@ -23,6 +23,10 @@ pub enum Suite {
 pub struct Args {
     #[arg(long, value_enum, default_value = "paper")]
     suite: Suite,
+    /// The evaluated gait β (default: the paper's 0.13, or the walker's middle gait when
+    /// its range does not hold it).
+    #[arg(long)]
+    beta: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "reports/paper")]
     out: PathBuf,
@@ -151,6 +155,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         progress: true,
         share_base: !a.no_share,
         grid: gaitreach::eval::GridSpec::over(&loaded.lib.test_domain()),
+        spec: loaded.spec,
         ..SuiteOptions::default()
     };
     let vf_ref: Option<&dyn ValueFunction> = loaded.vf.as_deref().map(|v| v as &dyn ValueFunction);
@@ -207,6 +212,8 @@ struct Loaded {
     vf: Option<SharedValue>,
     calib: Calibration,
     delta: f64,
+    /// The success test, at the evaluated gait.
+    spec: SuccessSpec,
 }
 
 impl Loaded {
@@ -214,6 +221,13 @@ impl Loaded {
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.assets.walker.open()?;
         let lib = super::simulate::load_library(a.assets.gaits.as_ref(), &walker)?;
+        let beta = a.beta.unwrap_or_else(|| super::export::default_beta(&lib));
+        lib.bracket(beta)
+            .map_err(|e| super::usage(format!("--beta: {e}")))?;
+        let spec = SuccessSpec {
+            beta,
+            ..SuccessSpec::paper()
+        };
         let (vf, sha): (Option<SharedValue>, Option<String>) = match &a.assets.value {
             Some(p) if p.as_os_str() == "none" => (None, None),
             Some(p)
@@ -233,14 +247,13 @@ impl Loaded {
             &walker,
             sha.as_deref(),
         )?;
-        let delta = a
-            .delta
-            .unwrap_or_else(|| calib.delta(SuccessSpec::paper().beta));
+        let delta = a.delta.unwrap_or_else(|| calib.delta(spec.beta));
         Ok(Self {
             lib,
             vf,
             calib,
             delta,
+            spec,
         })
     }
 }
@@ -262,7 +275,7 @@ fn controller_entries(a: &Args, loaded: &Loaded) -> anyhow::Result<Vec<Controlle
         }
     }
     if let Some(p) = &a.reference_grid {
-        entries.push(grid_controller(p, lib, SuccessSpec::paper().beta)?);
+        entries.push(grid_controller(p, lib, loaded.spec.beta)?);
     }
     Ok(entries)
 }
@@ -328,7 +341,7 @@ fn add_sensitivity(
             let o = SuiteOptions {
                 spec: SuccessSpec {
                     entry_strikes: k,
-                    ..SuccessSpec::paper()
+                    ..opts.spec
                 },
                 ..opts.clone()
             };

@@ -37,7 +37,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     check_trained_for(&a.from, &walker.bundle.walker_sha256)?;
     let to = a.to.clone().unwrap_or_else(|| walker.path(""));
     let test_beta = a.test_beta.unwrap_or_else(|| default_beta(&lib));
-    let e = export_run(&a.from, &to, &lib, test_beta, &super::command_line(), &a.note)?;
+    let e = export_run(
+        &a.from,
+        &to,
+        &lib,
+        test_beta,
+        &super::command_line(),
+        &a.note,
+    )?;
     let p = &e.meta.provenance;
     println!(
         "wrote {} and {}: {} iterations, {:.0} s training",

@@ -4,9 +4,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
+use gaitreach::bundle::files;
 use gaitreach::gait::optimise::{OBJECTIVE, OptimiseConfig, build_library};
 use gaitreach::gait::{GaitProvenance, Library};
-use gaitreach::bundle::files;
 use gaitreach::walker::WalkerSpec;
 use indicatif::{ProgressBar, ProgressStyle};
 

@@ -4,12 +4,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use gaitreach::reach::TargetFamily;
 use gaitreach::reach::grid::{
     Axes, Band, DEFAULT_SHAPE, GridFile, GridHeader, GridValue, Remap, SCHEME, Solution,
     SolveOptions, SolveProgress, SolveStats, System, WALKER_AXES, WalkerSystem, slice_raster,
     solve, value_panel,
 };
-use gaitreach::reach::TargetFamily;
 use gaitreach::walker::Params;
 use indicatif::{ProgressBar, ProgressStyle};
 

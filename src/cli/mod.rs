@@ -12,6 +12,7 @@ mod export;
 mod gaits;
 mod grid;
 mod parse;
+mod pipeline;
 mod simulate;
 mod train;
 mod value;
@@ -56,6 +57,9 @@ pub enum Command {
     Bounds(bounds::Args),
     /// Per gait, the share of the raw learned BRT's test-grid states the calibrated set keeps.
     Coverage(coverage::Args),
+    /// From a walker file to a certified, evaluated walker bundle (resumable): gaits, grid
+    /// teachers, training, export, calibration, audits and the paper suite's report.
+    Pipeline(pipeline::Args),
 }
 
 /// An error meant for the user: printed as it is, exit status 2.
@@ -90,6 +94,7 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Brt(a) => brt::run(a),
         Command::Audit(a) => audit::run(a),
         Command::Coverage(a) => coverage::run(a),
+        Command::Pipeline(a) => pipeline::run(a),
     }
 }
 

@@ -72,7 +72,10 @@ pub struct Args {
 }
 
 /// The gait library: `--gaits` (checked against the walker) or the walker's.
-pub fn load_library(path: Option<&PathBuf>, walker: &super::walker::Walker) -> anyhow::Result<Library> {
+pub fn load_library(
+    path: Option<&PathBuf>,
+    walker: &super::walker::Walker,
+) -> anyhow::Result<Library> {
     walker.library(path)
 }
 

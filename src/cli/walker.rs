@@ -115,7 +115,11 @@ impl Walker {
                 "{} was made for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was made for",
                 p.display(),
                 self.name(files::WALKER),
-                if recorded.is_empty() { "none" } else { recorded },
+                if recorded.is_empty() {
+                    "none"
+                } else {
+                    recorded
+                },
                 self.bundle.walker_sha256
             )));
         }
@@ -153,7 +157,11 @@ impl Walker {
                         "{} was trained for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was trained for",
                         p.display(),
                         self.name(files::WALKER),
-                        if recorded.is_empty() { "none" } else { recorded },
+                        if recorded.is_empty() {
+                            "none"
+                        } else {
+                            recorded
+                        },
                         self.bundle.walker_sha256
                     )));
                 }

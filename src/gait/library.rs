@@ -147,7 +147,10 @@ impl Library {
         }
         let d = &file.test_domain;
         if !(0..4).all(|j| d.lo[j].is_finite() && d.hi[j].is_finite() && d.lo[j] < d.hi[j]) {
-            return Err(bad(0, "test domain must be finite with lo < hi on every axis"));
+            return Err(bad(
+                0,
+                "test domain must be finite with lo < hi on every axis",
+            ));
         }
         let mut last_beta = f64::NEG_INFINITY;
         for (i, g) in file.gaits.iter().enumerate() {

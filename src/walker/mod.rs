@@ -9,8 +9,8 @@ pub mod trig;
 
 pub use impact::{IMPACT_Q1_THRESHOLD, Impact, guard, guard_rate, on_switching_surface};
 pub use model::{AccelAt, AccelSplit, Params, State};
-pub use spec::{StateBox, WalkerSpec, WalkerSpecError};
 pub use sim::{
     Fall, FlowOutcome, ImpactEvent, Sim, SimConfig, check_fall, flow, flow_from, rk4, rk4_from,
     swing_foot_below_ground,
 };
+pub use spec::{StateBox, WalkerSpec, WalkerSpecError};

@@ -219,7 +219,11 @@ impl WalkerSpec {
     fn validate_body(&self) -> Result<(), WalkerSpecError> {
         let b = &self.body;
         let positive = [
-            ("body.leg_length_m", b.leg_length_m, "a leg length in metres"),
+            (
+                "body.leg_length_m",
+                b.leg_length_m,
+                "a leg length in metres",
+            ),
             ("body.leg_mass_kg", b.leg_mass_kg, "a leg mass in kilograms"),
             ("body.hip_mass_kg", b.hip_mass_kg, "a hip mass in kilograms"),
             ("body.gravity", b.gravity, "gravity in m/s² (9.81 on Earth)"),
@@ -254,10 +258,7 @@ impl WalkerSpec {
             ));
         }
         let l = self.body.leg_length_m;
-        if !(s.hip_min_height_m.is_finite()
-            && s.hip_min_height_m > 0.0
-            && s.hip_min_height_m < l)
-        {
+        if !(s.hip_min_height_m.is_finite() && s.hip_min_height_m > 0.0 && s.hip_min_height_m < l) {
             return Err(field(
                 "sim.hip_min_height_m",
                 s.hip_min_height_m,
@@ -284,7 +285,11 @@ impl WalkerSpec {
             ));
         }
         if !(g.beta_min.is_finite() && g.beta_min > 0.0) {
-            return Err(field("gaits.beta_min", g.beta_min, "must be finite and > 0 rad"));
+            return Err(field(
+                "gaits.beta_min",
+                g.beta_min,
+                "must be finite and > 0 rad",
+            ));
         }
         if !(g.beta_max.is_finite() && g.beta_max > g.beta_min && g.beta_max <= BETA_LIMIT) {
             return Err(field(
@@ -421,19 +426,39 @@ mod tests {
     fn bad_walker_files_each_name_their_field() {
         let good = EMBEDDED_WALKER;
         let cases: &[(&str, &str, &str)] = &[
-            ("hip_mass_kg = 1.0", "hip_mass_kg = -1.0", "body.hip_mass_kg"),
+            (
+                "hip_mass_kg = 1.0",
+                "hip_mass_kg = -1.0",
+                "body.hip_mass_kg",
+            ),
             ("leg_mass_kg = 1.0", "leg_mass_kg = 0.0", "body.leg_mass_kg"),
-            ("torque_limit_nm = 4.0", "torque_limit_nm = 0.0", "body.torque_limit_nm"),
-            ("leg_length_m = 1.0", "leg_length_m = nan", "body.leg_length_m"),
+            (
+                "torque_limit_nm = 4.0",
+                "torque_limit_nm = 0.0",
+                "body.torque_limit_nm",
+            ),
+            (
+                "leg_length_m = 1.0",
+                "leg_length_m = nan",
+                "body.leg_length_m",
+            ),
             ("gravity = 9.81", "gravity = -9.81", "body.gravity"),
             ("hold_s = 0.001", "hold_s = 0.0", "sim.hold_s"),
-            ("hip_min_height_m = 0.5", "hip_min_height_m = 1.5", "sim.hip_min_height_m"),
+            (
+                "hip_min_height_m = 0.5",
+                "hip_min_height_m = 1.5",
+                "sim.hip_min_height_m",
+            ),
             ("max_step_s = 1.2", "max_step_s = 0.001", "sim.max_step_s"),
             ("count = 21", "count = 1", "gaits.count"),
             ("beta_max = 0.145", "beta_max = 0.05", "gaits.beta_max"),
             ("beta_min = 0.072", "beta_min = 0.01", "gaits.beta_min"),
             // No stable gait: the hip would be under the fall height at every strike.
-            ("hip_min_height_m = 0.5", "hip_min_height_m = 0.995", "no stable gait"),
+            (
+                "hip_min_height_m = 0.5",
+                "hip_min_height_m = 0.995",
+                "no stable gait",
+            ),
             ("schema = 1", "schema = 7", "schema 7"),
             ("name = \"paper\"", "name = \"my walker!\"", "name"),
             (
@@ -453,7 +478,10 @@ mod tests {
             assert!(good.contains(from), "fixture lost {from:?}");
             let bad = good.replacen(from, to, 1);
             let err = WalkerSpec::from_toml(&bad).expect_err(to).to_string();
-            assert!(err.contains(says), "{to:?} gave {err:?}, not naming {says:?}");
+            assert!(
+                err.contains(says),
+                "{to:?} gave {err:?}, not naming {says:?}"
+            );
         }
     }
 

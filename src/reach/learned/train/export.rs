@@ -74,8 +74,8 @@ pub fn export_run(
     );
     meta.weights_sha256 = Some(sha256_hex(&bytes));
     let meta_json = serde_json::to_string(&meta).map_err(TrainError::json("value metadata"))?;
-    let value =
-        LearnedValue::from_bytes_with_library(&meta_json, &bytes, lib.clone()).map_err(TrainError::ExportDoesNotLoad)?;
+    let value = LearnedValue::from_bytes_with_library(&meta_json, &bytes, lib.clone())
+        .map_err(TrainError::ExportDoesNotLoad)?;
     let q = quality(&value, lib, test_beta);
     meta.provenance.quality =
         serde_json::to_value(&q).map_err(TrainError::json("quality figures"))?;

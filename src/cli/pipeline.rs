@@ -1,0 +1,569 @@
+//! `gaitreach pipeline --walker FILE --out DIR`: from a walker file to a certified,
+//! evaluated walker bundle in one resumable command.
+//!
+//! Stages, each one or more runs of this binary's own subcommands (printed as they start,
+//! so every step can be rerun by hand):
+//! gaits → grid teachers → training → export → calibration of every gait → reach audit →
+//! success audit (the limit row) → the paper suite's report. `DIR/pipeline.json` records
+//! the steps finished; a rerun of the same command skips them and resumes the unfinished
+//! one from its own checkpoint (`train --resume`, `audit --checkpoint`,
+//! `calibrate --resume`). Stop it with Ctrl-C (the running step checkpoints where it can).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use gaitreach::bundle::files;
+use gaitreach::walker::WalkerSpec;
+use serde::{Deserialize, Serialize};
+
+use super::usage;
+
+/// How much work each stage does.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// The shipped recipe's scale on 2 cores (about an hour for a walker of the paper's
+    /// size): 7 grid teachers, 4 × 4,000 training iterations, the paper's calibration,
+    /// 300-state audits, the paper suite with io, osp and osp-switch.
+    Standard,
+    /// Finer grid teachers (h/2 on a narrow band) and twice the training.
+    Full,
+    /// Minutes, for a test or a first look: tiny teachers and network, loose calibration.
+    Quick,
+}
+
+/// The work of one profile.
+struct Settings {
+    teachers: usize,
+    teacher_grid: &'static str,
+    fine_grid: Option<&'static str>,
+    train: &'static str,
+    calibrate: &'static [&'static str],
+    reach_samples: usize,
+    success_samples: usize,
+    budgets: &'static str,
+    controllers: &'static str,
+    subsample: Option<usize>,
+}
+
+impl Profile {
+    fn settings(self) -> Settings {
+        match self {
+            Profile::Standard | Profile::Full => Settings {
+                teachers: 7,
+                teacher_grid: "25,81,27,28",
+                fine_grid: (self == Profile::Full).then_some("49,161,53,55"),
+                train: if self == Profile::Full {
+                    TRAIN_FULL
+                } else {
+                    TRAIN_STANDARD
+                },
+                calibrate: &["--outliers", "40", "--rounds", "8", "--start-delta", "0"],
+                reach_samples: 300,
+                success_samples: 300,
+                budgets: "500,1000,2000",
+                controllers: "io,osp,osp-switch",
+                subsample: None,
+            },
+            Profile::Quick => Settings {
+                teachers: 2,
+                teacher_grid: "9,17,9,9",
+                fine_grid: None,
+                train: TRAIN_QUICK,
+                calibrate: &[
+                    "--eps", "0.3", "--conf", "0.05", "--rounds", "2", "--verify", "0",
+                ],
+                reach_samples: 8,
+                success_samples: 8,
+                budgets: "100,200",
+                controllers: "io,osp-switch",
+                subsample: Some(40),
+            },
+        }
+    }
+}
+
+/// The training recipe of `configs/supervised.toml` (the shipped value's first stage),
+/// shortened; the grid teachers and the domain are added per walker.
+const TRAIN_STANDARD: &str = r#"name = "pipeline"
+seed = 2027
+width = 64
+layers = 3
+form = "exact_boundary"
+scale = 10.0
+batch = 1024
+reset_batch = 256
+iterations = 4000
+curriculum = 0.3
+lr = 5e-4
+lr_final = 0.1
+lambda_lower = 1.0
+checkpoint_every = 250
+log_every = 50
+eval_samples = 8192
+lambda_sup = 200.0
+sup_batch = 3072
+sup_near_below = 0.3
+sup_near_fraction = 0.5
+"#;
+
+const TRAIN_FULL: &str = r#"name = "pipeline"
+seed = 2027
+width = 64
+layers = 3
+form = "exact_boundary"
+scale = 10.0
+batch = 1024
+reset_batch = 256
+iterations = 8000
+curriculum = 0.3
+lr = 5e-4
+lr_final = 0.1
+lambda_lower = 1.0
+checkpoint_every = 250
+log_every = 50
+eval_samples = 8192
+lambda_sup = 200.0
+sup_batch = 3072
+sup_near_below = 0.3
+sup_near_fraction = 0.5
+"#;
+
+const TRAIN_QUICK: &str = r#"name = "pipeline-quick"
+seed = 1
+width = 16
+layers = 2
+form = "exact_boundary"
+scale = 10.0
+batch = 256
+reset_batch = 64
+iterations = 10
+lr = 1e-4
+checkpoint_every = 4
+log_every = 5
+eval_samples = 512
+lambda_sup = 50.0
+sup_batch = 256
+"#;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The walker file (see configs/walkers/paper.toml).
+    #[arg(long, value_name = "FILE")]
+    walker: PathBuf,
+    /// The bundle folder to write (walker.toml, gaits.json, value.*, calibration.json,
+    /// report/, work/); rerun the same command to resume.
+    #[arg(long)]
+    out: PathBuf,
+    /// How much work each stage does.
+    #[arg(long, value_enum, default_value = "standard")]
+    profile: Profile,
+    /// Stop after this stage (gaits, teachers, train, export, calibrate, audit-reach,
+    /// audit-success, report).
+    #[arg(long)]
+    until: Option<String>,
+}
+
+/// `DIR/pipeline.json`: the steps finished, with their commands and wall times.
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct State {
+    walker_sha256: String,
+    profile: Option<Profile>,
+    commit: String,
+    steps: Vec<StepRecord>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct StepRecord {
+    stage: String,
+    id: String,
+    command: String,
+    wall_s: f64,
+}
+
+/// One run of a subcommand.
+struct Step {
+    id: String,
+    args: Vec<String>,
+}
+
+/// A stage: its name and its steps (made when the stage starts, from what the earlier
+/// stages wrote).
+const STAGES: [&str; 8] = [
+    "gaits",
+    "teachers",
+    "train",
+    "export",
+    "calibrate",
+    "audit-reach",
+    "audit-success",
+    "report",
+];
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if let Some(u) = &a.until
+        && !STAGES.contains(&u.as_str())
+    {
+        return Err(usage(format!(
+            "--until {u}: not a stage (one of {})",
+            STAGES.join(", ")
+        )));
+    }
+    let text = std::fs::read_to_string(&a.walker)
+        .map_err(|e| usage(format!("cannot read {}: {e}", a.walker.display())))?;
+    let spec =
+        WalkerSpec::from_toml(&text).map_err(|e| usage(format!("{}: {e}", a.walker.display())))?;
+    let sha = WalkerSpec::sha256(&text);
+    place_walker(&a.out, &text)?;
+    let mut state = open_state(&a, &sha)?;
+    let s = a.profile.settings();
+    let exe = std::env::current_exe()
+        .map_err(|e| anyhow::anyhow!("cannot find this binary to run its stages: {e}"))?;
+    let started = Instant::now();
+    println!(
+        "pipeline: walker {:?} ({}) into {} (profile {:?})",
+        spec.name,
+        a.walker.display(),
+        a.out.display(),
+        a.profile
+    );
+    for (k, stage) in STAGES.iter().enumerate() {
+        let steps = steps_for(stage, &a, &spec, &s)?;
+        let todo: Vec<&Step> = steps
+            .iter()
+            .filter(|st| !state.steps.iter().any(|r| r.id == st.id))
+            .collect();
+        if todo.is_empty() {
+            println!("[{}/{}] {stage}: done", k + 1, STAGES.len());
+        }
+        for (j, st) in todo.iter().enumerate() {
+            println!(
+                "[{}/{}] {stage} ({}/{}): gaitreach {}",
+                k + 1,
+                STAGES.len(),
+                j + 1,
+                todo.len(),
+                st.args.join(" ")
+            );
+            let t0 = Instant::now();
+            let status = Command::new(&exe)
+                .args(&st.args)
+                .status()
+                .map_err(|e| anyhow::anyhow!("cannot start {}: {e}", exe.display()))?;
+            if !status.success() {
+                return Err(usage(format!(
+                    "stage {stage} failed ({status}) at `gaitreach {}`; fix the cause and rerun the same pipeline command to resume",
+                    st.args.join(" ")
+                )));
+            }
+            state.steps.push(StepRecord {
+                stage: stage.to_string(),
+                id: st.id.clone(),
+                command: format!("gaitreach {}", st.args.join(" ")),
+                wall_s: t0.elapsed().as_secs_f64(),
+            });
+            save_state(&a.out, &state)?;
+        }
+        if a.until.as_deref() == Some(stage) {
+            println!("stopped after {stage} (--until)");
+            break;
+        }
+    }
+    print_times(&state, started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Copies the walker file into the bundle; a bundle of another walker is refused.
+fn place_walker(out: &Path, text: &str) -> anyhow::Result<()> {
+    let dest = out.join(files::WALKER);
+    match std::fs::read_to_string(&dest) {
+        Ok(existing) if existing == text => Ok(()),
+        Ok(_) => Err(usage(format!(
+            "{} holds another walker file; give a new --out (or delete that folder to start over)",
+            dest.display()
+        ))),
+        Err(_) => super::write_file(&dest, text),
+    }
+}
+
+fn open_state(a: &Args, sha: &str) -> anyhow::Result<State> {
+    let path = a.out.join("pipeline.json");
+    let state = match std::fs::read_to_string(&path) {
+        Ok(t) => serde_json::from_str::<State>(&t).map_err(|e| {
+            usage(format!(
+                "{} is damaged ({e}); delete it to redo every stage",
+                path.display()
+            ))
+        })?,
+        Err(_) => State {
+            walker_sha256: sha.to_string(),
+            profile: Some(a.profile),
+            commit: super::git_commit(),
+            steps: Vec::new(),
+        },
+    };
+    if state.walker_sha256 != sha {
+        return Err(usage(format!(
+            "{} was made for another walker file; give a new --out",
+            path.display()
+        )));
+    }
+    if state.profile.is_some_and(|p| p != a.profile) {
+        return Err(usage(format!(
+            "{} was started with --profile {:?}; resume with the same profile or give a new --out",
+            path.display(),
+            state.profile.unwrap_or(a.profile)
+        )));
+    }
+    Ok(state)
+}
+
+fn save_state(out: &Path, state: &State) -> anyhow::Result<()> {
+    let path = out.join("pipeline.json");
+    let tmp = out.join("pipeline.json.tmp");
+    super::write_file(&tmp, &serde_json::to_string_pretty(state)?)?;
+    std::fs::rename(&tmp, &path).map_err(|e| usage(format!("cannot write {}: {e}", path.display())))
+}
+
+fn s(v: &str) -> String {
+    v.to_string()
+}
+
+fn p(path: &Path) -> String {
+    path.display().to_string()
+}
+
+/// The gaits the grid teachers are solved at: `n` spread over the family, endpoints
+/// included, and the evaluated gait.
+fn teacher_betas(spec: &WalkerSpec, n: usize) -> Vec<f64> {
+    let betas = spec.gaits.betas();
+    let m = betas.len();
+    let mut out: Vec<f64> = (0..n.max(1))
+        .map(|k| betas[if n <= 1 { m / 2 } else { k * (m - 1) / (n - 1) }])
+        .collect();
+    let eval = eval_beta(spec);
+    if !out.iter().any(|b| (b - eval).abs() < 1e-12) {
+        out.push(eval);
+    }
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
+}
+
+/// The evaluated gait: the paper's 0.13 when the family holds it, else its middle gait
+/// (the rule `eval` and `export` default to).
+fn eval_beta(spec: &WalkerSpec) -> f64 {
+    let b = gaitreach::paper::BETA;
+    if (spec.gaits.beta_min..=spec.gaits.beta_max).contains(&b) {
+        b
+    } else {
+        let betas = spec.gaits.betas();
+        betas[betas.len() / 2]
+    }
+}
+
+fn teacher_path(work: &Path, beta: f64, fine: bool) -> PathBuf {
+    work.join("teachers")
+        .join(format!("b{beta:.5}_{}.grid", if fine { "h2" } else { "h" }))
+}
+
+fn steps_for(stage: &str, a: &Args, spec: &WalkerSpec, st: &Settings) -> anyhow::Result<Vec<Step>> {
+    let dir = &a.out;
+    let work = dir.join("work");
+    let walker = [s("--walker"), p(dir)];
+    let step = |id: &str, args: Vec<String>| Step {
+        id: id.to_string(),
+        args,
+    };
+    let with = |mut v: Vec<String>| {
+        v.extend(walker.iter().cloned());
+        v
+    };
+    let beta = eval_beta(spec);
+    let report = dir.join("report");
+    Ok(match stage {
+        "gaits" => vec![step("gaits", with(vec![s("gaits")]))],
+        "teachers" => {
+            let bx = spec.test_domain.grown(0.15, &spec.training_domain);
+            let num = |v: [f64; 4]| v.map(|x| format!("{x}")).join(",");
+            let mut out = Vec::new();
+            for b in teacher_betas(spec, st.teachers) {
+                let common = vec![
+                    s("grid"),
+                    s("--beta"),
+                    format!("{b}"),
+                    s("--horizon"),
+                    s("0.5"),
+                    format!("--lo={}", num(bx.lo)),
+                    format!("--hi={}", num(bx.hi)),
+                    s("--dt"),
+                    s("0.05"),
+                    s("--hold"),
+                    s("0.002"),
+                    s("--segments"),
+                    s("2"),
+                    s("--slice"),
+                    s("gait"),
+                    s("--save-times"),
+                    s("0.1,0.2,0.3,0.4"),
+                ];
+                let coarse = teacher_path(&work, b, false);
+                let mut c = common.clone();
+                c.extend([s("--grid"), s(st.teacher_grid), s("--out"), p(&coarse)]);
+                out.push(step(&format!("teacher-{b:.5}-h"), with(c)));
+                if let Some(fine) = st.fine_grid {
+                    let mut f = common;
+                    f.extend([
+                        s("--grid"),
+                        s(fine),
+                        s("--band"),
+                        p(&coarse),
+                        s("--band-below"),
+                        s("0.9"),
+                        s("--out"),
+                        p(&teacher_path(&work, b, true)),
+                    ]);
+                    out.push(step(&format!("teacher-{b:.5}-h2"), with(f)));
+                }
+            }
+            out
+        }
+        "train" => {
+            let run = work.join("train");
+            let cfg = work.join("train.toml");
+            let fine = st.fine_grid.is_some();
+            let grids: Vec<String> = teacher_betas(spec, st.teachers)
+                .iter()
+                .map(|b| format!("  {:?},", p(&teacher_path(&work, *b, fine))))
+                .collect();
+            let text = format!(
+                "# Written by `gaitreach pipeline` for walker {:?}: the supervised recipe on its grid teachers.\n{}supervised = [\n{}\n]\n",
+                spec.name,
+                st.train,
+                grids.join("\n")
+            );
+            // A run with a checkpoint resumes; otherwise it starts from the config.
+            if run.join("checkpoint").exists() || run.join("checkpoint.old").exists() {
+                vec![step(
+                    "train",
+                    with(vec![s("train"), s("--quiet"), s("--resume"), p(&run)]),
+                )]
+            } else {
+                super::write_file(&cfg, &text)?;
+                vec![step(
+                    "train",
+                    with(vec![
+                        s("train"),
+                        s("--quiet"),
+                        s("--config"),
+                        p(&cfg),
+                        s("--out"),
+                        p(&run),
+                    ]),
+                )]
+            }
+        }
+        "export" => vec![step(
+            "export",
+            with(vec![
+                s("export"),
+                s("--from"),
+                p(&work.join("train")),
+                s("--note"),
+                format!("gaitreach pipeline, profile {:?}", a.profile),
+            ]),
+        )],
+        "calibrate" => {
+            let mut v = vec![s("calibrate"), s("--all"), s("--resume")];
+            v.extend(st.calibrate.iter().map(|x| s(x)));
+            vec![step("calibrate", with(v))]
+        }
+        "audit-reach" => vec![step(
+            "audit-reach",
+            with(vec![
+                s("audit"),
+                s("--beta"),
+                format!("{beta}"),
+                s("--samples"),
+                st.reach_samples.to_string(),
+                s("--seed"),
+                s("11"),
+                s("--budgets"),
+                s(st.budgets),
+                s("--budget"),
+                s(st.budgets.rsplit(',').next().unwrap_or(st.budgets)),
+                s("--checkpoint"),
+                p(&work.join("audit_reach.jsonl")),
+                s("--out"),
+                p(&report.join("audit_reach.json")),
+            ]),
+        )],
+        "audit-success" => vec![step(
+            "audit-success",
+            with(vec![
+                s("audit"),
+                s("--beta"),
+                format!("{beta}"),
+                s("--success"),
+                s("--samples"),
+                st.success_samples.to_string(),
+                s("--seed"),
+                s("11"),
+                s("--budgets"),
+                s(st.budgets),
+                s("--budget"),
+                s(st.budgets.rsplit(',').next().unwrap_or(st.budgets)),
+                s("--checkpoint"),
+                p(&work.join("audit_success.jsonl")),
+                s("--out"),
+                p(&report.join("limit_success.json")),
+                s("--plot"),
+                p(&report.join("limit_success_convergence.svg")),
+            ]),
+        )],
+        "report" => {
+            let mut v = vec![
+                s("eval"),
+                s("--suite"),
+                s("paper"),
+                s("--beta"),
+                format!("{beta}"),
+                s("--limit"),
+                p(&report.join("limit_success.json")),
+                s("--controllers"),
+                s(st.controllers),
+                s("--out"),
+                p(&report),
+            ];
+            if let Some(n) = st.subsample {
+                v.extend([s("--subsample"), n.to_string()]);
+            }
+            vec![step("report", with(v))]
+        }
+        other => return Err(anyhow::anyhow!("unknown stage {other}")),
+    })
+}
+
+/// The per-stage wall times of every step run so far (this run and earlier ones).
+fn print_times(state: &State, this_run_s: f64) {
+    println!("| stage | steps | wall |");
+    println!("|---|---|---|");
+    let mut total = 0.0;
+    for stage in STAGES {
+        let rows: Vec<&StepRecord> = state.steps.iter().filter(|r| r.stage == stage).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let w: f64 = rows.iter().map(|r| r.wall_s).sum();
+        total += w;
+        println!("| {stage} | {} | {:.0} s |", rows.len(), w);
+    }
+    println!(
+        "| all | {} | {:.0} s ({:.1} min; this run {:.0} s) |",
+        state.steps.len(),
+        total,
+        total / 60.0,
+        this_run_s
+    );
+}
