@@ -9,8 +9,14 @@ fn main() -> std::process::ExitCode {
     use clap::Parser;
     let args = cli::Cli::parse();
     let Some(cmd) = args.command else {
-        return run_app();
+        return run_app(args.walker.as_deref());
     };
+    if args.walker.is_some() {
+        eprintln!(
+            "error: give --walker after the subcommand (`gaitreach SUBCOMMAND --walker DIR`); before it, it opens the app"
+        );
+        return std::process::ExitCode::from(2);
+    }
     match cli::run(cmd) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -27,17 +33,33 @@ fn main() -> std::process::ExitCode {
 
 /// Without the `app` feature there is no visualizer to open.
 #[cfg(all(not(target_arch = "wasm32"), not(feature = "app")))]
-fn run_app() -> std::process::ExitCode {
+fn run_app(_walker: Option<&std::path::Path>) -> std::process::ExitCode {
     eprintln!(
         "error: this gaitreach was built without the app (feature `app`); run a subcommand (see --help), or rebuild with default features for the visualizer"
     );
     std::process::ExitCode::from(2)
 }
 
-/// Opens the desktop app on the embedded assets.
+/// Opens the desktop app on the embedded assets, or on the walker bundle in `walker`.
 #[cfg(all(not(target_arch = "wasm32"), feature = "app"))]
-fn run_app() -> std::process::ExitCode {
+fn run_app(walker: Option<&std::path::Path>) -> std::process::ExitCode {
     use gaitreach::app::{GaitreachApp, default_config};
+    let config = match walker {
+        None => default_config(),
+        Some(dir) => {
+            let checked = gaitreach::bundle::BundleFiles::read_dir(dir)
+                .map_err(|e| e.to_string())
+                .and_then(gaitreach::app::walkers::check_for_app)
+                .and_then(|b| gaitreach::app::wiring::bundle_config(b, None));
+            match checked {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: --walker {}: {e}", dir.display());
+                    return std::process::ExitCode::from(2);
+                }
+            }
+        }
+    };
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("gaitreach")
@@ -47,7 +69,7 @@ fn run_app() -> std::process::ExitCode {
     let result = eframe::run_native(
         "gaitreach",
         options,
-        Box::new(|_cc| Ok(Box::new(GaitreachApp::new(default_config())))),
+        Box::new(|_cc| Ok(Box::new(GaitreachApp::new(config)))),
     );
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -198,4 +220,13 @@ pub fn shooting_latency(n: u32) -> String {
         serde_json::to_string(&st).map_err(|e| e.to_string())
     };
     run().unwrap_or_else(|e| serde_json::json!({ "error": e }).to_string())
+}
+
+/// Switches the page to a shipped walker bundle by name, as its picker would
+/// (`window.wasmBindings.select_walker("short-legs")`; the status line's `walker` and
+/// `beta_range` then follow).
+#[cfg(all(target_arch = "wasm32", feature = "app"))]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn select_walker(name: String) {
+    gaitreach::app::web::request_walker(name);
 }

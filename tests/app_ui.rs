@@ -649,3 +649,42 @@ fn a_push_dragged_while_walking_meets_the_previewed_state_and_a_tap_pushes_nothi
     assert_eq!(claim.feasible, at.feasible().collect::<Vec<_>>());
     assert_eq!(claim.certified, Some(at.desired.1 <= 0.0));
 }
+
+/// The walker picker: clicking a shipped walker reloads the app on its bundle (its leg
+/// length, its gait range); a bundle whose files belong to another walker is refused with
+/// the reason, and the running walker stays.
+#[test]
+fn the_walker_picker_switches_bundles_and_refuses_mixed_ones() {
+    let mut h = app_harness(gaitreach::app::AppConfig {
+        fixed_dt_s: Some(1.0 / 60.0),
+        ..gaitreach::app::default_config()
+    });
+    assert_eq!(h.state().live().unwrap().walkers.current, "paper");
+    assert_eq!(h.state().live().unwrap().harness.params().leg_length_m, 1.0);
+    h.get_by_role_and_label(Role::Button, "short-legs").click();
+    h.run_steps(6);
+    let live = h.state().live().expect("reloaded");
+    assert_eq!(live.walkers.current, "short-legs");
+    assert_eq!(live.harness.params().leg_length_m, 0.8);
+    assert_eq!(live.harness.params().torque_limit_nm, 2.5);
+    assert!(
+        live.harness.value_model().is_some(),
+        "the bundle's value runs"
+    );
+
+    // Another walker's gait library in the short-legs bundle: refused, walker kept.
+    let mut files = gaitreach::app::walkers::files_of("short-legs").unwrap();
+    files.gaits = Some(gaitreach::gait::EMBEDDED_GAITS.to_string());
+    h.state_mut().live_mut().unwrap().walkers.offer(files);
+    h.run_steps(3);
+    let live = h.state().live().unwrap();
+    assert_eq!(live.walkers.current, "short-legs");
+    let (ok, msg) = live.walkers.message.clone().unwrap();
+    assert!(!ok && msg.contains("made for another walker"), "{msg}");
+
+    h.get_by_role_and_label(Role::Button, "paper").click();
+    h.run_steps(6);
+    let live = h.state().live().unwrap();
+    assert_eq!(live.walkers.current, "paper");
+    assert_eq!(live.harness.params().leg_length_m, 1.0);
+}

@@ -17,8 +17,10 @@ pub const MAX_WEIGHTS_BYTES: usize = 64 * 1024 * 1024;
 
 /// Builds the live state from the embedded assets and the configuration.
 pub fn load_live(config: &AppConfig) -> Result<Live, StartError> {
-    let library = Library::embedded().map_err(StartError::Library)?;
-    let library = Arc::new(library);
+    let library = match &config.library {
+        Some(l) => l.clone(),
+        None => Arc::new(Library::embedded().map_err(StartError::Library)?),
+    };
     let (lo, hi) = library.range();
     let beta = config.start_beta.clamp(lo, hi);
     let mut harness = SimHarness::new(library, beta).map_err(StartError::Start)?;
@@ -45,6 +47,7 @@ pub fn load_live(config: &AppConfig) -> Result<Live, StartError> {
         phase: Default::default(),
         controls: Default::default(),
         weights: WeightsUi::new(config.weight_loader.clone()),
+        walkers: super::walkers::WalkersUi::new(&config.walker_name),
         fixed_dt_s: config.fixed_dt_s,
         layout: super::Layout::Wide,
         side_tab: super::SideTab::default(),

@@ -22,6 +22,7 @@ pub mod slice;
 pub mod slice_worker;
 pub mod synthetic;
 pub mod walker_view;
+pub mod walkers;
 #[cfg(target_arch = "wasm32")]
 pub mod web;
 pub mod wiring;
@@ -60,6 +61,10 @@ pub struct AppConfig {
     pub fixed_dt_s: Option<f64>,
     /// Start the BRT slice at the robot's current velocities (`?current` on the web).
     pub slice_at_current_velocities: bool,
+    /// The walker's gait library (`None`: the embedded paper walker's).
+    pub library: Option<std::sync::Arc<crate::gait::Library>>,
+    /// The walker's name (its walker file's `name`).
+    pub walker_name: String,
 }
 
 impl Default for AppConfig {
@@ -72,6 +77,8 @@ impl Default for AppConfig {
             weight_loader: None,
             fixed_dt_s: None,
             slice_at_current_velocities: false,
+            library: None,
+            walker_name: walkers::EMBEDDED_NAME.to_string(),
         }
     }
 }
@@ -85,6 +92,7 @@ pub struct Live {
     pub phase: phase::PhasePanel,
     pub controls: controls::ControlsPanel,
     pub weights: assets::WeightsUi,
+    pub walkers: walkers::WalkersUi,
     pub fixed_dt_s: Option<f64>,
     /// The arrangement of the last frame.
     pub layout: Layout,
@@ -197,6 +205,8 @@ pub struct GaitreachApp {
     pub frames: u64,
     /// Where recent frames' CPU time went (the live panels record into it too).
     pub profile: SharedProfile,
+    /// The walker picker, carried into the next live state when the walker changes.
+    carry_walkers: Option<walkers::WalkersUi>,
 }
 
 impl GaitreachApp {
@@ -206,6 +216,7 @@ impl GaitreachApp {
             stage: Stage::Loading { frames: 0 },
             frames: 0,
             profile: SharedProfile::default(),
+            carry_walkers: None,
         }
     }
 
@@ -245,6 +256,9 @@ impl GaitreachApp {
                     self.stage = match assets::load_live(&self.config) {
                         Ok(mut live) => {
                             live.profile = self.profile.clone();
+                            if let Some(w) = self.carry_walkers.take() {
+                                live.walkers = w;
+                            }
                             Stage::Ready(Box::new(live))
                         }
                         Err(e) => Stage::Failed(e.to_string()),
@@ -257,7 +271,48 @@ impl GaitreachApp {
                     self.stage = Stage::Loading { frames: 0 };
                 }
             }
-            Stage::Ready(live) => live.show(ui),
+            Stage::Ready(live) => {
+                live.show(ui);
+                if let Some(b) = live.walkers.ready.take() {
+                    self.switch_to(b, ui.ctx());
+                }
+            }
+        }
+    }
+
+    /// Switches to a checked bundle: the app reloads on its library and value; the picker
+    /// (and its message) carries over. A bundle the app cannot run leaves the walker.
+    pub fn switch_to(&mut self, bundle: crate::bundle::Bundle, ctx: &egui::Context) {
+        let source = walkers::SHIPPED
+            .iter()
+            .find(|s| s.name == bundle.name() && bundle.origin.starts_with(s.name))
+            .map(|s| plugins::ValueSource::Shipped(s.name));
+        let embedded = bundle.origin == "embedded";
+        let name = bundle.name().to_string();
+        let result = if embedded {
+            Ok(default_config())
+        } else {
+            wiring::bundle_config(bundle, source)
+        };
+        let Stage::Ready(live) = &mut self.stage else {
+            return;
+        };
+        match result {
+            Ok(mut cfg) => {
+                cfg.fixed_dt_s = self.config.fixed_dt_s;
+                cfg.slice_at_current_velocities = self.config.slice_at_current_velocities;
+                let mut picker = std::mem::take(&mut live.walkers);
+                picker.current = name.clone();
+                picker.message = Some((true, format!("walker {name}")));
+                self.carry_walkers = Some(picker);
+                self.config = cfg;
+                self.stage = Stage::Loading { frames: 0 };
+                ctx.request_repaint();
+            }
+            Err(e) => {
+                live.walkers.message =
+                    Some((false, format!("{e} — kept walker {}", live.walkers.current)));
+            }
         }
     }
 }
@@ -384,6 +439,14 @@ impl Live {
         let t_show = brt_slice::now_ms();
         controls::keyboard(ui, &mut self.harness);
         self.weights.poll(&mut self.harness);
+        self.walkers.poll();
+        #[cfg(target_arch = "wasm32")]
+        if let Some(name) = web::take_walker_request() {
+            match walkers::files_of(&name) {
+                Some(f) => self.walkers.offer(f),
+                None => self.walkers.message = Some((false, format!("no shipped walker {name:?}"))),
+            }
+        }
         match self.fixed_dt_s {
             // Tests: a fixed clock and no CPU budget, so runs repeat exactly.
             Some(dt) => {
@@ -462,6 +525,8 @@ impl Live {
 
     fn controls_ui(&mut self, ui: &mut egui::Ui) {
         self.controls.side_ui(ui, &mut self.harness);
+        ui.separator();
+        self.walkers.ui(ui);
         ui.separator();
         self.weights.ui(ui, &mut self.harness);
     }

@@ -37,6 +37,8 @@ pub enum ValueSource {
     Weights(Arc<[u8]>),
     /// [`super::SyntheticValue`] on the embedded gait library: `(horizon, rate)`.
     Synthetic(f64, f64),
+    /// The value of a bundle shipped with the app ([`super::walkers::SHIPPED`]), by name.
+    Shipped(&'static str),
 }
 
 impl ValueModel {

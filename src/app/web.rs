@@ -17,6 +17,19 @@ thread_local! {
     /// The app's egui context: a status request must bring a frame even when the app is
     /// idle (paused), where egui paints only on input.
     static CONTEXT: RefCell<Option<egui::Context>> = const { RefCell::new(None) };
+    /// A walker the page asked for by name ([`request_walker`]), for the next frame.
+    static WALKER_REQUEST: RefCell<Option<String>> = const { RefCell::new(None) };
+}
+
+/// Asks the app to switch to the shipped walker `name` (as its picker would), next frame.
+pub fn request_walker(name: String) {
+    WALKER_REQUEST.set(Some(name));
+    request_status();
+}
+
+/// The walker asked for since the last frame, if any.
+pub fn take_walker_request() -> Option<String> {
+    WALKER_REQUEST.take()
 }
 
 /// The running app's frame profile (median and 95th percentile of each part, ms, over the
@@ -49,6 +62,9 @@ pub fn reset_profile() {
 
 /// A file the browser is reading: `(name, bytes or error)` once done.
 pub type FileSlot = Rc<RefCell<Option<(String, Result<Vec<u8>, WebError>)>>>;
+
+/// Where the browser puts several chosen files once read: `(name, bytes)` each.
+pub type FilesSlot = Rc<RefCell<Option<Result<Vec<(String, Vec<u8>)>, WebError>>>>;
 
 /// What the page could not do. JavaScript errors carry their debug text: a `JsValue` is not
 /// a Rust error.
@@ -260,6 +276,10 @@ pub fn report_status(app: &GaitreachApp) {
         "achieved_rate": h.achieved_rate(),
         "speed_line": super::walker_view::speed_line(h),
         "layout": format!("{:?}", live.layout),
+        "walker": live.walkers.current,
+        "walker_message": live.walkers.message.as_ref().map(|m| m.1.clone()),
+        "beta_range": h.library().range(),
+        "leg_length_m": h.params().leg_length_m,
         "panels": live
             .panel_rects
             .iter()
@@ -306,6 +326,44 @@ pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
                 .map(|buf| js_sys::Uint8Array::new(&buf).to_vec())
                 .map_err(|e| WebError::ReadFile(format!("{e:?}")));
             *slot.borrow_mut() = Some((name, result));
+        });
+    });
+    input.set_onchange(Some(on_change.unchecked_ref()));
+    input.click();
+    Ok(())
+}
+
+/// Opens the browser's file chooser for several files (a bundle's); their names and bytes
+/// land in `slot` once all are read.
+pub fn pick_files(slot: FilesSlot) -> Result<(), WebError> {
+    let doc = document().ok_or(WebError::NoDocument)?;
+    let input = doc
+        .create_element("input")
+        .map_err(|e| WebError::FileInput(format!("{e:?}")))?
+        .dyn_into::<web_sys::HtmlInputElement>()
+        .map_err(|e| WebError::FileInput(format!("{e:?}")))?;
+    input.set_type("file");
+    input.set_multiple(true);
+    let inp = input.clone();
+    let on_change = Closure::once_into_js(move || {
+        let Some(list) = inp.files() else {
+            return;
+        };
+        let chosen: Vec<web_sys::File> = (0..list.length()).filter_map(|k| list.get(k)).collect();
+        wasm_bindgen_futures::spawn_local(async move {
+            let mut out = Vec::with_capacity(chosen.len());
+            for file in chosen {
+                let name = file.name();
+                match wasm_bindgen_futures::JsFuture::from(file.array_buffer()).await {
+                    Ok(buf) => out.push((name, js_sys::Uint8Array::new(&buf).to_vec())),
+                    Err(e) => {
+                        *slot.borrow_mut() =
+                            Some(Err(WebError::ReadFile(format!("{name}: {e:?}"))));
+                        return;
+                    }
+                }
+            }
+            *slot.borrow_mut() = Some(Ok(out));
         });
     });
     input.set_onchange(Some(on_change.unchecked_ref()));

@@ -25,6 +25,33 @@ pub fn embedded_value_model() -> Result<ValueModel, EmbeddedError> {
     Ok(with_calibration("embedded", lv, calib).with_source(ValueSource::Embedded))
 }
 
+/// The app's configuration for a checked bundle: its library, its value with its
+/// calibration, the live controllers. `source` tells the web page's slice worker how to
+/// rebuild the value (`None`: the slice is computed on the page's thread).
+pub fn bundle_config(
+    bundle: crate::bundle::Bundle,
+    source: Option<ValueSource>,
+) -> Result<super::AppConfig, String> {
+    let name = bundle.name().to_string();
+    let (Some(lib), Some(lv), Some(calib)) = (bundle.library, bundle.value, bundle.calibration)
+    else {
+        return Err(format!("{}: the bundle is incomplete", bundle.origin));
+    };
+    let mut model = with_calibration(&name, lv, calib);
+    if let Some(s) = source {
+        model = model.with_source(s);
+    }
+    let (lo, hi) = lib.range();
+    Ok(super::AppConfig {
+        start_beta: super::START_BETA.clamp(lo, hi),
+        library: Some(std::sync::Arc::new(lib)),
+        walker_name: name,
+        value: Some(model),
+        controllers: controller_factories(),
+        ..super::AppConfig::default()
+    })
+}
+
 fn with_calibration(name: &str, lv: LearnedValue, calib: Calibration) -> ValueModel {
     let name = if calib.levels.is_empty() {
         format!("{name} (uncalibrated: δ = 0)")

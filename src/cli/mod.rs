@@ -26,6 +26,10 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// Without a subcommand: open the app on this walker bundle (a folder made by
+    /// `gaitreach pipeline`) instead of the embedded paper walker.
+    #[arg(long, value_name = "DIR")]
+    pub walker: Option<std::path::PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]

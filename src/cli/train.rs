@@ -63,8 +63,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     eprintln!("training on {}", trainer.backend_description());
     let cfg = trainer.state.config.clone();
     let outcome = train_with_progress(&a, &mut trainer, &cfg, &stop)?;
-    print_outcome(&a, &trainer, &cfg, outcome);
-    Ok(())
+    print_outcome(&a, &trainer, &cfg, outcome.clone());
+    match outcome {
+        TrainOutcome::Finished => Ok(()),
+        // A stopped run is not a finished one: a caller (the pipeline, a script) must not
+        // go on to export it.
+        TrainOutcome::Stopped => Err(anyhow::anyhow!(
+            "training stopped before its last iteration (checkpoint written)"
+        )),
+    }
 }
 
 /// Refuses a backend this build does not have, before the run directory is touched.
