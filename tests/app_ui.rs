@@ -688,3 +688,31 @@ fn the_walker_picker_switches_bundles_and_refuses_mixed_ones() {
     assert_eq!(live.walkers.current, "paper");
     assert_eq!(live.harness.params().leg_length_m, 1.0);
 }
+
+/// The final layout from the first frame: at a small laptop, the default window and a
+/// large screen, every panel's rectangle stays where the first live frame put it while the
+/// walker walks and the plots fill (a resizable plots panel used to shrink to its content a
+/// few pixels a frame, so the robot rescaled for seconds).
+#[test]
+fn the_layout_does_not_move_after_the_first_frame() {
+    for (w, hgt) in [(1024.0, 768.0), (1400.0, 900.0), (1920.0, 1080.0)] {
+        let mut h = Harness::builder()
+            .with_size(egui::vec2(w, hgt))
+            .with_step_dt(1.0 / 60.0)
+            .build_ui_state(
+                |ui, app: &mut GaitreachApp| app.show(ui),
+                GaitreachApp::new(AppConfig {
+                    fixed_dt_s: Some(1.0 / 60.0),
+                    ..gaitreach::app::default_config()
+                }),
+            );
+        h.run_steps(3);
+        let first = h.state().live().expect("loaded").panel_rects.clone();
+        assert!(first.iter().any(|(n, _)| *n == "walker"), "{first:?}");
+        for _ in 0..240 {
+            h.run_steps(1);
+            let now = &h.state().live().unwrap().panel_rects;
+            assert_eq!(now, &first, "{w}x{hgt}: the layout moved");
+        }
+    }
+}

@@ -246,6 +246,30 @@ try {
       await page.waitForTimeout(500);
       const resumed = await status(page);
       check(resumed.t > after.t, 'Space resumes');
+
+      // The walker picker: the shipped short-legs bundle, then back to the paper's.
+      const paper = await status(page);
+      await page.evaluate(() => window.wasmBindings.select_walker('short-legs'));
+      await page.waitForFunction(() => {
+        window.wasmBindings.request_status();
+        const t = document.getElementById('status')?.textContent;
+        return t && JSON.parse(t).walker === 'short-legs';
+      }, null, { timeout: 30000, polling: 500 });
+      await page.waitForTimeout(1500);
+      const sl = await status(page);
+      check(sl.walker === 'short-legs' && sl.leg_length_m === 0.8 && sl.t > 0.5 && !sl.fall,
+        `the picker switched to the short-legs bundle and it walks (walker ${sl.walker}, l = ${sl.leg_length_m} m, t = ${sl.t?.toFixed(2)} s, fall ${sl.fall})`);
+      check(Array.isArray(sl.beta_range) && sl.beta_range.length === 2 && Array.isArray(sl.feasible),
+        `the new walker's gait range ${JSON.stringify(sl.beta_range)} and its B_feas strip (${sl.feasible?.length ?? 'none'} feasible) follow its bundle`);
+      await page.evaluate(() => window.wasmBindings.select_walker('paper'));
+      await page.waitForFunction(() => {
+        window.wasmBindings.request_status();
+        const t = document.getElementById('status')?.textContent;
+        return t && JSON.parse(t).walker === 'paper';
+      }, null, { timeout: 30000, polling: 500 });
+      const back = await status(page);
+      check(back.leg_length_m === 1.0 && JSON.stringify(back.beta_range) === JSON.stringify(paper.beta_range),
+        `and back to the paper walker (l = ${back.leg_length_m} m, β range ${JSON.stringify(back.beta_range)})`);
     }
     check(errors.length === 0, `${tag}: no console errors${errors.length ? ': ' + errors.join(' | ') : ''}`);
     await page.close();

@@ -78,15 +78,20 @@ pub enum Velocities {
 /// Which gait the slice is of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SliceBeta {
+    /// The desired gait β* (the slider's).
     Desired,
+    /// The gait the controller currently tracks.
     Active,
 }
 
+/// The panel showing a q1–q2 slice of the BRT at fixed velocities, refined over frames.
 pub struct BrtSlicePanel {
     /// The computation, shared with the page's between-frames refiner on the web
     /// ([`super::background::SliceRefiner`]); read it through [`Self::cache`].
     cache: SharedSliceCache,
+    /// Which velocities the slice holds fixed.
     pub velocities: Velocities,
+    /// Which gait the slice is of.
     pub beta: SliceBeta,
     /// Most queries per frame.
     pub budget: usize,
@@ -124,6 +129,7 @@ pub struct WorkerStats {
     pub startup_ms: Option<f64>,
     /// Its own time building models and computing cells (ms).
     pub model_ms: f64,
+    /// Its own time computing cells (ms).
     pub compute_ms: f64,
 }
 
@@ -330,6 +336,7 @@ impl BrtSlicePanel {
         }
     }
 
+    /// Draws the panel (its options and the slice) and spends this frame's query budget.
     pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
         ui.heading("BRT slice V(T, q1, q2; β)");
         ui.horizontal(|ui| {

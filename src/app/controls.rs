@@ -45,6 +45,7 @@ pub fn fixed_height(
 /// Keyboard shortcuts (ignored while a text field has focus).
 pub const SHORTCUTS: &str = "Space play/pause · S step · R reset · +/− speed · Left/Right β*";
 
+/// The toolbar and the side panel's controls: gait, scenario presets and the state readout.
 #[derive(Clone, Debug, Default)]
 pub struct ControlsPanel {
     /// The State grid's numbers (see [`Readout`]).
@@ -207,6 +208,7 @@ impl ControlsPanel {
         }
     }
 
+    /// The side panel: the β* slider and gait note, the paper's scenarios and the State grid.
     pub fn side_ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
         ui.heading("Gait");
         let (lo, hi) = h.library().range();

@@ -13,9 +13,13 @@ const MARGIN_SCALE: f64 = 0.1;
 /// How a reason line reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Tone {
+    /// β* is feasible.
     Ok,
+    /// β* is infeasible or not taken; a caution.
     Warn,
+    /// No gait is feasible.
     Error,
+    /// Neutral information (nothing checked, or no feasibility data).
     Plain,
 }
 
@@ -226,8 +230,11 @@ pub fn paint_strip(
 /// What a strip shows: margins over β, β* and (optionally) the active β.
 #[derive(Clone, Copy, Debug)]
 pub struct Strip<'a> {
+    /// `(β, V(T, x; β) − δ(β))` per gait, in β order (≤ 0: feasible).
     pub margins: &'a [(f64, f64)],
+    /// The desired gait β*, marked by a white bar (rad).
     pub beta_star: f64,
+    /// The active gait, marked in yellow, if shown (rad).
     pub active: Option<f64>,
 }
 

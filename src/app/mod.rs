@@ -531,11 +531,19 @@ impl Live {
         self.weights.ui(ui, &mut self.harness);
     }
 
+    /// The plots take a fixed share of the window's height from the first frame: a
+    /// resizable panel shrank to its content a few pixels a frame for its first ~30 frames
+    /// (the plots fill the height they are given, less their legends), so the walker view
+    /// grew and the robot rescaled for seconds after the page opened.
+    fn plots_height(ui: &egui::Ui, share: f32, lo: f32, hi: f32) -> f32 {
+        (share * ui.available_height()).clamp(lo, hi)
+    }
+
     fn plots_panel(&mut self, ui: &mut egui::Ui) {
+        let height = Self::plots_height(ui, 0.27, 160.0, 340.0);
         let r = egui::Panel::bottom("plots")
-            .resizable(true)
-            .min_size(160.0)
-            .default_size(240.0)
+            .resizable(false)
+            .exact_size(height)
             .show(ui, |ui| {
                 self.plots(ui, 4);
             });
@@ -550,9 +558,11 @@ impl Live {
                 egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
             });
         self.panel_rects.push(("controls", r.response.rect));
+        // A wide window gives the slice a wider column (its picture follows the width).
+        let slice_w = (0.22 * ui.available_width()).clamp(280.0, 480.0);
         let r = egui::Panel::right("brt")
-            .resizable(true)
-            .default_size(360.0)
+            .resizable(false)
+            .exact_size(slice_w)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
                     self.slice.ui(ui, &mut self.harness);
@@ -590,12 +600,21 @@ impl Live {
             }
             SideTab::Hidden => {}
         }
+        // Four plots in a row where they fit, else two rows of two (which need the height).
+        let cols = if ui.available_width() - 2.0 * ui.spacing().window_margin.leftf() >= 760.0 {
+            4
+        } else {
+            2
+        };
+        let height = if cols == 4 {
+            Self::plots_height(ui, 0.25, 150.0, 280.0)
+        } else {
+            Self::plots_height(ui, 0.4, 230.0, 380.0)
+        };
         let r = egui::Panel::bottom("plots-medium")
-            .resizable(true)
-            .min_size(150.0)
-            .default_size(200.0)
+            .resizable(false)
+            .exact_size(height)
             .show(ui, |ui| {
-                let cols = if ui.available_width() >= 760.0 { 4 } else { 2 };
                 self.plots(ui, cols);
             });
         self.panel_rects.push(("plots", r.response.rect));

@@ -20,6 +20,7 @@ const BETA_STAR: Color32 = Color32::from_rgb(150, 150, 160);
 const VALUE: Color32 = Color32::from_rgb(240, 110, 95);
 const TTR: Color32 = Color32::from_rgb(90, 170, 255);
 
+/// The panel of four plots: the q1–dq1 and q2–dq2 phase portraits, the torque and the value.
 #[derive(Clone, Debug, Default)]
 pub struct PhasePanel;
 

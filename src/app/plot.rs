@@ -19,8 +19,11 @@ use egui::{Color32, Pos2, Rect, Sense, Shape, Stroke, StrokeKind, TextStyle, Ui,
 /// crosses a jump).
 #[derive(Clone, Copy, Debug)]
 pub struct Trace<'a> {
+    /// The polylines, each a list of `[x, y]` points in data units.
     pub runs: &'a [Vec<[f64; 2]>],
+    /// Line colour.
     pub color: Color32,
+    /// Line width (points).
     pub width: f32,
 }
 
@@ -44,7 +47,9 @@ impl<'a> Trace<'a> {
 /// The data range of a plot, `[x, y]` each.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
+    /// Smallest `[x, y]` of the data.
     pub min: [f64; 2],
+    /// Largest `[x, y]` of the data.
     pub max: [f64; 2],
 }
 

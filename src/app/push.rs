@@ -21,7 +21,9 @@ pub const GRAB_RADIUS_PT: f32 = 18.0;
 /// The grabbed point: which leg and how far from the hip.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grab {
+    /// Whether the point is on the stance leg (else on the swing leg).
     pub on_stance_leg: bool,
+    /// Distance from the hip along the leg (m).
     pub along_m: f64,
 }
 
@@ -33,13 +35,16 @@ pub const TAP_PT: f32 = 6.0;
 /// after the release).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PreviewClaim {
+    /// The gaits β feasible at `x⁺` (rad).
     pub feasible: Vec<f64>,
+    /// Whether `V(T, x⁺; β*) ≤ δ(β*)`; `None` when the preview could not tell.
     pub certified: Option<bool>,
 }
 
 /// The drag in progress.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PushTool {
+    /// The grabbed point, while a drag is on the robot.
     pub grab: Option<Grab>,
     /// Where the press began (screen).
     pub origin: Option<Pos2>,

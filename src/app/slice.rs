@@ -7,6 +7,7 @@ use crate::reach::{ValueFunction, ValueQuery};
 
 /// Default slice window: q1 and q2 ranges of the paper's evaluation grid (rad).
 pub const SLICE_Q1: (f64, f64) = (-0.3, 0.3);
+/// Default slice window's q2 range (rad).
 pub const SLICE_Q2: (f64, f64) = (-1.0, 1.0);
 /// Grid sizes of the refinement levels (cells per side).
 pub const LEVELS: [usize; 4] = [12, 24, 48, 96];
@@ -19,12 +20,15 @@ pub const DEFAULT_BUDGET: usize = 1536;
 /// What a slice is of.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SliceSpec {
+    /// Gait β of the value queries (rad).
     pub beta: f64,
     /// `(dq1, dq2)` held fixed over the slice (rad/s).
     pub velocities: [f64; 2],
     /// Time argument `T` (s).
     pub t: f64,
+    /// `(min, max)` of q1 over the slice (rad).
     pub q1: (f64, f64),
+    /// `(min, max)` of q2 over the slice (rad).
     pub q2: (f64, f64),
     /// Calibrated level `δ(β)` drawn as a second contour.
     pub delta: f64,
@@ -63,8 +67,11 @@ impl SliceSpec {
 /// (j + 0.5) h2` (cell centres).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SliceGrid {
+    /// What the grid is a slice of.
     pub spec: SliceSpec,
+    /// Cells per side.
     pub n: usize,
+    /// Value at each cell centre, row-major (`j * n + i`).
     pub values: Vec<f64>,
     /// Refinement level (index into [`LEVELS`]).
     pub level: usize,
@@ -126,11 +133,13 @@ fn centre(spec: &SliceSpec, n: usize, i: usize, j: usize) -> [f64; 2] {
 pub struct SliceJob {
     key: [i64; 8],
     level: usize,
+    /// What the job's cells are a slice of.
     pub spec: SliceSpec,
     /// Cells per side of the level.
     pub n: usize,
     /// First cell (`j * n + i`) and the number of cells.
     pub start: usize,
+    /// Number of cells in the job.
     pub count: usize,
 }
 

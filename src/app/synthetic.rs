@@ -26,12 +26,14 @@ pub fn app_synthetic_model(library: Library, name: &str) -> ValueModel {
 #[derive(Clone, Debug)]
 pub struct SyntheticValue {
     family: TargetFamily,
+    /// Horizon `T` (s).
     pub horizon_s: f64,
     /// `c` (weighted units per second).
     pub rate: f64,
 }
 
 impl SyntheticValue {
+    /// The synthetic value over `library`'s targets, with horizon `horizon_s` (s) and decrease rate `rate` (weighted units per second).
     pub fn new(library: Library, horizon_s: f64, rate: f64) -> Self {
         Self {
             family: TargetFamily::new(library),

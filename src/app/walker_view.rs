@@ -19,11 +19,14 @@ const FLASH_S: f64 = 0.6;
 pub struct ViewTransform {
     /// Screen point of world `(camera_x, 0)`.
     pub origin: Pos2,
+    /// World x at the screen point `origin` (m).
     pub camera_x: f64,
+    /// Scale (screen points per metre).
     pub pixels_per_m: f32,
 }
 
 impl ViewTransform {
+    /// Screen point of world point `p = [x, y]` (m).
     pub fn to_screen(&self, p: [f64; 2]) -> Pos2 {
         Pos2::new(
             self.origin.x + ((p[0] - self.camera_x) as f32) * self.pixels_per_m,
@@ -31,6 +34,7 @@ impl ViewTransform {
         )
     }
 
+    /// World point `[x, y]` (m) of screen point `p`.
     pub fn to_world(&self, p: Pos2) -> [f64; 2] {
         [
             self.camera_x + ((p.x - self.origin.x) / self.pixels_per_m) as f64,
@@ -56,6 +60,7 @@ impl WalkerView {
         Some(self.last_transform?.to_screen(h.hip_in_world()))
     }
 
+    /// Draws the walker, the ground and overlays, and handles the push drag.
     pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness, push: &mut PushTool) {
         let rect = ui.available_rect_before_wrap();
         let resp = ui.allocate_rect(rect, Sense::click_and_drag());

@@ -7,6 +7,7 @@ use crate::walker::{ImpactEvent, Sim, State};
 /// A foot strike during a closed-loop advance.
 #[derive(Clone, Copy, Debug)]
 pub struct Strike {
+    /// The strike as the simulator reported it.
     pub event: ImpactEvent,
     /// Foot strikes so far, this one included.
     pub step: usize,

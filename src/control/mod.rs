@@ -39,6 +39,7 @@ pub struct Observation {
     pub t_in_step: f64,
     /// Foot strikes so far.
     pub step: usize,
+    /// State `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: State,
     /// The dynamics terms at `x`, where the observer has them ([`Observation::of`] does):
     /// π0 takes its Lie derivatives from them, and the simulator's next step reuses them
@@ -107,6 +108,7 @@ pub trait Controller {
     fn set_desired(&mut self, _beta: f64) -> bool {
         false
     }
+    /// Short stable name of the controller (reports, logs).
     fn name(&self) -> &'static str;
 }
 
@@ -148,7 +150,9 @@ impl Controller for ConstantTorque {
 /// An instantaneous velocity jump at a given time.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Push {
+    /// Absolute time of the push (s).
     pub t: f64,
+    /// Velocity jump `(Δdq1, Δdq2)` (rad/s).
     pub ddq: [f64; 2],
 }
 
@@ -157,17 +161,24 @@ pub struct Push {
 pub struct Rollout {
     /// Times of the recorded samples (s): every hold instant.
     pub times: Vec<f64>,
+    /// State `(q1, q2, dq1, dq2)` at each recorded sample (rad, rad/s).
     pub states: Vec<[f64; 4]>,
+    /// Torque commanded at each recorded sample (N m).
     pub torques: Vec<f64>,
+    /// Foot strikes during the run, in order.
     pub impacts: Vec<ImpactEvent>,
+    /// The fall that ended the run, if any.
     pub fall: Option<Fall>,
+    /// State at the end of the run (rad, rad/s).
     pub final_state: [f64; 4],
+    /// Absolute time at the end of the run (s).
     pub final_time: f64,
 }
 
 /// Options of [`rollout`].
 #[derive(Clone, Copy, Debug)]
 pub struct RolloutOptions {
+    /// How long to run (s).
     pub duration_s: f64,
     /// Stop after this many foot strikes.
     pub max_steps: Option<usize>,

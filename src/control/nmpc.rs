@@ -56,13 +56,19 @@ pub struct NmpcConfig {
     pub replan_s: f64,
     /// RK4 step of the prediction (s).
     pub pred_dt_s: f64,
+    /// Weight of `y²` in the running cost.
     pub w_y: f64,
+    /// Weight of `dy²` in the running cost.
     pub w_dy: f64,
+    /// Weight of `u²` in the running cost.
     pub w_u: f64,
+    /// Fall penalty scale: a predicted fall at `t_f` adds `w_fall (1 + (T - t_f)/T)`.
     pub w_fall: f64,
     /// PANOC tolerance on the fixed-point residual.
     pub tolerance: f64,
+    /// PANOC iteration limit per solve.
     pub max_iter: usize,
+    /// L-BFGS memory length of PANOC.
     pub lbfgs_memory: usize,
     /// Forward-difference step on a torque (N m).
     pub fd_step: f64,
@@ -90,15 +96,19 @@ impl Default for NmpcConfig {
 /// Statistics of the solves of one or many NMPC controllers.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct NmpcStats {
+    /// Solves started.
     pub solves: usize,
+    /// Solves that met the tolerance.
     pub converged: usize,
     /// Stopped at `max_iter`; the last iterate was used.
     pub not_converged_used: usize,
     /// Fell back to π0 (solver error or an iterate worse than the warm start).
     pub fallbacks: usize,
+    /// PANOC iterations over all solves.
     pub iterations: usize,
     /// Cost evaluations (full rollouts) and gradient evaluations inside PANOC.
     pub cost_evals: usize,
+    /// Gradient evaluations inside PANOC.
     pub grad_evals: usize,
     /// Total time in gradient evaluations (µs).
     pub grad_us_total: f64,
@@ -107,6 +117,7 @@ pub struct NmpcStats {
 }
 
 impl NmpcStats {
+    /// Adds the counts and timings of `o` to these.
     pub fn merge(&mut self, o: &NmpcStats) {
         self.solves += o.solves;
         self.converged += o.converged;
@@ -136,6 +147,7 @@ pub type NmpcLog = Arc<Mutex<NmpcStats>>;
 
 /// The NMPC controller for one gait.
 pub struct Nmpc {
+    /// The controller's settings.
     pub cfg: NmpcConfig,
     params: Params,
     pred: SimConfig,
@@ -153,6 +165,7 @@ pub struct Nmpc {
 }
 
 impl Nmpc {
+    /// An NMPC tracking constraint `vc`, predicting with `sim`'s settings at step `cfg.pred_dt_s`, falling back on π0 with `gains`.
     pub fn new(
         params: Params,
         sim: SimConfig,
@@ -186,6 +199,7 @@ impl Nmpc {
         self
     }
 
+    /// Statistics of this controller's solves so far (merged into its log when dropped).
     pub fn stats(&self) -> &NmpcStats {
         &self.stats
     }

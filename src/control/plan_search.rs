@@ -39,7 +39,9 @@ pub struct PlanSearchConfig {
     pub iterations: usize,
     /// Population per plan dimension, within `[pop_min, pop_max]`.
     pub pop_per_dim: usize,
+    /// Smallest population per level.
     pub pop_min: usize,
+    /// Largest population per level.
     pub pop_max: usize,
     /// Share of a population kept as elites (at least 2).
     pub elite_share: f64,
@@ -64,18 +66,25 @@ impl Default for PlanSearchConfig {
 /// A setting of [`PlanSearchConfig`] out of range.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PlanSearchConfigError {
+    /// The finest segment length is outside [0.001, 1] s.
     #[error("the finest torque segment must last [0.001, 1] s, got {0}")]
     Segment(f64),
+    /// `levels` is outside [1, 6].
     #[error("the resolutions per restart must be in [1, 6], got {0}")]
     Levels(usize),
+    /// `span_s` is outside (0, 10] s.
     #[error("the plan must span (0, 10] s, got {0}")]
     Span(f64),
+    /// `budget` is zero.
     #[error("the rollout budget must be at least 1")]
     Budget,
+    /// `iterations` is zero.
     #[error("the iterations per level must be at least 1")]
     Iterations,
+    /// `(pop_per_dim, pop_min, pop_max)` violate `1 <= pop_per_dim` and `4 <= pop_min <= pop_max`.
     #[error("the population needs 1 <= pop_per_dim and 4 <= pop_min <= pop_max, got {0}, {1}, {2}")]
     Population(usize, usize, usize),
+    /// `elite_share` is outside (0, 0.5].
     #[error("the elite share must lie in (0, 0.5], got {0}")]
     EliteShare(f64),
 }
@@ -134,6 +143,7 @@ pub struct PlanSearchResult {
     pub found: bool,
     /// Its cost (lower is better).
     pub cost: f64,
+    /// How `sequence` maps to torque.
     pub parameterisation: Parameterisation,
     /// Its segment length (s).
     pub segment_s: f64,

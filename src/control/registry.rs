@@ -20,18 +20,25 @@ use crate::reach::TargetFamily;
 /// Why a controller cannot be built.
 #[derive(Debug, Error)]
 pub enum BuildError {
+    /// No controller has this name.
     #[error("no controller named `{0}`")]
     Unknown(String),
+    /// The named controller needs a value function and the setup has none.
     #[error("`{0}` needs a value function")]
     NoValueFunction(&'static str),
+    /// The named controller needs a calibration and the setup has none.
     #[error("`{0}` needs a calibration δ(β)")]
     NoCalibration(&'static str),
+    /// The named controller refuses a hand-given virtual constraint.
     #[error("`{0}` follows the library's gaits: a hand-given virtual constraint is refused")]
     Constraint(&'static str),
+    /// The named controller is not compiled into this build (NMPC on wasm).
     #[error("`{0}` is not available in this build")]
     Unavailable(&'static str),
+    /// The OSP settings are out of range.
     #[error(transparent)]
     Config(#[from] OspConfigError),
+    /// The gait is not available from the library.
     #[error(transparent)]
     Gait(#[from] LibraryError),
 }
@@ -49,17 +56,28 @@ pub enum Law {
     Nmpc,
     /// OSP on one gait; `paper`: the paper's one-step rule alone ([`OspConfig::paper`]),
     /// else the default shooting law ([`OspConfig::default`]).
-    Osp { paper: bool },
+    Osp {
+        /// The paper's one-step rule alone (else the default shooting law).
+        paper: bool,
+    },
     /// That OSP under gait switching (Algorithm 1) with a selection policy.
-    Switch { paper: bool, policy: SwitchPolicy },
+    Switch {
+        /// The paper's one-step rule alone (else the default shooting law).
+        paper: bool,
+        /// Which gait to take when β* is infeasible.
+        policy: SwitchPolicy,
+    },
 }
 
 /// A named controller: the name the CLI, the evaluation and the reports use, a label for
 /// people, and how it is built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ControllerSpec {
+    /// Stable name used by the CLI, the evaluation and the reports.
     pub name: &'static str,
+    /// Label for people (the app).
     pub label: &'static str,
+    /// How the controller is built.
     pub law: Law,
 }
 
@@ -143,6 +161,7 @@ pub fn require(name: &str) -> Result<&'static ControllerSpec, BuildError> {
 /// `None` means the spec's own setting.
 #[derive(Clone)]
 pub struct Setup {
+    /// The gait library the controllers follow.
     pub library: Arc<Library>,
     /// The target family of `library`; built from it when `None`.
     pub targets: Option<Arc<TargetFamily>>,
@@ -150,6 +169,7 @@ pub struct Setup {
     pub beta: f64,
     /// Gait switching's β* (`None`: `Desired::Fixed(beta)`), fixed or per walking step.
     pub desired: Option<Desired>,
+    /// The value function (required by OSP and gait switching).
     pub value: Option<SharedValue>,
     /// δ(β) for gait switching (required there).
     pub calibration: Option<Calibration>,
@@ -167,6 +187,7 @@ pub struct Setup {
 }
 
 impl Setup {
+    /// A setup for gait `beta` of `library`, with every override unset and zero constant torque.
     pub fn new(library: Arc<Library>, beta: f64) -> Self {
         Self {
             library,

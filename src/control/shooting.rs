@@ -27,11 +27,17 @@ pub enum Parameterisation {
 /// the last value holds (open loop) or the residual is zero (π0 alone).
 #[derive(Clone, Copy, Debug)]
 pub struct PlanController<'a> {
+    /// How `seq` maps to torque.
     pub par: Parameterisation,
+    /// Segment values: torques `u_k` (N m) or residuals `v_k` on π0 (N m).
     pub seq: &'a [f64],
+    /// Segment length (s).
     pub segment_s: f64,
+    /// Absolute start time of segment 0 (s).
     pub t0: f64,
+    /// Torque bound: the output is clamped to `[-u_max, u_max]` (N m).
     pub u_max: f64,
+    /// π0 of the gait (the residual parameterisation's base).
     pub pi0: &'a IoLin,
 }
 
@@ -73,6 +79,7 @@ pub struct RunningMin<'a> {
 }
 
 impl<'a> RunningMin<'a> {
+    /// Starts the minimum at `l(x0)`, with the target's weights `W`.
     pub fn new(index: &'a TargetIndex, weights: [f64; 4], x0: &[f64; 4]) -> Self {
         let l = index.value(x0);
         Self {
@@ -113,10 +120,15 @@ impl<'a> RunningMin<'a> {
 /// Where a run starts: the simulator, the state, the clock and the time into the step.
 #[derive(Clone, Copy, Debug)]
 pub struct Start<'a> {
+    /// Physical parameters of the walker.
     pub params: &'a Params,
+    /// Simulator settings.
     pub cfg: &'a SimConfig,
+    /// State `(q1, q2, dq1, dq2)` at the start (rad, rad/s).
     pub x: [f64; 4],
+    /// Absolute time at the start (s).
     pub t: f64,
+    /// Time since the last foot strike at the start (s).
     pub t_in_step: f64,
 }
 
@@ -135,8 +147,11 @@ impl Start<'_> {
 /// run that passed it bit for bit (the simulator is deterministic in these).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HoldInstant {
+    /// Absolute time (s).
     pub t: f64,
+    /// Time since the last foot strike (s).
     pub t_in_step: f64,
+    /// State `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: [f64; 4],
 }
 
@@ -157,7 +172,9 @@ impl HoldInstant {
 /// of the first entry into `L`.
 #[derive(Clone, Debug, Default)]
 pub struct RunTrace {
+    /// Every hold instant of the run, in order.
     pub holds: Vec<HoldInstant>,
+    /// Absolute time of the first entry into `L` (s), if any.
     pub entry_t: Option<f64>,
 }
 

@@ -62,6 +62,7 @@ fn known_value(known: &[Option<(f64, f64)>], beta: f64) -> Option<f64> {
 /// Result of Algorithm 1.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Selection {
+    /// The selected gait β (rad).
     pub beta: f64,
     /// `V(T, x; β) - δ(β)` of the selected gait (≤ 0: feasible).
     pub margin: f64,
@@ -222,11 +223,14 @@ pub fn feasible_gaits(
 /// The commanded gait: one value, or one per walking step (the last one repeats).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum Desired {
+    /// One gait for every step (rad).
     Fixed(f64),
+    /// Gait per walking step (rad); the last one holds afterwards.
     PerStep(Vec<f64>),
 }
 
 impl Desired {
+    /// The commanded gait at walking step `step` (NaN for an empty per-step list).
     pub fn at_step(&self, step: usize) -> f64 {
         match self {
             Desired::Fixed(b) => *b,
@@ -238,10 +242,15 @@ impl Desired {
 /// A gait change.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SwitchEvent {
+    /// Absolute time of the change (s).
     pub t: f64,
+    /// Foot strikes before the change.
     pub step: usize,
+    /// Gait β active before the change (rad).
     pub from: f64,
+    /// Gait β active after the change (rad).
     pub to: f64,
+    /// The desired gait β* at the change (rad).
     pub desired: f64,
     /// False when no gait was feasible (the least infeasible was taken).
     pub feasible: bool,
@@ -250,8 +259,11 @@ pub struct SwitchEvent {
 /// OSP with gait switching.
 #[derive(Clone)]
 pub struct GaitSwitching {
+    /// The OSP controller of the active gait.
     pub osp: Osp,
+    /// The commanded gait β*.
     pub desired: Desired,
+    /// Calibrated BRT levels δ(β) of the feasibility test.
     pub calib: Calibration,
     /// Candidate gaits of Algorithm 1 (the library's by default).
     pub candidates: Vec<f64>,
@@ -259,6 +271,7 @@ pub struct GaitSwitching {
     pub hysteresis: f64,
     /// The choice when β* is infeasible.
     pub policy: SwitchPolicy,
+    /// Gait changes so far, in order.
     pub events: Vec<SwitchEvent>,
     /// Whether the last check found no feasible gait.
     pub infeasible: bool,
@@ -271,6 +284,7 @@ pub struct GaitSwitching {
 }
 
 impl GaitSwitching {
+    /// Switching around `osp`, with the library's gaits as candidates, hysteresis 0.01 and the default policy.
     pub fn new(osp: Osp, desired: Desired, calib: Calibration) -> Self {
         let candidates = osp.targets.library().betas();
         Self {
@@ -294,6 +308,7 @@ impl GaitSwitching {
         self.desired.at_step(self.step)
     }
 
+    /// The OSP decision at the last control instant.
     pub fn last_decision(&self) -> OspDecision {
         self.osp.last
     }

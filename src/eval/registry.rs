@@ -13,8 +13,11 @@ use crate::reach::TargetFamily;
 /// A named controller factory. `nmpc_log`, when set, collects solver statistics.
 #[derive(Clone)]
 pub struct ControllerEntry {
+    /// Controller name as it appears in reports.
     pub name: String,
+    /// Builds the controller for a gait β.
     pub make: Factory,
+    /// Collector of NMPC solver statistics, when the controller is an NMPC.
     pub nmpc_log: Option<NmpcLog>,
     /// The closed loop this entry's controller is (registry entries only).
     pub(crate) key: Option<LoopKey>,
@@ -48,6 +51,7 @@ impl LoopKey {
 }
 
 impl ControllerEntry {
+    /// An entry named `name` built by `make`, without an NMPC log or registry key.
     pub fn new(name: impl Into<String>, make: Factory) -> Self {
         Self {
             name: name.into(),

@@ -123,6 +123,7 @@ pub struct ReportExtras {
     /// Wall time of the sensitivity runs (s): π0's suite again per entry window, which the
     /// suite's own wall time does not count.
     pub sensitivity_wall_s: f64,
+    /// Wall time of the scenario and push experiments (s).
     pub experiments_wall_s: f64,
     /// The limit: test states with a success witness (`gaitreach audit --success`), a
     /// lower bound on what any controller reaches, with where it came from.
@@ -132,6 +133,7 @@ pub struct ReportExtras {
 /// A success-witness audit as a report row.
 #[derive(Clone, Debug, Serialize)]
 pub struct Limit {
+    /// States with a success witness among the test states.
     pub success: Rate,
     /// Rollouts per state at most.
     pub budget: usize,
@@ -140,6 +142,7 @@ pub struct Limit {
     pub last_doubling: Option<(usize, f64)>,
     /// The audit file and its command.
     pub source: String,
+    /// Command line recorded in the audit file.
     pub command: String,
 }
 
@@ -263,6 +266,7 @@ fn grid_prose(g: &GridSpec) -> String {
     )
 }
 
+/// The success criterion in words, as written into the report.
 pub const SUCCESS_TEXT: &str = "From x0 at t = 0 (a fresh step) the controller runs under the 1 ms zero-order hold. Entry: l(x; beta) <= 0 (exact target, beta = the controller's active gait, else 0.13) at a hold instant before the second foot strike or at the post-impact state of strike 1 or 2, with no fall before. Confirmation: from the entry instant pi0 of that gait takes over and the walker must complete 3 more foot strikes without a fall. Success = entry and confirmation.";
 
 fn report_md(

@@ -16,8 +16,11 @@ use crate::walker::{Fall, Params, Sim, SimConfig, State};
 /// start (applied at the first hold instant at or after it).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct PushAt {
+    /// Step the push happens in (0 = the first).
     pub step: usize,
+    /// Time into that step at which the push is due (s).
     pub t_in_step: f64,
+    /// Velocity jump `(Δdq1, Δdq2)` (rad/s).
     pub ddq: [f64; 2],
 }
 
@@ -31,15 +34,18 @@ impl PushAt {
 /// A replayable experiment.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Scenario {
+    /// Stable identifier of the scenario.
     pub name: String,
     /// A few words for a button (the app's presets); not part of the report's data.
     #[serde(skip)]
     pub label: String,
+    /// What the scenario tests, in a sentence.
     pub description: String,
     /// Commanded β for step k (the last value holds afterwards).
     pub beta_cmd: Vec<f64>,
     /// Initial state (None: the post-impact fixed point of `beta_cmd[0]`).
     pub x0: Option<[f64; 4]>,
+    /// Pushes applied during the run.
     pub pushes: Vec<PushAt>,
     /// Foot strikes to simulate.
     pub steps: usize,
@@ -156,19 +162,29 @@ pub const PUSH_0145: [f64; 2] = [-0.5, 1.0];
 /// A recorded scenario run.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct ScenarioRun {
+    /// Name of the scenario.
     pub name: String,
+    /// Name of the controller.
     pub controller: String,
+    /// Time of each sample (s): every hold instant and the final state.
     pub times: Vec<f64>,
+    /// State `(q1, q2, dq1, dq2)` at each sample (rad, rad/s).
     pub states: Vec<[f64; 4]>,
+    /// Torque held from each sample (N m; 0 at the final sample).
     pub torques: Vec<f64>,
+    /// Commanded β at each sample (rad).
     pub beta_cmd: Vec<f64>,
     /// Gait the controller tracks (its `active_beta`, else the command).
     pub beta_active: Vec<f64>,
+    /// Time of each foot strike (s).
     pub strike_times: Vec<f64>,
     /// Strikes before each sample (plots break their lines at a strike).
     pub step_of: Vec<usize>,
+    /// Time of each push (s).
     pub push_times: Vec<f64>,
+    /// The fall that ended the run, if any.
     pub fall: Option<Fall>,
+    /// Foot strikes completed.
     pub steps: usize,
 }
 

@@ -8,13 +8,18 @@ pub use crate::control::calibration::wilson;
 /// A rate `count / n` with its Wilson 95 % interval.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Rate {
+    /// Number of successes.
     pub count: usize,
+    /// Number of trials.
     pub n: usize,
+    /// `count / n` (NaN when `n = 0`).
     pub rate: f64,
+    /// Wilson 95 % confidence interval `[lo, hi]` of the rate.
     pub ci95: [f64; 2],
 }
 
 impl Rate {
+    /// The rate of `count` successes in `n` trials, with its Wilson interval.
     pub fn new(count: usize, n: usize) -> Self {
         Self {
             count,

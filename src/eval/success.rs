@@ -28,6 +28,7 @@ pub struct SuccessSpec {
 }
 
 impl SuccessSpec {
+    /// The paper's criterion: its β, entry by strike 2, 3 confirmation strikes.
     pub fn paper() -> Self {
         Self {
             beta: crate::paper::BETA,
@@ -54,9 +55,11 @@ pub enum EntryPhase {
 /// The result of one initial state.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct Outcome {
+    /// Where the run ended.
     pub phase: EntryPhase,
     /// Entry time (s), strike count at entry and the gait entered.
     pub entry: Option<(f64, usize, f64)>,
+    /// The fall, if the run fell.
     pub fall: Option<Fall>,
     /// Simulated time (s).
     pub sim_time: f64,
@@ -67,6 +70,7 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// Whether the run entered `L` and was confirmed.
     pub fn success(&self) -> bool {
         self.phase == EntryPhase::Success
     }
@@ -98,6 +102,7 @@ pub struct TargetProbe<'a> {
 }
 
 impl<'a> TargetProbe<'a> {
+    /// A probe of `fam` holding no gait's samples yet.
     pub fn new(fam: &'a TargetFamily) -> Self {
         Self {
             fam,

@@ -21,10 +21,14 @@ use crate::reach::{TargetFamily, ValueFunction, ValueQuery};
 /// Why a suite cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum SuiteError {
+    /// A controller could not be built for a gait.
     #[error("controller `{name}` cannot be built for gait β = {beta}: {source}")]
     Controller {
+        /// Name of the controller entry.
         name: String,
+        /// Gait β it was asked for (rad).
         beta: f64,
+        /// Why the build failed.
         #[source]
         source: crate::control::BuildError,
     },
@@ -33,13 +37,17 @@ pub enum SuiteError {
 /// Options of [`run_suite`].
 #[derive(Clone, Debug, Serialize)]
 pub struct SuiteOptions {
+    /// Axes of the grid of initial states.
     pub grid: GridSpec,
+    /// What counts as a success.
     pub spec: SuccessSpec,
     /// Evaluate a random subset of this many (filtered) states.
     pub subsample: Option<usize>,
+    /// Seed of the random subset (see `subsample`).
     pub seed: u64,
     /// BRT level δ: coverage is reported for `V <= 0` and `V <= δ`.
     pub delta: f64,
+    /// Show a progress bar on the terminal.
     pub progress: bool,
     /// Take a controller's outcome on a state from a run of a wrapper of it (its entry's
     /// `base`) that ran as it there ([`crate::control::Controller::ran_as_base`]), instead
@@ -65,29 +73,46 @@ impl Default for SuiteOptions {
 /// NMPC solver statistics in the report.
 #[derive(Clone, Debug, Serialize)]
 pub struct NmpcSummary {
+    /// NMPC settings recorded with the statistics ([`NmpcConfig::default`]).
     pub config: NmpcConfig,
+    /// Number of NMPC solves.
     pub solves: usize,
+    /// Solves that converged, out of `solves`.
     pub converged: Rate,
+    /// Solves that did not converge and whose last iterate was used.
     pub not_converged_used_last_iterate: usize,
+    /// Solves after which the controller fell back to π0.
     pub fallbacks_to_pi0: usize,
+    /// Mean optimiser iterations per solve.
     pub mean_iterations: f64,
+    /// Mean cost evaluations per solve.
     pub mean_cost_evals_per_solve: f64,
+    /// Mean gradient evaluations per solve.
     pub mean_grad_evals_per_solve: f64,
     /// Mean time of one forward-difference gradient (µs).
     pub grad_us_mean: f64,
+    /// Median wall time of a solve (ms).
     pub solve_ms_median: f64,
+    /// 95th-percentile wall time of a solve (ms).
     pub solve_ms_p95: f64,
+    /// Longest wall time of a solve (ms).
     pub solve_ms_max: f64,
 }
 
 /// One controller's results.
 #[derive(Clone, Debug, Serialize)]
 pub struct ControllerResult {
+    /// Controller name.
     pub name: String,
+    /// States whose run succeeded.
     pub success: Rate,
+    /// States whose run entered `L` (whether or not confirmed).
     pub entered: Rate,
+    /// Runs that fell before entering `L`.
     pub fell_before_entry: usize,
+    /// Runs that completed the entry window without entering `L`.
     pub no_entry: usize,
+    /// Runs that entered `L` and then fell under π0.
     pub fell_after_entry: usize,
     /// Falls by reason (before or after entry).
     pub fall_reasons: Vec<(String, usize)>,
@@ -95,14 +120,19 @@ pub struct ControllerResult {
     pub in_target_after_confirmation: Rate,
     /// Gaits entered (for a switching controller) and how often.
     pub entered_betas: Vec<(f64, usize)>,
+    /// Success rate among states inside the BRT (`V <= 0`); `None` without a value function.
     pub success_inside_brt: Option<Rate>,
+    /// Success rate among states outside the BRT (`V > 0`); `None` without a value function.
     pub success_outside_brt: Option<Rate>,
     /// Wall time of its own runs (not of the states taken from `shared`).
     pub wall_s: f64,
+    /// Simulated time summed over all runs (s).
     pub simulated_s: f64,
+    /// NMPC solver statistics, for an NMPC controller.
     pub nmpc: Option<NmpcSummary>,
     /// States whose outcome came from a wrapper's run ([`SuiteOptions::share_base`]).
     pub shared: Option<SharedOutcomes>,
+    /// Outcome per evaluated state, in the order of [`SuiteResult::indices`].
     #[serde(skip)]
     pub outcomes: Vec<Outcome>,
 }
@@ -119,10 +149,15 @@ pub struct SharedOutcomes {
 /// BRT coverage of the evaluated states.
 #[derive(Clone, Debug, Serialize)]
 pub struct BrtSummary {
+    /// Horizon `T` at which the value was read (s).
     pub horizon: f64,
+    /// BRT level δ.
     pub delta: f64,
+    /// Evaluated states with `V(T, x; β) <= 0`.
     pub inside: Rate,
+    /// Evaluated states with `V(T, x; β) <= δ`.
     pub inside_delta: Rate,
+    /// Value `V(T, x; β)` per evaluated state.
     #[serde(skip)]
     pub values: Vec<f64>,
 }
@@ -130,15 +165,25 @@ pub struct BrtSummary {
 /// Everything the suite measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct SuiteResult {
+    /// The options the suite ran with.
     pub options: SuiteOptions,
+    /// Grid states before filtering.
     pub grid_total: usize,
+    /// Grid states removed (swing foot below the ground).
     pub grid_filtered_out: usize,
+    /// Grid states left after filtering.
     pub grid_valid: usize,
+    /// States evaluated (after subsampling).
     pub evaluated: usize,
+    /// Worker threads used.
     pub threads: usize,
+    /// Results per controller, in the order given.
     pub controllers: Vec<ControllerResult>,
+    /// BRT coverage, when a value function was given.
     pub brt: Option<BrtSummary>,
+    /// Wall time of the whole suite (s).
     pub wall_s: f64,
+    /// The grid of initial states.
     #[serde(skip)]
     pub grid: Grid,
     /// Indices into `grid.states` that were evaluated.

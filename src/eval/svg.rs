@@ -5,8 +5,11 @@ use std::fmt::Write;
 /// One polyline (or point set) of a panel.
 #[derive(Clone, Debug)]
 pub struct Series {
+    /// Legend label.
     pub name: String,
+    /// Stroke and fill colour (any SVG colour, e.g. `#1f77b4`).
     pub color: String,
+    /// Data points `(x, y)` in plot units.
     pub points: Vec<(f64, f64)>,
     /// Draw markers instead of a line.
     pub markers: bool,
@@ -15,12 +18,17 @@ pub struct Series {
 /// A panel with axes.
 #[derive(Clone, Debug, Default)]
 pub struct Panel {
+    /// Title above the panel.
     pub title: String,
+    /// Label of the x axis.
     pub xlabel: String,
+    /// Label of the y axis.
     pub ylabel: String,
+    /// The series drawn in the panel.
     pub series: Vec<Series>,
 }
 
+/// Default series colours, in order of use.
 pub const PALETTE: [&str; 6] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#555555",
 ];
@@ -227,17 +235,22 @@ pub fn panels_row(title: &str, panels: &[Panel], w: f64, h: f64) -> String {
 
 /// A map of cell values in [0, 1] (None: no valid state there), rows = y cells.
 pub struct CellMap {
+    /// Title above the map.
     pub title: String,
+    /// Label of the x axis.
     pub xlabel: String,
+    /// Label of the y axis.
     pub ylabel: String,
     /// `(x0, x1)` and `(y0, y1)`: centres of the first and last cells.
     pub x_range: (f64, f64),
+    /// Centres of the first and last cells along y.
     pub y_range: (f64, f64),
     /// `values[ix][iy]`.
     pub values: Vec<Vec<Option<f64>>>,
 }
 
 impl CellMap {
+    /// Renders the map as a standalone SVG document.
     pub fn to_svg(&self) -> String {
         let nx = self.values.len().max(1);
         let ny = self.values.first().map_or(1, |c| c.len().max(1));

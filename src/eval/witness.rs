@@ -40,7 +40,10 @@ use crate::walker::{Params, SimConfig};
 #[serde(rename_all = "snake_case", tag = "goal")]
 pub enum Goal {
     /// Enter `L(β)` within `horizon` seconds before a fall.
-    Reach { horizon: f64 },
+    Reach {
+        /// Horizon `T` within which `L(β)` must be entered (s).
+        horizon: f64,
+    },
     /// The evaluation's success definition.
     Success(SuccessSpec),
 }
@@ -54,11 +57,17 @@ pub use crate::control::plan_search::{
 /// The system a search runs on.
 #[derive(Clone, Debug)]
 pub struct Problem<'a> {
+    /// Physical parameters of the walker.
     pub params: Params,
+    /// Simulator settings.
     pub cfg: SimConfig,
+    /// Target family the goal's `L(β)` is taken from.
     pub family: &'a TargetFamily,
+    /// Gains of π0 (the residual parameterisation's base).
     pub gains: IoGains,
+    /// Gait β of the target (rad).
     pub beta: f64,
+    /// What a witness must show.
     pub goal: Goal,
     /// `l(·; β)`, indexed (exact, and fast far from the orbit).
     index: TargetIndex,
@@ -120,6 +129,7 @@ pub struct Witness {
     /// Reach: `min l` along the best trajectory (≤ 0 when found; an upper bound on
     /// `V(T, x)` either way). Success: a ranking cost (< 0 when found).
     pub cost: f64,
+    /// How `sequence` maps to torque (open loop or residual on π0).
     pub parameterisation: Parameterisation,
     /// The segment length of `sequence` (s): the search's levels differ in it.
     pub segment_s: f64,
@@ -253,12 +263,19 @@ pub fn search(p: &Problem<'_>, cfg: &SearchConfig, x0: &[f64; 4], seed: u64) -> 
 /// scored) is `null`.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct WitnessRow {
+    /// Whether the trajectory meets the goal.
     pub found: bool,
+    /// Reach: first time in `L` (s). Success: the entry time (s).
     pub time: Option<f64>,
+    /// The witness's cost; `None` when it is infinite (no rollout scored).
     pub cost: Option<f64>,
+    /// How `sequence` maps to torque.
     pub parameterisation: Parameterisation,
+    /// The segment length of `sequence` (s).
     pub segment_s: f64,
+    /// The segment values, one per `segment_s`.
     pub sequence: Vec<f64>,
+    /// Rollouts spent (see [`Witness::rollouts`]).
     pub rollouts: usize,
 }
 
@@ -327,8 +344,11 @@ pub fn search_all(
 /// One row of a budget-convergence table: what a search with this budget witnesses.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ConvergenceRow {
+    /// Rollout budget per state.
     pub budget: usize,
+    /// States with a witness found within the budget.
     pub witnessed: usize,
+    /// States searched.
     pub n: usize,
     /// `witnessed / n`.
     pub share: f64,
@@ -384,13 +404,17 @@ pub fn convergence(witnesses: &[Witness], budgets: &[usize], wall_s: f64) -> Vec
 /// One audited state: the witness search beside the value function's verdict.
 #[derive(Clone, Debug, Serialize)]
 pub struct AuditedState {
+    /// The audited state `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: [f64; 4],
     /// A trajectory meeting the goal was found.
     pub witness: bool,
+    /// First time in `L` along the witness (s), when one was found.
     pub witness_time: Option<f64>,
     /// Best cost found (reach: `min l`, an upper bound on `V(T, x)`).
     pub witness_cost: f64,
+    /// Rollouts the search spent.
     pub rollouts: usize,
+    /// How `plan` maps to torque.
     pub parameterisation: Parameterisation,
     /// The plan's segment length (s); absent in files older than the multi-resolution
     /// search, whose plans all have the file's `search.segment_s`.
@@ -415,15 +439,21 @@ pub struct AuditedState {
 /// Counts over an audit.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct AuditSummary {
+    /// States audited.
     pub n: usize,
+    /// States with a witness.
     pub witnessed: usize,
+    /// States the value function calls inside (`V(T) ≤ 0`).
     pub value_inside: usize,
     /// Witnessed but called outside (`V(T) > 0`): certain under-estimates.
     pub under_estimates: usize,
     /// Called inside without a witness (not proof of an error: the search is incomplete).
     pub unconfirmed_inside: usize,
+    /// States the value function calls inside at level δ (`V(T) ≤ δ`).
     pub value_inside_delta: usize,
+    /// Witnessed but outside at level δ (`V(T) > δ`).
     pub under_estimates_delta: usize,
+    /// Inside at level δ without a witness.
     pub unconfirmed_inside_delta: usize,
     /// States where the checked controller entered `L` within `T`.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -434,6 +464,7 @@ pub struct AuditSummary {
 }
 
 impl AuditSummary {
+    /// The counts over `states`.
     pub fn of(states: &[AuditedState]) -> Self {
         let count = |f: &dyn Fn(&AuditedState) -> bool| states.iter().filter(|s| f(s)).count();
         let checked = states.iter().any(|s| s.controller_time.is_some());

@@ -8,14 +8,18 @@ use crate::walker::{AccelSplit, Params, State};
 /// A gait's output function. Both feet touch the ground at `q1 = ±θ` when `y = 0`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VirtualConstraint {
+    /// Half the inter-leg angle at the strike: both feet touch at `q1 = ±θ` (rad).
     pub theta: f64,
+    /// Coefficients `[b1, b2, b3, b4]` of the cubic `p(q1)`.
     pub coeffs: [f64; 4],
 }
 
 /// `y`, its rate and the Lie derivatives the IO-linearising law needs.
 #[derive(Clone, Copy, Debug)]
 pub struct OutputDerivatives {
+    /// The output `y(q)` (rad).
     pub y: f64,
+    /// Its rate `dy = ∂y/∂q · dq` (rad/s).
     pub dy: f64,
     /// `L_f² y` (drift part of `ddy`).
     pub lf2: f64,

@@ -15,12 +15,15 @@ use crate::walker::{Fall, Params, SimConfig, State, flow};
 /// One closed-loop step from a post-impact state.
 #[derive(Clone, Debug)]
 pub struct StepSummary {
+    /// State just before the foot strike.
     pub pre: State,
+    /// State just after the foot strike (after the leg swap).
     pub post: State,
     /// Duration of the step (s).
     pub period: f64,
     /// `∫ u² dt` over the step (N² m² s).
     pub torque_sq_integral: f64,
+    /// Largest `|u|` over the step (N m).
     pub peak_torque: f64,
     /// Fraction of hold periods in which π0's torque was clipped.
     pub saturated_fraction: f64,
@@ -32,12 +35,16 @@ pub struct StepSummary {
     pub orbit: Vec<State>,
 }
 
+/// Why a closed-loop step or a periodic orbit could not be computed.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum OrbitError {
+    /// The walker fell before the foot strike.
     #[error("the walker fell during the step ({0})")]
     Fell(Fall),
+    /// No foot strike within the given time (s).
     #[error("no foot strike within {0} s")]
     NoImpact(f64),
+    /// Newton's method stopped with this residual norm above tolerance.
     #[error("Newton's method did not converge (residual {0:.3e})")]
     NoConvergence(f64),
 }
@@ -113,11 +120,15 @@ pub fn closed_loop_step(
 /// A periodic orbit of the closed loop with post-impact `q1 = β` exactly.
 #[derive(Clone, Debug)]
 pub struct PeriodicOrbit {
+    /// Coefficients `[b1, b2, b3, b4]` of the constraint's cubic.
     pub coeffs: [f64; 4],
     /// Constraint parameter θ that puts the strike at `|q1| = β`.
     pub theta: f64,
+    /// Post-impact state `(β, -2β, dq1+, dq2+)` of the orbit (rad, rad/s).
     pub fixed_point: State,
+    /// Norm of `post - fixed_point` after one closed-loop step.
     pub residual: f64,
+    /// The closed-loop step from the fixed point.
     pub step: StepSummary,
 }
 

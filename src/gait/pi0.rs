@@ -23,9 +23,13 @@ pub enum OuterLaw {
 /// Gains of the outer loop.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IoGains {
+    /// Proportional gain `Kp` of the outer law.
     pub kp: f64,
+    /// Derivative gain `Kd` of the outer law.
     pub kd: f64,
+    /// Time-scale parameter `ε` of the outer law (smaller is faster convergence).
     pub eps: f64,
+    /// Which outer law produces `μ`.
     pub law: OuterLaw,
 }
 
@@ -52,6 +56,7 @@ pub struct Clf {
 }
 
 impl Clf {
+    /// The CLF quantities of gains `g`.
     pub fn new(g: &IoGains) -> Self {
         let (a, b) = (g.kp, g.kd);
         let p2 = 1.0 / (2.0 * a);
@@ -73,13 +78,18 @@ impl Clf {
 /// The baseline controller for one gait.
 #[derive(Clone, Copy, Debug)]
 pub struct IoLin {
+    /// Physical parameters of the walker.
     pub params: Params,
+    /// The gait's virtual constraint.
     pub vc: VirtualConstraint,
+    /// Outer-loop gains.
     pub gains: IoGains,
+    /// CLF quantities derived from `gains`.
     pub clf: Clf,
 }
 
 impl IoLin {
+    /// The controller of constraint `vc`, with its CLF derived from `gains`.
     pub fn new(params: Params, vc: VirtualConstraint, gains: IoGains) -> Self {
         Self {
             params,

@@ -21,7 +21,9 @@ pub struct TargetFamily {
     lib: Library,
     /// Whether every library orbit has strictly decreasing `q1` (enables the fast search).
     sorted: bool,
+    /// Per-coordinate weights `W` of the distance (default [`TARGET_WEIGHTS`]).
     pub weights: [f64; 4],
+    /// Tube radius `r` in weighted units (default [`TARGET_RADIUS`]).
     pub radius: f64,
 }
 
@@ -36,6 +38,7 @@ pub struct Target<'a> {
 }
 
 impl TargetFamily {
+    /// The target family of `lib`, with the default weights and radius.
     pub fn new(lib: Library) -> Self {
         let sorted = lib.orbits_decrease_in_q1();
         Self {
@@ -46,6 +49,7 @@ impl TargetFamily {
         }
     }
 
+    /// The gait library the targets are built from.
     pub fn library(&self) -> &Library {
         &self.lib
     }
@@ -85,6 +89,7 @@ impl Target<'_> {
         self.n
     }
 
+    /// Whether the orbit has no samples.
     pub fn is_empty(&self) -> bool {
         self.n == 0
     }

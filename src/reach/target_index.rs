@@ -36,6 +36,7 @@ pub struct TargetIndex {
 }
 
 impl TargetIndex {
+    /// Indexes the orbit samples of `target` with the given weights `W` and tube radius `r`.
     pub fn new(target: &Target<'_>, weights: [f64; 4], radius: f64) -> Self {
         Self::from_samples((0..target.len()).map(|k| target.sample(k)), weights, radius)
     }

@@ -41,7 +41,9 @@ impl Default for Params {
 /// The drift and input parts of `ddq = a0(x) + b(x) u` (accelerations only).
 #[derive(Clone, Copy, Debug)]
 pub struct AccelSplit {
+    /// Drift acceleration `a0(x)` of `(q1, q2)` at zero torque (rad/s²).
     pub drift: Vector2<f64>,
+    /// Input gain `b(x)`: acceleration of `(q1, q2)` per unit hip torque (rad/s² per N m).
     pub input: Vector2<f64>,
 }
 

@@ -60,16 +60,21 @@ impl Default for SimConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Fall {
+    /// A state component became NaN or infinite.
     NonFinite,
+    /// The hip fell below [`SimConfig::hip_min_height_m`].
     HipTooLow,
     /// `q1` passed the impact threshold with the swing foot already under the ground, so
     /// no foot strike can happen any more.
     SwingFootBelowGround,
+    /// The current step lasted longer than [`SimConfig::max_step_s`].
     StepTooLong,
+    /// The state's Euclidean norm exceeded [`SimConfig::state_bound`].
     StateOutOfBounds,
 }
 
 impl Fall {
+    /// Stable snake_case key of the fall (as serialised).
     pub fn name(self) -> &'static str {
         match self {
             Fall::NonFinite => "non_finite",
@@ -105,7 +110,9 @@ impl std::fmt::Display for Fall {
 pub struct ImpactEvent {
     /// Absolute time of the strike (s).
     pub t: f64,
+    /// State just before the strike `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub pre: [f64; 4],
+    /// State just after the strike and leg swap `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub post: [f64; 4],
     /// Ground impulse on the striking foot (N s).
     pub impulse: [f64; 2],
@@ -116,6 +123,7 @@ pub struct ImpactEvent {
 pub struct FlowOutcome {
     /// Offsets into the interval and the impacts there.
     pub impacts: Vec<(f64, super::impact::Impact, State)>,
+    /// The fall that stopped the flow, if any.
     pub fall: Option<Fall>,
     /// Time actually flowed (less than asked when a fall stopped it).
     pub flowed_s: f64,
@@ -391,8 +399,11 @@ fn flow_general(
 /// A simulation in progress: the state, the clock, the step count and whether it fell.
 #[derive(Clone, Debug)]
 pub struct Sim {
+    /// Physical parameters of the walker.
     pub params: Params,
+    /// Simulator settings.
     pub cfg: SimConfig,
+    /// Current state `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: State,
     /// Absolute time (s).
     pub t: f64,
@@ -400,6 +411,7 @@ pub struct Sim {
     pub t_in_step: f64,
     /// Foot strikes so far.
     pub steps: usize,
+    /// The fall that ended the run, if any; once set, the simulation no longer advances.
     pub fall: Option<Fall>,
     /// The dynamics terms at the state the last [`Sim::new`], [`Sim::advance`] or push
     /// left, computed there at once: the controller's next observation reads them
@@ -411,6 +423,7 @@ pub struct Sim {
 }
 
 impl Sim {
+    /// Starts at `x0` at time 0 with no steps taken; `fall` is set at once if `x0` is already a fall.
     pub fn new(params: Params, cfg: SimConfig, x0: State) -> Self {
         let fall = check_fall(&params, &cfg, &x0, 0.0);
         Self {

@@ -24,10 +24,15 @@ const GAIT_CHANGES: usize = 32;
 /// One history sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
+    /// Simulated time (s).
     pub t: f64,
+    /// State `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: [f64; 4],
+    /// Torque held from this sample (N m).
     pub u: f64,
+    /// Gait the controller tracks (rad).
     pub beta_active: f64,
+    /// Desired gait β* (rad).
     pub beta_star: f64,
     /// `V(T, x; β_active)`, on every [`VALUE_EVERY_SAMPLES`]-th sample (none on the others
     /// and on the plain samples at strikes).
@@ -43,8 +48,11 @@ pub struct Sample {
 /// A change of the active gait, as the app saw it between two holds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GaitChange {
+    /// Simulated time of the change (s).
     pub t: f64,
+    /// Gait β before (rad).
     pub from: f64,
+    /// Gait β after (rad).
     pub to: f64,
 }
 
@@ -60,10 +68,12 @@ pub struct World {
 }
 
 impl SimHarness {
+    /// The recent history samples, oldest first.
     pub fn history(&self) -> &VecDeque<Sample> {
         &self.history
     }
 
+    /// Where the robot is in the world.
     pub fn world(&self) -> &World {
         &self.world
     }

@@ -38,15 +38,20 @@ use crate::walker::{Fall, Params, Sim, State};
 /// Whether the clock runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RunMode {
+    /// The simulation advances with the wall clock.
     Running,
+    /// The simulation is stopped.
     Paused,
 }
 
 /// Something the UI asks for; applied at the start of the next [`SimHarness::update`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Action {
+    /// Start the clock.
     Play,
+    /// Stop the clock.
     Pause,
+    /// Start the clock if stopped, stop it if running.
     TogglePlay,
     /// Advance [`SINGLE_STEP_S`] and pause.
     Step,
@@ -54,20 +59,28 @@ pub enum Action {
     Reset,
     /// Reset on gait β (also the new reset gait).
     ResetAt(f64),
+    /// Set the simulation speed (simulated seconds per wall second; clamped to [`SPEED_RANGE`] and rounded to two digits).
     SetSpeed(f64),
+    /// Set the desired gait β* (rad).
     SetDesiredBeta(f64),
+    /// Apply a push at the current state.
     Push(PushSpec),
+    /// Replace the controller by one of this kind.
     SelectController(ControllerKind),
     /// Start the scenario of this index in [`SimHarness::scenarios`].
     StartScenario(usize),
+    /// Stop the running scenario (the simulation goes on).
     StopScenario,
 }
 
 /// Why an action was refused or failed, for the status line.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Notice {
+    /// Simulated time of the notice (s).
     pub t: f64,
+    /// The message.
     pub text: String,
+    /// Whether it reports an error (else a refusal or information).
     pub is_error: bool,
 }
 
@@ -195,6 +208,7 @@ impl SimHarness {
         self.refresh_feasibility();
     }
 
+    /// The loaded value model, if any.
     pub fn value_model(&self) -> Option<&ValueModel> {
         self.value.as_ref()
     }
@@ -206,30 +220,37 @@ impl SimHarness {
 
     // ---- reading -------------------------------------------------------------------
 
+    /// The gait library.
     pub fn library(&self) -> &Arc<Library> {
         &self.library
     }
 
+    /// Physical parameters of the walker.
     pub fn params(&self) -> &Params {
         &self.sim.params
     }
 
+    /// The simulation.
     pub fn sim(&self) -> &Sim {
         &self.sim
     }
 
+    /// Current state `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub fn state(&self) -> State {
         self.sim.x
     }
 
+    /// The fall that stopped the simulation, if any.
     pub fn fall(&self) -> Option<Fall> {
         self.sim.fall
     }
 
+    /// Whether the clock runs.
     pub fn mode(&self) -> RunMode {
         self.mode
     }
 
+    /// Which controller drives the walker.
     pub fn controller_kind(&self) -> ControllerKind {
         self.kind
     }
@@ -239,22 +260,27 @@ impl SimHarness {
         self.controller.active_beta().unwrap_or(self.beta_star)
     }
 
+    /// The desired gait β* (rad).
     pub fn desired_beta(&self) -> f64 {
         self.beta_star
     }
 
+    /// The gait a reset returns to (rad).
     pub fn reset_beta(&self) -> f64 {
         self.reset_beta
     }
 
+    /// The controller's last gait-switching decision, if it makes them.
     pub fn last_decision(&self) -> Option<SwitchDecision> {
         self.controller.last_decision()
     }
 
+    /// Torque applied over the last hold (N m).
     pub fn last_torque(&self) -> f64 {
         self.last_u
     }
 
+    /// The latest notice for the status line, if any.
     pub fn notice(&self) -> Option<&Notice> {
         self.notice.as_ref()
     }

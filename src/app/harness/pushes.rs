@@ -21,18 +21,24 @@ pub struct PushSpec {
 /// A push that was applied, with the state before and after.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PushRecord {
+    /// Simulated time of the push (s).
     pub t: f64,
     /// The impulse that made it; `None` for a scenario's scripted velocity jump.
     pub spec: Option<PushSpec>,
+    /// State before the push (rad, rad/s).
     pub x_before: [f64; 4],
+    /// Velocity jump `(Δdq1, Δdq2)` (rad/s).
     pub ddq: [f64; 2],
+    /// State after the push (rad, rad/s).
     pub x_after: [f64; 4],
 }
 
 /// What a push would do, before it is applied.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PushPreview {
+    /// Velocity jump `(Δdq1, Δdq2)` the push would cause (rad/s).
     pub ddq: [f64; 2],
+    /// State `x⁺` right after the push (rad, rad/s).
     pub x_plus: [f64; 4],
     /// `V(T, x⁺; β*)` and `δ(β*)`, when a value model is loaded.
     pub value_at_desired: Option<(f64, f64)>,
@@ -41,10 +47,12 @@ pub struct PushPreview {
 }
 
 impl SimHarness {
+    /// The last push applied since the last reset, if any.
     pub fn last_push(&self) -> Option<PushRecord> {
         self.last_push
     }
 
+    /// Pushes applied since the last reset.
     pub fn pushes_applied(&self) -> usize {
         self.pushes_applied
     }

@@ -18,6 +18,7 @@ pub const FEASIBILITY_EVERY_SAMPLES: usize = 20;
 /// every 200 ms of simulation, and at most once a frame when frames are longer).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Feasibility {
+    /// Simulated time when it was taken (s).
     pub t: f64,
     /// Foot strikes so far when it was taken.
     pub steps: usize,

@@ -211,16 +211,22 @@ impl OspConfig {
 /// A setting of [`OspConfig`] out of range.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum OspConfigError {
+    /// `period_s` is outside (0, 0.05] s.
     #[error("the OSP period must lie in (0, 0.05] s, got {0}")]
     Period(f64),
+    /// `n_controls` is outside 2 to 1001.
     #[error("OSP needs 2 to 1001 torques, got {0}")]
     Torques(usize),
+    /// `lookahead` is more than 4 segments.
     #[error("a lookahead of {0} segments means 3^{0} sequences per torque; use 0 to 4")]
     Lookahead(usize),
+    /// The lookahead segment length is outside (0, 0.2] s.
     #[error("lookahead segments must last (0, 0.2] s, got {0}")]
     LookaheadSegment(f64),
+    /// The shooting law asks for more than 10000 plans per replanning.
     #[error("the shooting law tries at most 10000 plans per replanning, got {0}")]
     ShootingPlans(usize),
+    /// The shooting period (s) is outside (0, 0.5] s or its segment length (s) outside [0.001, 0.5] s.
     #[error(
         "the shooting period must lie in (0, 0.5] s and its segments in [0.001, 0.5] s, got {0} and {1}"
     )]
@@ -230,7 +236,9 @@ pub enum OspConfigError {
 /// What the controller decided at its last control instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct OspDecision {
+    /// Absolute time of the decision (s).
     pub t: f64,
+    /// Gait β the decision was for (rad).
     pub beta: f64,
     /// `V(T, x; β)`.
     pub value_at_horizon: f64,
@@ -240,6 +248,7 @@ pub struct OspDecision {
     pub target_value: f64,
     /// Whether π0 was in charge (inside the target set, or no candidate survived).
     pub handed_to_pi0: bool,
+    /// Torque applied (N m).
     pub torque: f64,
     /// The minimised objective `V(t_i, x̂; β)`.
     pub objective: f64,
@@ -248,16 +257,23 @@ pub struct OspDecision {
 /// OSP on one gait (which [`super::GaitSwitching`] may change between decisions).
 #[derive(Clone)]
 pub struct Osp {
+    /// The value function `V(t, x; β)` the decisions minimise.
     pub vf: SharedValue,
+    /// Target family (and gait library) of the gaits.
     pub targets: Arc<TargetFamily>,
+    /// Physical parameters of the walker.
     pub params: Params,
+    /// Simulator settings of the predictions.
     pub sim: SimConfig,
+    /// Gains of π0.
     pub gains: IoGains,
+    /// The controller's settings.
     pub cfg: OspConfig,
     controls: Vec<f64>,
     beta: f64,
     pi0: IoLin,
     held: Option<(f64, f64)>, // (decision time, torque)
+    /// The decision at the last control instant.
     pub last: OspDecision,
     /// `l(·; β)` of the current gait, indexed (the shooting law's rollouts).
     index: TargetIndex,
@@ -321,6 +337,7 @@ impl Osp {
         })
     }
 
+    /// The gait β the controller currently tracks (rad).
     pub fn beta(&self) -> f64 {
         self.beta
     }

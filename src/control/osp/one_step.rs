@@ -27,7 +27,9 @@ pub fn control_set(u_max: f64, n: usize) -> Vec<f64> {
 /// can build one directly.
 #[derive(Clone, Copy, Debug)]
 pub struct OneStepQuery<'a> {
+    /// Physical parameters of the walker.
     pub params: &'a Params,
+    /// Simulator settings of the prediction.
     pub sim: &'a SimConfig,
     /// The state now.
     pub x: State,

@@ -12,10 +12,13 @@ use serde::Serialize;
 /// Per-decision latency of OSP (ms), median and 95th percentile.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct LatencyStats {
+    /// Decisions timed.
     pub decisions: usize,
     /// Decisions that optimised (not handed to π0).
     pub optimised: usize,
+    /// Median latency (ms).
     pub median_ms: f64,
+    /// 95th-percentile latency (ms).
     pub p95_ms: f64,
     /// Mean (robust to a coarse clock, as in browsers, which round `performance.now()`).
     pub mean_ms: f64,
@@ -75,11 +78,15 @@ fn summarise(times: &mut [f64]) -> (f64, impl Fn(f64) -> f64 + '_) {
 /// export use it, so the two figures are comparable).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ClosedLoopStats {
+    /// Initial states given.
     pub states: usize,
+    /// Control calls timed.
     pub calls: usize,
     /// Mean per call, i.e. per hold of the simulator.
     pub mean_ms: f64,
+    /// 99th-percentile time per call (ms).
     pub p99_ms: f64,
+    /// Longest time per call (ms).
     pub max_ms: f64,
 }
 

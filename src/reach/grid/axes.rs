@@ -6,8 +6,11 @@ use super::GridError;
 /// The nodes of a regular grid: `n[d]` nodes from `lo[d]` to `hi[d]` inclusive on axis `d`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axes<const D: usize> {
+    /// Lower end of each axis (first node).
     pub lo: [f64; D],
+    /// Upper end of each axis (last node).
     pub hi: [f64; D],
+    /// Number of nodes on each axis.
     pub n: [usize; D],
     spacing: [f64; D],
     strides: [usize; D],
@@ -61,6 +64,7 @@ impl<const D: usize> Axes<D> {
         self.len
     }
 
+    /// Whether the grid has no nodes.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

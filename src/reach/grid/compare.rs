@@ -7,15 +7,18 @@ use crate::reach::{ValueFunction, ValueQuery};
 /// Counts of nodes by (grid says inside, other says inside).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Confusion {
+    /// Inside for both.
     pub both: u64,
     /// Grid inside, other outside (false outside: a safe state missed).
     pub grid_only: u64,
     /// Other inside, grid outside (false inside: the dangerous error).
     pub other_only: u64,
+    /// Outside for both.
     pub neither: u64,
 }
 
 impl Confusion {
+    /// Counts one node with the two verdicts.
     pub fn add(&mut self, grid_inside: bool, other_inside: bool) {
         match (grid_inside, other_inside) {
             (true, true) => self.both += 1,
@@ -25,6 +28,7 @@ impl Confusion {
         }
     }
 
+    /// Number of nodes counted.
     pub fn total(&self) -> u64 {
         self.both + self.grid_only + self.other_only + self.neither
     }
@@ -58,15 +62,23 @@ fn ratio(a: u64, b: u64) -> f64 {
 /// `i` along q1, row `j` along q2 from the top = largest q2) is at index `j * width + i`.
 #[derive(Clone, Debug)]
 pub struct SliceRaster {
+    /// Name of the slice.
     pub label: String,
     /// `(dq1, dq2)` of the slice.
     pub velocity: [f64; 2],
+    /// Pixels along q1.
     pub width: usize,
+    /// Pixels along q2.
     pub height: usize,
+    /// `(min, max)` of q1 over the raster (rad).
     pub q1_range: (f64, f64),
+    /// `(min, max)` of q2 over the raster (rad).
     pub q2_range: (f64, f64),
+    /// Grid value per pixel.
     pub grid: Vec<f64>,
+    /// Other value function's value per pixel (empty when none was given).
     pub other: Vec<f64>,
+    /// Confusion counts over the pixels (all zero when `other` is empty).
     pub confusion: Confusion,
 }
 
@@ -84,11 +96,15 @@ impl SliceRaster {
 /// What [`compare`] measures.
 #[derive(Clone, Debug)]
 pub struct Comparison {
+    /// Time at which both functions were read (s).
     pub t: f64,
+    /// Gait parameter β of the grid.
     pub beta: f64,
     /// Every `stride`-th grid node per axis was scored.
     pub stride: usize,
+    /// Confusion counts over the scored grid nodes.
     pub whole: Confusion,
+    /// The requested q1–q2 slices.
     pub slices: Vec<SliceRaster>,
 }
 

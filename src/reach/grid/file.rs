@@ -25,7 +25,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// Magic bytes that open every grid file.
 pub const MAGIC: &[u8; 8] = b"GAITGRID";
+/// Grid file format version this build reads and writes.
 pub const FORMAT_VERSION: u32 = 1;
 const MAX_HEADER: usize = 1 << 20;
 
@@ -37,7 +39,9 @@ pub struct GridHeader {
     pub axes: Vec<String>,
     /// Nodes per axis.
     pub shape: Vec<usize>,
+    /// Lower end (first node) of each axis, in that axis's units (rad, rad/s).
     pub lo: Vec<f64>,
+    /// Upper end (last node) of each axis, in that axis's units (rad, rad/s).
     pub hi: Vec<f64>,
     /// Gait β (rad).
     pub beta: f64,
@@ -62,10 +66,15 @@ pub struct GridHeader {
     pub times: Vec<f64>,
     /// Nodes with `V <= 0` at each saved time.
     pub nodes_inside: Vec<u64>,
+    /// Command line that produced the grid.
     pub command: String,
+    /// Git commit of the build that produced the grid.
     pub commit: String,
+    /// Total wall time of the solve (s).
     pub wall_s: f64,
+    /// Wall time spent computing the characteristics (s).
     pub setup_s: f64,
+    /// Wall time spent in the DP steps (s).
     pub dp_s: f64,
     /// Peak resident memory of the solving process (MiB), when known.
     pub peak_rss_mib: Option<f64>,
@@ -92,6 +101,7 @@ fn is_one(n: &usize) -> bool {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sparse {
+    /// Value of every node not listed.
     pub fill: f32,
     /// Listed nodes per block (written by [`GridFile::to_bytes`]).
     pub counts: Vec<u64>,
@@ -110,10 +120,13 @@ pub struct Band {
     pub active_nodes: u64,
 }
 
+/// Provenance of a downsampled grid: which nodes of the original were kept.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Downsampled {
+    /// Every `stride[d]`-th node of axis `d` was kept.
     pub stride: Vec<usize>,
+    /// Nodes per axis of the original grid.
     pub from_shape: Vec<usize>,
 }
 
@@ -174,6 +187,7 @@ impl GridHeader {
 /// A grid of values as read from or written to a file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GridFile {
+    /// Shape, axes, provenance and encoding of the values.
     pub header: GridHeader,
     /// One block of `header.nodes()` values per saved time.
     pub values: Vec<Vec<f32>>,
@@ -182,16 +196,22 @@ pub struct GridFile {
 /// Why a grid file was rejected.
 #[derive(Debug, Error)]
 pub enum GridFileError {
+    /// Reading or writing the file failed.
     #[error("cannot read or write the grid file: {0}")]
     Io(#[from] std::io::Error),
+    /// The first 8 bytes are not [`MAGIC`].
     #[error("not a gaitreach grid file (bad magic bytes)")]
     BadMagic,
+    /// The format version is not [`FORMAT_VERSION`].
     #[error("grid file format version {0} is not supported (this build reads {FORMAT_VERSION})")]
     Version(u32),
+    /// The file ends before the header or the value blocks it announces.
     #[error("grid file is truncated: {0}")]
     Truncated(String),
+    /// The header is not valid JSON for a [`GridHeader`].
     #[error("grid file header is not valid JSON: {0}")]
     Header(String),
+    /// Header and values disagree, or a field is out of range.
     #[error("grid file is inconsistent: {0}")]
     Inconsistent(String),
 }
@@ -418,6 +438,7 @@ impl GridFile {
         });
     }
 
+    /// Reads and checks a grid file (dense or sparse).
     pub fn read(path: &Path) -> Result<Self, GridFileError> {
         Self::from_bytes(&std::fs::read(path)?)
     }

@@ -9,12 +9,16 @@ use crate::walker::IMPACT_Q1_THRESHOLD;
 /// An RGB picture.
 #[derive(Clone, Debug)]
 pub struct Picture {
+    /// Width in pixels.
     pub width: usize,
+    /// Height in pixels.
     pub height: usize,
+    /// Pixel bytes, row-major from the top, 3 per pixel (R, G, B).
     pub rgb: Vec<u8>,
 }
 
 impl Picture {
+    /// A `width` × `height` picture filled with colour `fill`.
     pub fn new(width: usize, height: usize, fill: [u8; 3]) -> Self {
         Self {
             width,
@@ -28,6 +32,7 @@ impl Picture {
         }
     }
 
+    /// Sets pixel `(i, j)` (column, row) to `c`; does nothing outside the picture.
     pub fn set(&mut self, i: usize, j: usize, c: [u8; 3]) {
         if i < self.width && j < self.height {
             let o = 3 * (j * self.width + i);
@@ -54,6 +59,7 @@ impl Picture {
         out
     }
 
+    /// Writes the picture as an 8-bit RGB PNG file.
     pub fn write_png(&self, path: &Path) -> std::io::Result<()> {
         let file = std::fs::File::create(path)?;
         let mut enc = png::Encoder::new(

@@ -34,6 +34,7 @@ pub use walker_system::{Remap, WalkerSystem};
 /// Invalid solver input.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum GridError {
+    /// The problem's input is inconsistent; the message says how.
     #[error("invalid grid problem: {0}")]
     Invalid(String),
 }

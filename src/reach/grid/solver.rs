@@ -109,17 +109,29 @@ impl Default for SolveOptions {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SolveProgress {
     /// Characteristics computed for `done` of `total` nodes.
-    Setup { done: usize, total: usize },
+    Setup {
+        /// Nodes done.
+        done: usize,
+        /// Nodes in all.
+        total: usize,
+    },
     /// `done` of `total` DP steps taken.
-    Step { done: usize, total: usize },
+    Step {
+        /// Steps done.
+        done: usize,
+        /// Steps in all.
+        total: usize,
+    },
 }
 
 /// Where the time went and what the characteristics did.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SolveStats {
+    /// Number of grid nodes.
     pub nodes: usize,
     /// Nodes whose characteristics were computed (`nodes` without a band).
     pub active_nodes: usize,
+    /// Number of DP steps taken.
     pub steps: usize,
     /// Wall time of the characteristics (s).
     pub setup_s: f64,
@@ -136,11 +148,13 @@ pub struct SolveStats {
 /// The value at the saved times.
 #[derive(Clone, Debug)]
 pub struct Solution<const D: usize> {
+    /// The grid the values live on.
     pub axes: Axes<D>,
     /// Saved times, increasing; the last is the horizon.
     pub times: Vec<f64>,
     /// `values[k]` is `V(times[k], ·)` over the nodes (row-major, last axis fastest).
     pub values: Vec<Vec<f32>>,
+    /// Timings and characteristic statistics of the solve.
     pub stats: SolveStats,
 }
 

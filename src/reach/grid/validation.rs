@@ -11,11 +11,13 @@ use super::solver::{Characteristic, System};
 /// The 1-D problem with state-dependent speed.
 #[derive(Clone, Debug)]
 pub struct Speed1d {
+    /// Radius `r` of the target interval `|x| <= r`.
     pub radius: f64,
     controls: [f64; 3],
 }
 
 impl Speed1d {
+    /// The problem with target radius `radius` and controls `{-1, 0, 1}`.
     pub fn new(radius: f64) -> Self {
         Self {
             radius,
@@ -91,6 +93,7 @@ pub struct DoubleIntegrator {
 }
 
 impl DoubleIntegrator {
+    /// The problem with target level `tau`, 16 samples per characteristic and controls `{-1, 0, 1}`.
     pub fn new(tau: f64) -> Self {
         Self {
             tau,

@@ -8,6 +8,7 @@ use crate::reach::{ValueFunction, ValueQuery};
 /// A grid value function of the walker.
 #[derive(Clone, Debug)]
 pub struct GridValue {
+    /// The grid file the values are read from.
     pub file: GridFile,
     axes: Axes<4>,
 }
@@ -33,10 +34,12 @@ impl GridValue {
         Ok(Self { file, axes })
     }
 
+    /// The grid's node axes.
     pub fn axes(&self) -> &Axes<4> {
         &self.axes
     }
 
+    /// Gait parameter β the grid was solved for.
     pub fn beta(&self) -> f64 {
         self.file.header.beta
     }

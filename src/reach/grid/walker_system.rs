@@ -18,6 +18,7 @@ pub enum Remap {
 }
 
 impl Remap {
+    /// Stable name of the remap, as written into grid files.
     pub fn name(self) -> &'static str {
         match self {
             Remap::Characteristic => "characteristic-multilinear",
@@ -85,6 +86,7 @@ impl WalkerSystem {
         }
     }
 
+    /// Control segments per DP step (see [`WalkerSystem::with_segments`]).
     pub fn segments(&self) -> usize {
         self.segments
     }
@@ -95,6 +97,7 @@ impl WalkerSystem {
         vec![-u, 0.0, u]
     }
 
+    /// How impacts are treated along the characteristics.
     pub fn remap(&self) -> Remap {
         self.remap
     }

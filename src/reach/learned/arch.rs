@@ -9,14 +9,19 @@ use crate::reach::{DOMAIN_HI, DOMAIN_LO};
 /// Why a [`ValueArch`] is unusable.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ArchError {
+    /// `width`, `layers` or `intervals` is zero.
     #[error("width, layers and intervals must be positive")]
     NonPositiveSize,
+    /// The horizon is not a positive finite time (s).
     #[error("horizon must be positive, got {0}")]
     Horizon(f64),
+    /// `w0` or `scale` is not finite, or `scale` is not positive.
     #[error("w0 and scale must be finite, scale positive")]
     Scale,
+    /// The state normalisation box is empty on some axis.
     #[error("empty state domain")]
     EmptyDomain,
+    /// The β range is empty.
     #[error("empty beta range")]
     EmptyBetaRange,
 }
@@ -41,6 +46,7 @@ pub struct ValueArch {
     pub layers: usize,
     /// Sine frequency `w0` (DeepReach: 30).
     pub w0: f64,
+    /// How the network output becomes a value.
     pub form: OutputForm,
     /// Output scale: a value (DeepReach form) or a rate in 1/s (exact-boundary form).
     pub scale: f64,
@@ -50,12 +56,14 @@ pub struct ValueArch {
     pub intervals: usize,
     /// State normalisation box (reference domain).
     pub domain_lo: [f64; 4],
+    /// Upper corner of the state normalisation box (rad, rad/s).
     pub domain_hi: [f64; 4],
     /// Gait range the β input is normalised over.
     pub beta_range: (f64, f64),
 }
 
 impl ValueArch {
+    /// An architecture with `w0 = 30`, the paper's horizon, 4 sub-intervals and the reference state domain.
     pub fn new(
         width: usize,
         layers: usize,

@@ -13,13 +13,16 @@ pub const N_INPUTS: usize = 6;
 /// One sine MLP: `layers.len()` sine layers of equal width, then a linear output.
 #[derive(Module, Debug)]
 pub struct SineNet {
+    /// The sine layers, first to last.
     pub layers: Vec<Linear>,
+    /// The linear output layer (one output).
     pub out: Linear,
 }
 
 /// The K networks of the Seq2seq chain (one record holds them all).
 #[derive(Module, Debug)]
 pub struct ChainModule {
+    /// One network per sub-interval, in time order.
     pub nets: Vec<SineNet>,
 }
 
@@ -104,6 +107,7 @@ impl SineNet {
 }
 
 impl ChainModule {
+    /// `k` freshly initialised networks of `n_layers` sine layers of `width`; network `i` is seeded from `seed` and `i`.
     pub fn init(
         k: usize,
         width: usize,
@@ -130,10 +134,13 @@ impl ChainModule {
 /// Plain f32 weights of one dense layer, row-major `[n_in][n_out]` as burn stores them.
 #[derive(Clone, Debug)]
 pub struct DenseF32 {
+    /// Number of inputs.
     pub n_in: usize,
+    /// Number of outputs.
     pub n_out: usize,
     /// Transposed to `[n_out][n_in]` for a cache-friendly dot per output.
     pub w_t: Vec<f32>,
+    /// Bias per output.
     pub b: Vec<f32>,
 }
 

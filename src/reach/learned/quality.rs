@@ -37,17 +37,21 @@ pub fn paper_test_grid(params: &Params) -> Vec<[f64; 4]> {
 pub struct Quality {
     /// Orbit samples of all library gaits, and how many have `V(T, x; β) ≤ 0`.
     pub orbit_samples: usize,
+    /// Orbit samples with `V(T, x_i; β) ≤ 0`.
     pub orbit_inside: usize,
     /// Largest `V(T, x_i; β)` over those samples.
     pub orbit_max_value: f64,
     /// Test-grid states and the fraction inside the BRT of `test_beta`.
     pub grid_states: usize,
+    /// Gait β of the test-grid figure (rad).
     pub test_beta: f64,
+    /// Fraction of the test-grid states with `V(T, x; test_beta) ≤ 0`.
     pub grid_fraction_inside: f64,
     /// The same fraction for the target set alone (`l ≤ 0`), for scale.
     pub grid_fraction_in_target: f64,
 }
 
+/// Computes figures (a) and (b) of `vf` at its horizon, (b) for gait `test_beta`.
 pub fn quality(vf: &dyn ValueFunction, lib: &Library, test_beta: f64) -> Quality {
     let horizon = vf.horizon();
     let mut queries = Vec::new();

@@ -64,6 +64,7 @@ impl Clone for TargetCache {
 }
 
 impl TargetCache {
+    /// An empty cache of the targets of `lib` with weights `W` and tube radius `r`.
     pub fn new(lib: Library, weights: [f64; 4], radius: f64) -> Self {
         let sorted = lib.orbits_decrease_in_q1();
         Self {
@@ -77,6 +78,7 @@ impl TargetCache {
         }
     }
 
+    /// The gait library the targets are built from.
     pub fn library(&self) -> &Library {
         &self.lib
     }

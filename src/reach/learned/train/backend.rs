@@ -26,26 +26,40 @@ pub enum Backend {
 /// Why a backend cannot be used.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum BackendError {
+    /// The name matches no backend.
     #[error("unknown backend `{name}`: choose one of flex, ndarray, wgpu, cuda")]
-    Unknown { name: String },
+    Unknown {
+        /// The name given.
+        name: String,
+    },
+    /// The backend's cargo feature was not enabled at build time.
     #[error(
         "the {backend} backend is not compiled into this build; rebuild with `cargo build --release --features {backend}`"
     )]
-    NotCompiled { backend: Backend },
+    NotCompiled {
+        /// The backend asked for.
+        backend: Backend,
+    },
+    /// `cuda` was asked for; gaitreach does not build it.
     #[error(
         "the cuda backend is not offered by gaitreach (no `cuda` feature); on an NVIDIA GPU use `--features wgpu` and `--backend wgpu`, which runs there through Vulkan"
     )]
     CudaNotOffered,
+    /// wgpu could not find a usable GPU adapter.
     #[error(
         "wgpu found no usable adapter: {message}. Install a GPU driver with Vulkan, Metal or DX12 support (on Debian without a GPU, the software driver: `apt-get install -y mesa-vulkan-drivers`), or train with `--backend flex`"
     )]
-    NoAdapter { message: String },
+    NoAdapter {
+        /// wgpu's description of the failure.
+        message: String,
+    },
 }
 
 impl Backend {
     /// Every name the flag accepts, in the order the help lists them.
     pub const ALL: [Backend; 4] = [Self::Flex, Self::Ndarray, Self::Wgpu, Self::Cuda];
 
+    /// The name the `--backend` flag takes for this backend.
     pub fn name(self) -> &'static str {
         match self {
             Self::Flex => "flex",

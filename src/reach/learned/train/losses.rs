@@ -15,6 +15,7 @@ use crate::walker::{IMPACT_Q1_THRESHOLD, Params, State};
 /// The CPU side of a batch for sub-interval `k`.
 #[derive(Clone, Debug, Default)]
 pub struct Batch {
+    /// Sub-interval index `k` the batch trains.
     pub k: usize,
     /// PDE rows.
     pub n_pde: usize,
@@ -25,22 +26,30 @@ pub struct Batch {
     pub z: Vec<f32>,
     /// Anchor `A_k(x)` per row, and `l(x; β)` per row.
     pub anchor: Vec<f32>,
+    /// Target value `l(x; β)` per row.
     pub l: Vec<f32>,
     /// `c(t)` and `c'(t)` per row (`V = A + c NN`).
     pub c: Vec<f32>,
+    /// `c'(t) = dc/dt` per row.
     pub dc: Vec<f32>,
     /// PDE rows: `∇A·f0`, `∇A·g`, `f0_j · 2/(hi_j - lo_j)`, `g_j · 2/(hi_j - lo_j)`.
     pub a_f0: Vec<f32>,
+    /// PDE rows: `∇A·g`, the anchor's gradient along the input direction.
     pub a_g: Vec<f32>,
+    /// PDE rows: the drift `f0` per state coordinate, scaled to normalised inputs (row-major `[n_pde, 4]`).
     pub f0s: Vec<f32>,
+    /// PDE rows: the input direction `g` per state coordinate, scaled to normalised inputs (row-major `[n_pde, 4]`).
     pub gs: Vec<f32>,
     /// Supervised rows (after the reset rows): their targets, and each row's floor: a target
     /// at its floor (the grid's cap, or a sparse file's fill) is a hinge `V ≥ floor`.
     pub n_sup: usize,
+    /// Supervised target value per supervised row.
     pub sup_target: Vec<f32>,
+    /// Floor per supervised row: a target equal to it asks only `V ≥ floor` (a hinge).
     pub sup_floor: Vec<f32>,
     /// Witness rows (after the supervised rows): the bound `J ≥ V` of each.
     pub n_wit: usize,
+    /// Upper bound `J` on `V` per witness row.
     pub wit_bound: Vec<f32>,
     /// Miss rows (after the witness rows): `V ≥ 0` asked as a hinge.
     pub n_miss: usize,
@@ -49,6 +58,7 @@ pub struct Batch {
 }
 
 impl Batch {
+    /// Number of rows (6 inputs each).
     pub fn rows(&self) -> usize {
         self.z.len() / 6
     }
@@ -56,17 +66,25 @@ impl Batch {
 
 /// Raw samples before anchors: states, β, t of every row in [`Batch`] order.
 pub struct Samples {
+    /// State `(q1, q2, dq1, dq2)` per row (rad, rad/s).
     pub xs: Vec<[f64; 4]>,
+    /// Gait β per row (rad).
     pub betas: Vec<f64>,
+    /// Time `t` per row (s).
     pub ts: Vec<f64>,
+    /// PDE rows (first).
     pub n_pde: usize,
+    /// Reset rows: pre-impact states followed by their post-impact images.
     pub n_reset: usize,
     /// Supervised rows appended last (see [`Samples::push_supervised`]).
     pub n_sup: usize,
+    /// Supervised target value per supervised row.
     pub sup_target: Vec<f64>,
+    /// Floor per supervised row: a target equal to it asks only `V ≥ floor` (a hinge).
     pub sup_floor: Vec<f64>,
     /// Witness-hinge rows appended after the supervised rows.
     pub n_wit: usize,
+    /// Upper bound `J` on `V` per witness row.
     pub wit_bound: Vec<f64>,
     /// Miss rows appended after the witness rows.
     pub n_miss: usize,
@@ -295,9 +313,13 @@ pub fn build_batch(
 
 /// The four loss terms (scalars, shape `[1]`) and their weighted sum.
 pub struct LossTerms {
+    /// h1: HJ residual `|min(-D_t V + H, l - V)|` on the PDE rows.
     pub h1: Tensor<1>,
+    /// h2: boundary term `|V(t_k) - A|` (DeepReach form only).
     pub h2: Tensor<1>,
+    /// h3: reset term `|V(t, x) - V(t, Δx)|` on the switching surface.
     pub h3: Tensor<1>,
+    /// h4: `max(V - l, 0) + max(V(t) - V(t_k), 0)`.
     pub h4: Tensor<1>,
     /// Supervised term (zero without supervised rows).
     pub sup: Tensor<1>,
@@ -307,19 +329,26 @@ pub struct LossTerms {
     pub anchor: Tensor<1>,
     /// Miss hinge `max(-V, 0)` (zero without miss rows).
     pub miss: Tensor<1>,
+    /// Weighted sum of the terms (what is minimised).
     pub total: Tensor<1>,
 }
 
 /// Weights and constants of the loss.
 #[derive(Clone, Copy, Debug)]
 pub struct LossWeights {
+    /// Weight of h1.
     pub h1: f64,
+    /// Weight of h2.
     pub h2: f64,
+    /// Weight of h3.
     pub h3: f64,
+    /// Weight of h4.
     pub h4: f64,
+    /// Torque bound `u_max` in the Hamiltonian (N m).
     pub torque_max: f64,
     /// Weight of the optional lower-bound term and the bound (`-r`).
     pub lower: f64,
+    /// Lower bound asked of `V` by the lower-bound term.
     pub lower_bound: f64,
     /// Weight of the supervised term.
     pub sup: f64,

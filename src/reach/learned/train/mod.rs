@@ -63,7 +63,9 @@ pub fn backend_name() -> &'static str {
 /// Where a run stands: saved in `checkpoint/state.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TrainState {
+    /// The run's training configuration.
     pub config: TrainConfig,
+    /// The network architecture being trained.
     pub arch: ValueArch,
     /// Current sub-interval (== intervals when finished).
     pub interval: usize,
@@ -71,10 +73,12 @@ pub struct TrainState {
     pub iteration: u64,
     /// Iterations done in all.
     pub total_iterations: u64,
+    /// Wall time spent training in all (s).
     pub wall_s: f64,
     /// Wall time spent in the current sub-interval.
     #[serde(default)]
     pub interval_wall_s: f64,
+    /// The sampler's random number generator, so a resumed run draws the same batches.
     pub rng: Pcg64,
     /// Last logged losses.
     pub last_losses: [f64; 4],
@@ -84,8 +88,10 @@ pub struct TrainState {
     /// Last witness-hinge and anchor losses (0 without them).
     #[serde(default)]
     pub last_wit: f64,
+    /// Last anchor loss (0 without it).
     #[serde(default)]
     pub last_anchor: f64,
+    /// Last miss-hinge loss (0 without miss rows).
     #[serde(default)]
     pub last_miss: f64,
     /// The backends that trained this run, in order (one entry per change of backend);
@@ -95,6 +101,7 @@ pub struct TrainState {
 }
 
 impl TrainState {
+    /// Whether every sub-interval has been trained.
     pub fn finished(&self) -> bool {
         self.interval >= self.arch.intervals
     }
@@ -103,31 +110,44 @@ impl TrainState {
 /// What the progress callback sees.
 #[derive(Clone, Debug)]
 pub struct Progress {
+    /// Current sub-interval.
     pub interval: usize,
+    /// Number of sub-intervals.
     pub intervals: usize,
+    /// Iterations done in the current sub-interval.
     pub iteration: u64,
+    /// Iterations planned per sub-interval.
     pub iterations: u64,
+    /// Iterations done in all.
     pub total_iterations: u64,
+    /// Iterations planned in all.
     pub total_planned: u64,
+    /// Loss terms h1–h4 of the last step.
     pub losses: [f64; 4],
     /// Supervised loss (0 without supervision).
     pub sup: f64,
     /// Witness-hinge and anchor losses (0 without them).
     pub wit: f64,
+    /// Anchor loss (0 without it).
     pub anchor: f64,
+    /// Training throughput (sample rows per second).
     pub samples_per_s: f64,
+    /// Wall time spent training in all (s).
     pub wall_s: f64,
 }
 
 /// How a call to `train` ended.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum TrainOutcome {
+    /// Every sub-interval is trained.
     Finished,
     /// Stopped by the stop flag or the wall-time limit; resumable.
     Stopped,
 }
 
+/// A training run: the frozen and current networks, the optimiser, the sampler and checkpointing.
 pub struct Trainer {
+    /// Where the run stands (saved with every checkpoint).
     pub state: TrainState,
     /// The resumed run's Adam started afresh (its checkpoint had no optimiser state).
     pub fresh_optimiser: bool,

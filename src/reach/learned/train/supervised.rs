@@ -41,9 +41,13 @@ struct SupGrid {
 /// Supervised rows for one batch.
 #[derive(Clone, Debug, Default)]
 pub struct SupRows {
+    /// State `(q1, q2, dq1, dq2)` per row (rad, rad/s).
     pub xs: Vec<[f64; 4]>,
+    /// Gait β per row (rad).
     pub betas: Vec<f64>,
+    /// Time `t` per row (s).
     pub ts: Vec<f64>,
+    /// Grid value `V(t, x; β)` per row, capped at the grid's floor.
     pub targets: Vec<f64>,
     /// Each row's floor (a target equal to it is a hinge `V ≥ floor`).
     pub floors: Vec<f64>,
@@ -147,10 +151,12 @@ impl GridSupervision {
         Ok(self)
     }
 
+    /// Number of supervision grids.
     pub fn len(&self) -> usize {
         self.grids.len()
     }
 
+    /// Whether there are no supervision grids.
     pub fn is_empty(&self) -> bool {
         self.grids.is_empty()
     }

@@ -29,11 +29,13 @@ pub const BOUNDS_SCHEMA: u32 = 1;
 /// One replayed witness: `l` at every hold, the state at every `stride`-th hold.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoundTrace {
+    /// Gait β of the witness (rad).
     pub beta: f64,
     /// Hold period (s): `l[i]` is at `t = i · hold_s`.
     pub hold_s: f64,
     /// `xs[j]` is the state at hold `j · stride`.
     pub stride: usize,
+    /// Sampled states `(q1, q2, dq1, dq2)` along the trajectory (rad, rad/s).
     pub xs: Vec<[f64; 4]>,
     /// `l` per hold sample, lowered to any strike's pre/post values in the hold before it,
     /// so `min(l[a..=b])` bounds `V((b - a) · hold_s, x(a · hold_s))` from above.
@@ -43,11 +45,15 @@ pub struct BoundTrace {
 /// A bounds file: the replayed witnesses of one or more audits, with their provenance.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BoundsFile {
+    /// Format version ([`BOUNDS_SCHEMA`]).
     pub schema: u32,
+    /// Command line that wrote the file.
     pub command: String,
+    /// Git commit of the build that wrote the file.
     pub commit: String,
     /// The audit files the witnesses came from.
     pub sources: Vec<String>,
+    /// The replayed witnesses.
     pub traces: Vec<BoundTrace>,
     /// States without a witness (see the module notes).
     #[serde(default)]
@@ -57,7 +63,9 @@ pub struct BoundsFile {
 /// A state from which the audit's search found no witness within its horizon.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Miss {
+    /// Gait β of the audit (rad).
     pub beta: f64,
+    /// The state without a witness `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: [f64; 4],
     /// The audit's horizon: the miss speaks for every `t` up to it.
     pub horizon: f64,
@@ -68,8 +76,11 @@ pub struct Miss {
 /// Hinge rows for one batch.
 #[derive(Clone, Debug, Default)]
 pub struct WitRows {
+    /// State `(q1, q2, dq1, dq2)` per row (rad, rad/s).
     pub xs: Vec<[f64; 4]>,
+    /// Gait β per row (rad).
     pub betas: Vec<f64>,
+    /// Time `t` per row (s).
     pub ts: Vec<f64>,
     /// The bound `J ≥ V(t, x; β)` per row.
     pub bounds: Vec<f64>,
@@ -161,6 +172,7 @@ impl WitnessBounds {
         })
     }
 
+    /// Number of usable misses (inside the value's domain and β range).
     pub fn misses(&self) -> usize {
         self.misses.len()
     }
@@ -183,6 +195,7 @@ impl WitnessBounds {
         rows
     }
 
+    /// Number of loaded traces.
     pub fn traces(&self) -> usize {
         self.traces.len()
     }
