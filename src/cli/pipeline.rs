@@ -27,7 +27,8 @@ pub enum Profile {
     /// size): 7 grid teachers, 4 × 4,000 training iterations, the paper's calibration,
     /// 300-state audits, the paper suite with io, osp and osp-switch.
     Standard,
-    /// Finer grid teachers (h/2 on a narrow band) and twice the training.
+    /// Finer grid teachers: 5 gaits at h, then h/2 on a narrow band around each BRT (the
+    /// shipped value's teachers), with the standard training; about twice as long.
     Full,
     /// Minutes, for a test or a first look: tiny teachers and network, loose calibration.
     Quick,
@@ -51,14 +52,10 @@ impl Profile {
     fn settings(self) -> Settings {
         match self {
             Profile::Standard | Profile::Full => Settings {
-                teachers: 7,
+                teachers: if self == Profile::Full { 4 } else { 7 },
                 teacher_grid: "25,81,27,28",
                 fine_grid: (self == Profile::Full).then_some("49,161,53,55"),
-                train: if self == Profile::Full {
-                    TRAIN_FULL
-                } else {
-                    TRAIN_STANDARD
-                },
+                train: TRAIN_STANDARD,
                 calibrate: &["--outliers", "40", "--rounds", "8", "--start-delta", "0"],
                 reach_samples: 300,
                 success_samples: 300,
@@ -95,28 +92,6 @@ scale = 10.0
 batch = 1024
 reset_batch = 256
 iterations = 4000
-curriculum = 0.3
-lr = 5e-4
-lr_final = 0.1
-lambda_lower = 1.0
-checkpoint_every = 250
-log_every = 50
-eval_samples = 8192
-lambda_sup = 200.0
-sup_batch = 3072
-sup_near_below = 0.3
-sup_near_fraction = 0.5
-"#;
-
-const TRAIN_FULL: &str = r#"name = "pipeline"
-seed = 2027
-width = 64
-layers = 3
-form = "exact_boundary"
-scale = 10.0
-batch = 1024
-reset_batch = 256
-iterations = 8000
 curriculum = 0.3
 lr = 5e-4
 lr_final = 0.1
@@ -326,6 +301,13 @@ fn save_state(out: &Path, state: &State) -> anyhow::Result<()> {
     std::fs::rename(&tmp, &path).map_err(|e| usage(format!("cannot write {}: {e}", path.display())))
 }
 
+/// A β for a command line: at most 10 decimals, without float noise (0.0939, not
+/// 0.09389999999999998).
+fn num(x: f64) -> String {
+    let t = format!("{x:.10}");
+    t.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 fn s(v: &str) -> String {
     v.to_string()
 }
@@ -386,17 +368,17 @@ fn steps_for(stage: &str, a: &Args, spec: &WalkerSpec, st: &Settings) -> anyhow:
         "gaits" => vec![step("gaits", with(vec![s("gaits")]))],
         "teachers" => {
             let bx = spec.test_domain.grown(0.15, &spec.training_domain);
-            let num = |v: [f64; 4]| v.map(|x| format!("{x}")).join(",");
+            let corner = |v: [f64; 4]| v.map(num).join(",");
             let mut out = Vec::new();
             for b in teacher_betas(spec, st.teachers) {
                 let common = vec![
                     s("grid"),
                     s("--beta"),
-                    format!("{b}"),
+                    num(b),
                     s("--horizon"),
                     s("0.5"),
-                    format!("--lo={}", num(bx.lo)),
-                    format!("--hi={}", num(bx.hi)),
+                    format!("--lo={}", corner(bx.lo)),
+                    format!("--hi={}", corner(bx.hi)),
                     s("--dt"),
                     s("0.05"),
                     s("--hold"),
@@ -484,7 +466,7 @@ fn steps_for(stage: &str, a: &Args, spec: &WalkerSpec, st: &Settings) -> anyhow:
             with(vec![
                 s("audit"),
                 s("--beta"),
-                format!("{beta}"),
+                num(beta),
                 s("--samples"),
                 st.reach_samples.to_string(),
                 s("--seed"),
@@ -504,7 +486,7 @@ fn steps_for(stage: &str, a: &Args, spec: &WalkerSpec, st: &Settings) -> anyhow:
             with(vec![
                 s("audit"),
                 s("--beta"),
-                format!("{beta}"),
+                num(beta),
                 s("--success"),
                 s("--samples"),
                 st.success_samples.to_string(),
@@ -528,7 +510,7 @@ fn steps_for(stage: &str, a: &Args, spec: &WalkerSpec, st: &Settings) -> anyhow:
                 s("--suite"),
                 s("paper"),
                 s("--beta"),
-                format!("{beta}"),
+                num(beta),
                 s("--limit"),
                 p(&report.join("limit_success.json")),
                 s("--controllers"),
