@@ -156,7 +156,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         share_base: !a.no_share,
         grid: gaitreach::eval::GridSpec::over(&loaded.lib.test_domain()),
         spec: loaded.spec,
-        ..SuiteOptions::default()
     };
     let vf_ref: Option<&dyn ValueFunction> = loaded.vf.as_deref().map(|v| v as &dyn ValueFunction);
     let res = run_suite(&loaded.lib, &entries, vf_ref, &opts)?;

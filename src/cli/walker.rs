@@ -87,6 +87,13 @@ impl Walker {
         ))
     }
 
+    /// Whether a file recording walker SHA-256 `recorded` was made for this walker: the
+    /// same hash, or none (a file from before walker files) with the embedded walker.
+    fn made_for(&self, recorded: &str) -> bool {
+        (recorded.is_empty() && self.dir.is_none())
+            || recorded.eq_ignore_ascii_case(&self.bundle.walker_sha256)
+    }
+
     /// A path inside the bundle folder (`assets/` for the embedded one).
     pub fn path(&self, file: &str) -> PathBuf {
         self.dir
@@ -108,9 +115,7 @@ impl Walker {
         let lib = Library::from_json(&text).map_err(|e| usage(format!("{}: {e}", p.display())))?;
         // A library from before walker files records none: the paper walker's only.
         let recorded = lib.walker_sha256();
-        if !(recorded.is_empty() && self.dir.is_none())
-            && !recorded.eq_ignore_ascii_case(&self.bundle.walker_sha256)
-        {
+        if !self.made_for(recorded) {
             return Err(usage(format!(
                 "{} was made for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was made for",
                 p.display(),
@@ -150,9 +155,7 @@ impl Walker {
                 let lv = LearnedValue::from_path_with_library(p, lib)
                     .map_err(|e| usage(format!("{}: {e}", p.display())))?;
                 let recorded = &lv.meta().provenance.walker_sha256;
-                if !(recorded.is_empty() && self.dir.is_none())
-                    && !recorded.eq_ignore_ascii_case(&self.bundle.walker_sha256)
-                {
+                if !self.made_for(recorded) {
                     return Err(usage(format!(
                         "{} was trained for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was trained for",
                         p.display(),

@@ -255,17 +255,17 @@ pub fn optimise_gait(
 /// Refuses an optimum that is not a stable, physical gait of the deployed loop: the
 /// penalties only steer the search, this says which rule the best point still breaks.
 fn check_feasible(beta: f64, e: &Evaluated, sim: &SimConfig) -> Result<(), OptimiseError> {
-    if !(e.rho < 1.0) {
+    if e.rho.is_nan() || e.rho >= 1.0 {
         return Err(OptimiseError::Unstable { beta, rho: e.rho });
     }
     let s = &e.orbit.step;
-    if !(s.min_grf > 0.0) {
+    if s.min_grf.is_nan() || s.min_grf <= 0.0 {
         return Err(OptimiseError::NoGroundReaction {
             beta,
             grf: s.min_grf,
         });
     }
-    if !(s.period < sim.max_step_s) {
+    if s.period.is_nan() || s.period >= sim.max_step_s {
         return Err(OptimiseError::StepTooLong {
             beta,
             period: s.period,
