@@ -39,39 +39,69 @@ pub mod files {
 /// it does not belong to.
 #[derive(Debug, Error)]
 pub enum BundleError {
+    /// The walker file does not parse or validate.
     #[error("{file}: {source}")]
     Walker {
+        /// The walker file's name (with the bundle's origin).
         file: String,
+        /// Why the walker file was refused.
         source: WalkerSpecError,
     },
+    /// A file does not load, or lacks the file it needs beside it.
     #[error("{file}: {why}")]
-    Invalid { file: String, why: String },
+    Invalid {
+        /// The file at fault (with the bundle's origin).
+        file: String,
+        /// Why it was refused.
+        why: String,
+    },
+    /// A file records the SHA-256 of another walker file.
     #[error(
         "{file} was made for another walker: it records walker file SHA-256 {recorded}, but {walker} has {actual}. Remake it for this walker (`gaitreach pipeline --walker {walker} --out DIR`) or use the bundle it was made in"
     )]
     OtherWalker {
+        /// The file at fault (with the bundle's origin).
         file: String,
+        /// The bundle's walker file (with the bundle's origin).
         walker: String,
+        /// The walker SHA-256 the file records (or a note that it records none).
         recorded: String,
+        /// The SHA-256 of the bundle's walker file.
         actual: String,
     },
+    /// The calibration records the SHA-256 of another value's weights.
     #[error(
         "{file} is a calibration of another value: it records value.bin SHA-256 {recorded}, but {value} has {actual}. Recalibrate (`gaitreach calibrate --walker DIR --all`)"
     )]
     OtherValue {
+        /// The calibration file (with the bundle's origin).
         file: String,
+        /// The bundle's value weights file (with the bundle's origin).
         value: String,
+        /// The weights SHA-256 the calibration records (`nothing` if none).
         recorded: String,
+        /// The SHA-256 of the bundle's value weights.
         actual: String,
     },
+    /// A file records the right walker but disagrees with its contents (body, rules,
+    /// gait range or domains).
     #[error("{file} does not match {walker}: {why}")]
     Disagrees {
+        /// The file at fault (with the bundle's origin).
         file: String,
+        /// The bundle's walker file (with the bundle's origin).
         walker: String,
+        /// What differs.
         why: String,
     },
+    /// A file could not be read.
     #[error("cannot read {file}: {why}")]
-    Io { file: String, why: String },
+    Io {
+        /// Path of the file.
+        file: String,
+        /// The I/O error, or why the file is needed.
+        why: String,
+    },
 }
 
 /// A bundle's files as bytes (what a folder, a web fetch or a file picker gives).
@@ -291,7 +321,12 @@ pub enum CalibMismatch {
     /// It records another walker (the recorded SHA-256).
     Walker(String),
     /// It records another value's weights.
-    Value { recorded: String, actual: String },
+    Value {
+        /// The weights SHA-256 the calibration records (`nothing` if none).
+        recorded: String,
+        /// The SHA-256 of the value's weights.
+        actual: String,
+    },
 }
 
 /// Whether calibration `c` was made for the value whose weights have SHA-256 `value_sha`,

@@ -29,6 +29,8 @@
 //! More in `examples/` (`cargo run --release --example query_value`) and the guide in
 //! `docs/`.
 
+#![warn(missing_docs)]
+
 #[cfg(feature = "app")]
 pub mod app;
 pub mod bundle;

@@ -281,8 +281,14 @@ try {
     const page = await browser.newPage({ viewport: { width: w, height: hgt } });
     await page.goto(base);
     await firstFrame(page);
-    await page.waitForTimeout(1500);
+    const first = await status(page);
+    await page.waitForTimeout(6000);
     const s = await status(page);
+    // The final layout from the first frame: no panel moves while the walk and the plots
+    // fill in (the plots panel used to shrink to its content for the first 5–8 s).
+    const moved = Object.keys(s.panels ?? {}).filter((k) => JSON.stringify(s.panels[k]) !== JSON.stringify(first?.panels?.[k]));
+    check(first?.panels && moved.length === 0,
+      `${w}x${hgt}: no layout change from the first frame to 6 s later${moved.length ? ' (moved: ' + moved.map((k) => `${k} ${JSON.stringify(first.panels[k])} → ${JSON.stringify(s.panels[k])}`).join('; ') + ')' : ''}`);
     await page.screenshot({ path: path.join(outDir, `screenshot-${w}x${hgt}.png`) });
     const outside = Object.entries(s.panels ?? {}).filter(([, r]) => r[0] < -0.5 || r[1] < -0.5 || r[2] > w + 0.5 || r[3] > hgt + 0.5);
     const walker = s.panels?.walker;

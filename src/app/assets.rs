@@ -105,6 +105,7 @@ pub struct WeightsUi {
 }
 
 impl WeightsUi {
+    /// The section with the weight loader `loader` (`None`: loading weights is refused).
     pub fn new(loader: Option<WeightLoader>) -> Self {
         Self {
             loader,
@@ -139,6 +140,8 @@ impl WeightsUi {
         }
     }
 
+    /// Draws the section: the loaded model, the load control, the last outcome and the
+    /// developer options (synthetic value, removal).
     pub fn ui(&mut self, ui: &mut egui::Ui, h: &mut SimHarness) {
         ui.heading("Value function");
         match h.value_model() {

@@ -85,14 +85,23 @@ impl Default for AppConfig {
 
 /// Everything the running app holds.
 pub struct Live {
+    /// The live simulation: walker, controller, histories, queued actions.
     pub harness: SimHarness,
+    /// The walker view (its last frame's transform).
     pub view: walker_view::WalkerView,
+    /// The push tool (the drag in progress).
     pub push: push::PushTool,
+    /// The BRT slice panel.
     pub slice: brt_slice::BrtSlicePanel,
+    /// The panel of four plots (phase portraits, torque, value).
     pub phase: phase::PhasePanel,
+    /// The toolbar and the side panel's controls.
     pub controls: controls::ControlsPanel,
+    /// The "Load weights…" section.
     pub weights: assets::WeightsUi,
+    /// The walker picker.
     pub walkers: walkers::WalkersUi,
+    /// A fixed simulated frame time (s; tests); `None`: the real frame time.
     pub fixed_dt_s: Option<f64>,
     /// The arrangement of the last frame.
     pub layout: Layout,
@@ -110,12 +119,15 @@ pub struct Live {
 /// reports and `cargo bench --bench app` prints. The last [`FrameProfile::FRAMES`] frames.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct FrameProfile {
+    /// The frame's input handling and simulation step (before any panel is laid out).
     pub sim_ms: VecDeque<f64>,
+    /// The BRT slice's refinement step of the frame (0 when hidden or idle).
     pub slice_ms: VecDeque<f64>,
     /// The four plots' layout.
     pub plots_ms: VecDeque<f64>,
     /// The walker view's layout (the robot, the B_feas strip, the push tool).
     pub view_ms: VecDeque<f64>,
+    /// The whole of [`Live::show`]: simulation, panels and walker view.
     pub show_ms: VecDeque<f64>,
     /// The frame's CPU time as eframe reports it.
     pub cpu_ms: VecDeque<f64>,
@@ -134,13 +146,21 @@ pub type SharedProfile = Rc<RefCell<FrameProfile>>;
 pub struct ProfileSummary {
     /// Frames in the profile (the CPU-time series' length).
     pub frames: usize,
+    /// Of [`FrameProfile::cpu_ms`] (`None` without frames).
     pub cpu_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::sim_ms`].
     pub sim_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::slice_ms`].
     pub slice_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::plots_ms`].
     pub plots_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::view_ms`].
     pub view_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::show_ms`].
     pub show_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::ui_ms`].
     pub ui_ms: Option<(f64, f64)>,
+    /// Of [`FrameProfile::egui_ms`].
     pub egui_ms: Option<(f64, f64)>,
 }
 
@@ -210,6 +230,7 @@ pub struct GaitreachApp {
 }
 
 impl GaitreachApp {
+    /// The app in its loading stage; loading happens on the second frame.
     pub fn new(config: AppConfig) -> Self {
         Self {
             config,
@@ -396,8 +417,9 @@ fn error_page(ui: &mut egui::Ui, msg: &str) -> bool {
     retry
 }
 
-/// Window widths (points) at which the layout changes.
+/// Window widths (points) at which the layout changes: from this one up, the wide layout.
 pub const WIDE_MIN_PT: f32 = 1200.0;
+/// Widest window (points) that gets the narrow, one-column layout.
 pub const NARROW_MAX_PT: f32 = 700.0;
 
 /// How the panels are arranged for the window's width.
@@ -413,6 +435,7 @@ pub enum Layout {
 }
 
 impl Layout {
+    /// The layout for a window `width` points wide.
     pub fn for_width(width: f32) -> Self {
         if width >= WIDE_MIN_PT {
             Layout::Wide
@@ -427,9 +450,12 @@ impl Layout {
 /// Which side panel a medium-width window shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum SideTab {
+    /// The controls panel (the default).
     #[default]
     Controls,
+    /// The BRT slice.
     Slice,
+    /// No side panel: the walker gets the whole width.
     Hidden,
 }
 

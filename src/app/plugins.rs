@@ -19,6 +19,7 @@ use crate::walker::State;
 pub struct ValueModel {
     /// Shown in the UI ("embedded", a file name, "synthetic …").
     pub name: String,
+    /// The value function `V(t, x; β)` itself, shared with the controllers.
     pub function: SharedValue,
     /// The calibrated level `δ(β)` (the BRT used for decisions is `{V(T, x; β) ≤ δ(β)}`),
     /// the same file the gait-switching controller is given; `None` means δ = 0.
@@ -42,6 +43,7 @@ pub enum ValueSource {
 }
 
 impl ValueModel {
+    /// A model named `name` with no calibration (δ = 0) and no recipe.
     pub fn new(name: impl Into<String>, function: SharedValue) -> Self {
         Self {
             name: name.into(),
@@ -57,6 +59,7 @@ impl ValueModel {
         self
     }
 
+    /// The model with the calibration `δ(β)` of its function.
     pub fn with_calibration(mut self, calibration: Calibration) -> Self {
         self.calibration = Some(calibration);
         self
@@ -139,6 +142,7 @@ impl ControllerKind {
 
 /// What a factory gets to build a controller.
 pub struct ControllerSetup<'a> {
+    /// The gait library the controller walks with.
     pub library: &'a Arc<Library>,
     /// The gait to stabilise from the start (the reset gait).
     pub beta: f64,
@@ -153,7 +157,9 @@ pub struct ControllerSetup<'a> {
 pub struct SwitchDecision {
     /// Time of the decision (s).
     pub t: f64,
+    /// The desired gait β* (rad).
     pub desired: f64,
+    /// The gait the controller is tracking after the decision (rad).
     pub selected: f64,
     /// β* was infeasible (`V(T, x; β*) > δ`) and another gait was picked.
     pub refused: bool,
@@ -189,6 +195,7 @@ pub struct Pi0Live {
 }
 
 impl Pi0Live {
+    /// π0 on gait `beta`; refused when `beta` lies outside the library's range.
     pub fn new(library: Arc<Library>, beta: f64) -> Result<Self, ControllerError> {
         // Not clamped: a β outside the library is refused here, as before.
         library.gait(beta)?;

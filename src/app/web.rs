@@ -70,22 +70,29 @@ pub type FilesSlot = Rc<RefCell<Option<Result<Vec<(String, Vec<u8>)>, WebError>>
 /// a Rust error.
 #[derive(Debug, thiserror::Error)]
 pub enum WebError {
+    /// No `document` (not in a browser window).
     #[error("the page has no document")]
     NoDocument,
+    /// The page lacks the app's canvas element.
     #[error("the page has no #gaitreach_canvas")]
     NoCanvas,
+    /// The element with the canvas id is not a canvas.
     #[error("#gaitreach_canvas is not a canvas")]
     NotACanvas,
+    /// Neither WebGL2 nor WebGL1 could be created.
     #[error(
         "this page needs WebGL, and this browser gives it none: enable hardware acceleration \
          (or WebGL) in the browser's settings, or open the page in another browser. The desktop \
          app (`cargo run --release`) needs no browser."
     )]
     NoWebGl,
+    /// eframe failed to start (its message).
     #[error("eframe could not start on the canvas: {0}")]
     Eframe(String),
+    /// The file chooser could not be made (the browser's message).
     #[error("cannot create a file input: {0}")]
     FileInput(String),
+    /// A chosen file could not be read (the browser's message).
     #[error("cannot read the file: {0}")]
     ReadFile(String),
 }

@@ -38,8 +38,11 @@ pub use crate::paper::{TEST_DOMAIN_HI, TEST_DOMAIN_LO};
 /// One round of the procedure.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Round {
+    /// The round's level δ (≤ 0): samples are drawn from `{V(T, x; β) ≤ δ}`.
     pub delta: f64,
+    /// States drawn from the level set (fewer than asked when the set is nearly empty).
     pub samples: usize,
+    /// Judged samples whose rollout missed the target or fell.
     pub violations: usize,
     /// Uniform draws needed to find the samples (acceptance = samples / draws).
     pub draws: usize,
@@ -54,8 +57,11 @@ pub struct Round {
 /// An empirical check on fresh samples at the final level.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Verification {
+    /// Fresh states rolled out.
     pub samples: usize,
+    /// Rollouts that reached the target without falling.
     pub successes: usize,
+    /// Success rate `successes / samples` (0 without samples).
     pub rate: f64,
     /// Wilson 95 % interval.
     pub ci95: [f64; 2],
@@ -81,12 +87,17 @@ impl Verification {
 /// The calibrated level of one gait.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Level {
+    /// The gait's strike angle β (rad).
     pub beta: f64,
+    /// The calibrated level δ(β) (≤ 0) of the learned value at the horizon.
     pub delta: f64,
     /// Whether the last round met the bound (at most `k` violations among `N`).
     pub certified: bool,
+    /// Every round of the procedure, in order.
     pub rounds: Vec<Round>,
+    /// The check on fresh samples at the final level, if one ran.
     pub verification: Option<Verification>,
+    /// Wall-clock time this gait's calibration took (s).
     pub wall_time_s: f64,
     /// The proposal box of the rounds after the first (`[lo, hi]`) and its share of the
     /// test domain's volume; absent if every round drew from the whole domain.
@@ -97,8 +108,11 @@ pub struct Level {
 /// A box the later rounds draw from (see the module docs).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Proposal {
+    /// Lower corner `(q1, q2, dq1, dq2)` of the box (rad, rad/s).
     pub lo: [f64; 4],
+    /// Upper corner `(q1, q2, dq1, dq2)` of the box (rad, rad/s).
     pub hi: [f64; 4],
+    /// The box's volume as a fraction of the test domain's.
     pub volume_fraction: f64,
 }
 
@@ -133,11 +147,15 @@ impl Proposal {
 /// How the calibration was made.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct CalibrationProvenance {
+    /// The command line(s) that made the calibration, as typed.
     pub command: String,
+    /// The commit of the binary that made it (short hash, `-dirty` or "unknown").
     pub commit: String,
     /// Which value asset was calibrated (its recorded identity).
     pub value: String,
+    /// The rollouts' controller in words (OSP and its settings).
     pub controller: String,
+    /// Wall-clock time of the calibration, over every run merged into the file (s).
     pub wall_time_s: f64,
     /// SHA-256 of the walker file the calibrated value was made for (empty in older files).
     #[serde(default)]
@@ -150,28 +168,45 @@ pub struct CalibrationProvenance {
 /// δ(β) for the library, with the settings that produced it.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Calibration {
+    /// Schema version of the file (must equal [`CALIBRATION_SCHEMA`]).
     pub schema: u32,
+    /// Violation probability `ε` the bound certifies.
     pub eps: f64,
+    /// Confidence parameter: the bound holds with confidence `1 − conf`.
     pub conf: f64,
+    /// Violations a round may have and still certify, `k`.
     pub outliers: usize,
+    /// Samples per round, `N`.
     pub samples_per_round: usize,
+    /// Most rounds per gait, `M`.
     pub max_rounds: usize,
+    /// Horizon `T` of the value function and of the rollouts (s).
     pub horizon_s: f64,
+    /// How the calibration was made.
     pub generator: CalibrationProvenance,
     /// Sorted by β; empty means uncalibrated (δ = 0 everywhere).
     pub levels: Vec<Level>,
 }
 
+/// Why a calibration file could not be read.
 #[derive(Debug, Error)]
 pub enum CalibrationError {
+    /// The text is not JSON of the calibration's format.
     #[error("calibration file is not valid JSON for schema {CALIBRATION_SCHEMA}: {0}")]
     Parse(#[from] serde_json::Error),
+    /// The file's schema version (given) is not the one this build reads.
     #[error(
         "calibration file has schema {0}; this build reads {CALIBRATION_SCHEMA} (rerun `gaitreach calibrate --all`)"
     )]
     Schema(u32),
+    /// A level fails validation.
     #[error("calibration level {index}: {what}")]
-    Invalid { index: usize, what: String },
+    Invalid {
+        /// Index of the offending level in `levels`.
+        index: usize,
+        /// What is wrong with it.
+        what: String,
+    },
 }
 
 /// `P(Binomial(n, ε) ≤ k)`, in logs (stable for the n and k used here).
@@ -322,11 +357,17 @@ mod native {
     /// Settings of one gait's calibration.
     #[derive(Clone, Copy, Debug)]
     pub struct CalibrateConfig {
+        /// Samples per round, `N`.
         pub samples: usize,
+        /// Violations a round may have and still certify, `k`.
         pub outliers: usize,
+        /// Rounds at most, `M`.
         pub max_rounds: usize,
+        /// Fresh samples of the check after a certified round (0: no check).
         pub verify_samples: usize,
+        /// The controller of the rollouts.
         pub osp: OspConfig,
+        /// Seed of the draws (mixed with the gait's β).
         pub seed: u64,
         /// Give up a round after this many uniform draws.
         pub max_draws: usize,

@@ -13,9 +13,13 @@ use crate::walker::{Params, StateBox};
 /// The grid's axes.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct GridSpec {
+    /// The `q1` axis `(lo, hi, n)`: `n` values from `lo` to `hi`, end points included (rad).
     pub q1: (f64, f64, usize),
+    /// The `q2` axis `(lo, hi, n)` (rad).
     pub q2: (f64, f64, usize),
+    /// The `dq1` axis `(lo, hi, n)` (rad/s).
     pub dq1: (f64, f64, usize),
+    /// The `dq2` axis `(lo, hi, n)` (rad/s).
     pub dq2: (f64, f64, usize),
 }
 
@@ -37,6 +41,7 @@ impl GridSpec {
         }
     }
 
+    /// Number of grid states before filtering (the product of the axis counts).
     pub fn total(&self) -> usize {
         self.q1.2 * self.q2.2 * self.dq1.2 * self.dq2.2
     }
@@ -54,7 +59,9 @@ pub(super) fn linspace((lo, hi, n): (f64, f64, usize), k: usize) -> f64 {
 /// The filtered states and the (q1, q2) cell of each.
 #[derive(Clone, Debug, Serialize)]
 pub struct Grid {
+    /// The grid's axes.
     pub spec: GridSpec,
+    /// The kept states `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub states: Vec<[f64; 4]>,
     /// `(i1, i2)` index of each state's (q1, q2) point.
     pub cells: Vec<(usize, usize)>,

@@ -17,9 +17,13 @@ pub const EMBEDDED_GAITS: &str = include_str!("../../assets/gaits.json");
 /// How the library was made.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct GaitProvenance {
+    /// The command line that generated the library, as typed.
     pub command: String,
+    /// The commit of the binary that generated it (short hash, `-dirty` or "unknown").
     pub commit: String,
+    /// The optimisation objective in words, with its weights.
     pub objective: String,
+    /// Wall-clock time the optimisation took (s).
     pub wall_time_s: f64,
     /// SHA-256 of the walker file the library was made for (see
     /// [`crate::walker::WalkerSpec::sha256`]); empty in files older than walker files.
@@ -34,21 +38,29 @@ pub struct GaitRecord {
     pub beta: f64,
     /// Constraint parameter θ (close to β; π0's transient moves the strike slightly).
     pub theta: f64,
+    /// Coefficients `[b1, b2, b3, b4]` of the constraint's cubic `p(q1)`.
     pub coeffs: [f64; 4],
     /// Closed-loop post-impact state `(q1, q2, dq1, dq2)`.
     pub fixed_point: [f64; 4],
+    /// Duration of one step of the orbit (s).
     pub period: f64,
+    /// Largest `|u|` of π0 over the step (N m).
     pub peak_torque: f64,
+    /// Spectral radius of the Poincaré map's Jacobian at the fixed point (< 1: stable).
     pub spectral_radius: f64,
+    /// Fraction of hold periods in which π0's torque was clipped at the limit.
     #[serde(default)]
     pub saturated_fraction: f64,
+    /// Smallest vertical ground reaction at the stance foot over the step (N).
     #[serde(default)]
     pub min_grf: f64,
     /// Output rate just after the strike (0 for an HZD-invariant gait).
     #[serde(default)]
     pub dy_post: f64,
+    /// Norm of the periodic-orbit residual `post - fixed_point` after one step.
     #[serde(default)]
     pub residual: f64,
+    /// The optimisation objective's value at this gait (`gait::optimise::OBJECTIVE`).
     #[serde(default)]
     pub cost: f64,
     /// Closed-loop orbit every hold period, from the post-impact state to the pre-impact one.
@@ -58,46 +70,79 @@ pub struct GaitRecord {
 /// The file.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct GaitFile {
+    /// Schema version of the file (must equal [`GAITS_SCHEMA`]).
     pub schema: u32,
+    /// How the library was made.
     pub generator: GaitProvenance,
+    /// The walker's physical parameters the gaits were optimised for.
     pub params: Params,
+    /// The simulator's rules (hold period, fall rules) the gaits are periodic orbits of.
     pub sim: SimConfig,
+    /// π0's feedback gains used for every gait.
     pub gains: IoGains,
     /// The walker's test domain (the paper's in files that predate it).
     #[serde(default)]
     pub test_domain: StateBox,
+    /// The gaits, sorted by strictly increasing β.
     pub gaits: Vec<GaitRecord>,
 }
 
+/// Why a gait library could not be read, or a gait not taken from it.
 #[derive(Debug, Error)]
 pub enum LibraryError {
+    /// The text is not JSON of the library's format.
     #[error("gait library is not valid JSON for schema {GAITS_SCHEMA}: {0}")]
     Parse(#[from] serde_json::Error),
+    /// The file's schema version is not the one this build reads.
     #[error(
         "gait library has schema {found}, this build reads schema {GAITS_SCHEMA}; regenerate it with `gaitreach gaits`"
     )]
-    Schema { found: u32 },
+    Schema {
+        /// The schema version found in the file.
+        found: u32,
+    },
+    /// Fewer than 2 gaits (the count is given), too few to interpolate.
     #[error("gait library holds {0} gaits; at least 2 are needed to interpolate")]
     TooFew(usize),
+    /// A gait (or, at index 0, the file's parameters) fails validation.
     #[error("gait {index}: {what}")]
-    Invalid { index: usize, what: String },
+    Invalid {
+        /// Index of the offending gait (0 for a file-wide field).
+        index: usize,
+        /// What is wrong with it.
+        what: String,
+    },
+    /// The requested β lies outside the library's β range.
     #[error("β = {beta} is outside the library's range [{lo}, {hi}]")]
-    OutOfRange { beta: f64, lo: f64, hi: f64 },
+    OutOfRange {
+        /// The requested β (rad).
+        beta: f64,
+        /// The library's smallest β (rad).
+        lo: f64,
+        /// The library's largest β (rad).
+        hi: f64,
+    },
 }
 
 /// A gait ready to use (interpolated or a library entry).
 #[derive(Clone, Debug)]
 pub struct Gait {
+    /// The gait's strike angle `|q1|` (rad).
     pub beta: f64,
+    /// The gait's virtual constraint (θ and the cubic's coefficients).
     pub vc: VirtualConstraint,
+    /// Closed-loop post-impact state of its periodic orbit (rad, rad/s).
     pub fixed_point: State,
+    /// Duration of one step (s).
     pub period: f64,
+    /// Closed-loop orbit every hold period, post-impact state first, pre-impact state last.
     pub orbit: Vec<State>,
 }
 
 /// The validated library.
 #[derive(Clone, Debug)]
 pub struct Library {
+    /// The validated file.
     pub file: GaitFile,
 }
 
@@ -117,6 +162,7 @@ impl Library {
         Self::from_file(file)
     }
 
+    /// Validates an already parsed library file.
     pub fn from_file(file: GaitFile) -> Result<Self, LibraryError> {
         if file.schema != GAITS_SCHEMA {
             return Err(LibraryError::Schema { found: file.schema });
@@ -177,14 +223,17 @@ impl Library {
         Ok(Self { file })
     }
 
+    /// The walker's physical parameters.
     pub fn params(&self) -> Params {
         self.file.params
     }
 
+    /// The simulator's rules the gaits were made under.
     pub fn sim_config(&self) -> SimConfig {
         self.file.sim
     }
 
+    /// π0's feedback gains.
     pub fn gains(&self) -> IoGains {
         self.file.gains
     }
@@ -200,6 +249,7 @@ impl Library {
         &self.file.generator.walker_sha256
     }
 
+    /// The library entries, sorted by increasing β.
     pub fn records(&self) -> &[GaitRecord] {
         &self.file.gaits
     }

@@ -26,36 +26,74 @@ use crate::walker::{Params, SimConfig, StateBox, WalkerSpec};
 /// Why a gait or the library could not be optimised.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum OptimiseError {
+    /// The requested library has fewer than 2 gaits or an empty (or non-finite) β range.
     #[error(
         "need at least 2 gaits over a non-empty β range (got {count} over [{beta_min}, {beta_max}])"
     )]
     BadRange {
+        /// The requested number of gaits.
         count: usize,
+        /// The requested smallest β (rad).
         beta_min: f64,
+        /// The requested largest β (rad).
         beta_max: f64,
     },
+    /// The starting coefficients admit no periodic orbit striking at β.
     #[error("β = {beta:.5}: the starting coefficients have no periodic orbit")]
-    NoStartOrbit { beta: f64 },
+    NoStartOrbit {
+        /// The gait's strike angle (rad).
+        beta: f64,
+    },
+    /// The Nelder–Mead solver reported an error.
     #[error("β = {beta:.5}: the optimiser failed: {message}")]
-    Solver { beta: f64, message: String },
+    Solver {
+        /// The gait's strike angle (rad).
+        beta: f64,
+        /// The solver's error message.
+        message: String,
+    },
+    /// The solver finished without a best point.
     #[error("β = {beta:.5}: the optimiser returned no point")]
-    NoPoint { beta: f64 },
+    NoPoint {
+        /// The gait's strike angle (rad).
+        beta: f64,
+    },
+    /// The optimum's coefficients admit no periodic orbit.
     #[error("β = {beta:.5}: the optimum has no periodic orbit")]
-    NoOptimumOrbit { beta: f64 },
+    NoOptimumOrbit {
+        /// The gait's strike angle (rad).
+        beta: f64,
+    },
+    /// The best orbit is unstable (spectral radius ≥ 1 or NaN).
     #[error(
         "β = {beta:.5}: no stable gait: the best orbit's spectral radius is {rho:.4} (≥ 1: the step-to-step map diverges); narrow the β range or raise the torque limit"
     )]
-    Unstable { beta: f64, rho: f64 },
+    Unstable {
+        /// The gait's strike angle (rad).
+        beta: f64,
+        /// Spectral radius of the best orbit's Poincaré map.
+        rho: f64,
+    },
+    /// The best orbit's vertical ground reaction is not positive (the stance foot lifts off).
     #[error(
         "β = {beta:.5}: no feasible gait: the best orbit's vertical ground reaction falls to {grf:.3} N (the stance foot would lift off); narrow the β range or change the masses"
     )]
-    NoGroundReaction { beta: f64, grf: f64 },
+    NoGroundReaction {
+        /// The gait's strike angle (rad).
+        beta: f64,
+        /// Smallest vertical ground reaction over the best orbit's step (N).
+        grf: f64,
+    },
+    /// The best orbit's step lasts at least the simulator's fall limit on step duration.
     #[error(
         "β = {beta:.5}: no feasible gait: the best orbit's step lasts {period:.3} s, past sim.max_step_s = {max_step:.3} s (a fall)"
     )]
     StepTooLong {
+        /// The gait's strike angle (rad).
         beta: f64,
+        /// Duration of the best orbit's step (s).
         period: f64,
+        /// The simulator's longest step before it counts as a fall, `sim.max_step_s` (s).
         max_step: f64,
     },
 }
@@ -63,14 +101,23 @@ pub enum OptimiseError {
 /// Settings of the library optimisation.
 #[derive(Clone, Debug)]
 pub struct OptimiseConfig {
+    /// Number of gaits, spaced evenly in β from `beta_min` to `beta_max`.
     pub count: usize,
+    /// Smallest strike angle β of the library (rad).
     pub beta_min: f64,
+    /// Largest strike angle β of the library (rad).
     pub beta_max: f64,
+    /// Most Nelder–Mead iterations per gait.
     pub max_iters: u64,
+    /// Weight of the post-impact output rate penalty `dy+²` in the objective.
     pub w_dy: f64,
+    /// Weight of the smoothness term towards the neighbour gait's coefficients.
     pub w_reg: f64,
+    /// Spectral radius above which the objective is penalised.
     pub max_spectral_radius: f64,
+    /// Vertical ground reaction below which the objective is penalised (N).
     pub min_grf_n: f64,
+    /// Step duration above which the objective is penalised (s).
     pub max_period_s: f64,
     /// The walker's physical parameters.
     pub params: Params,
@@ -125,9 +172,13 @@ const SCALES: [f64; 4] = [1.0, 3.0, 10.0, 30.0];
 /// A fully evaluated candidate.
 #[derive(Clone, Debug)]
 pub struct Evaluated {
+    /// The candidate's periodic orbit (θ solved so that it strikes at `|q1| = β`).
     pub orbit: PeriodicOrbit,
+    /// Spectral radius of the Poincaré map's Jacobian at the fixed point.
     pub rho: f64,
+    /// Output rate `dy` just after the strike (rad/s).
     pub dy_post: f64,
+    /// The objective's value, penalties included.
     pub cost: f64,
 }
 

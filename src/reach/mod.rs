@@ -19,8 +19,11 @@ pub const DOMAIN_HI: [f64; 4] = [0.52, 1.04, 4.0, 8.0];
 /// One query of a value function: time `t ∈ [0, T]`, state, gait.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValueQuery {
+    /// Time `t ∈ [0, T]` (s).
     pub t: f64,
+    /// State `(q1, q2, dq1, dq2)` (rad, rad/s).
     pub x: [f64; 4],
+    /// The gait's strike angle β (rad).
     pub beta: f64,
 }
 

@@ -147,16 +147,25 @@ pub struct WalkerSpec {
 /// Why a walker file was refused: each names the field and what to write instead.
 #[derive(Debug, Error, PartialEq)]
 pub enum WalkerSpecError {
+    /// The text is not TOML of the walker file's format (or could not be written as TOML).
     #[error("not a valid walker file: {0}")]
     Parse(String),
+    /// The file's schema version is not the one this build reads.
     #[error(
         "walker file has schema {found}; this build reads schema {WALKER_SCHEMA} (write `schema = {WALKER_SCHEMA}`)"
     )]
-    Schema { found: u32 },
+    Schema {
+        /// The schema version found in the file.
+        found: u32,
+    },
+    /// A field's value is out of range or inconsistent with another field.
     #[error("{field} = {value}: {why}")]
     Field {
+        /// The field's name as written in the file.
         field: &'static str,
+        /// The value given.
         value: String,
+        /// What is wrong and what to write instead.
         why: String,
     },
 }

@@ -22,29 +22,47 @@ use crate::reach::{TARGET_RADIUS, ValueFunction, ValueQuery};
 /// Version of the `value.json` layout.
 pub const VALUE_SCHEMA: u32 = 1;
 
+/// Why a value asset could not be loaded, checked or written.
 #[derive(Debug, Error)]
 pub enum AssetError {
+    /// `value.json` is not JSON of the metadata's format.
     #[error("value metadata is not valid JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// `value.json`'s schema version is not the one this build reads.
     #[error("value metadata has schema {found}, this build reads schema {VALUE_SCHEMA}")]
-    Schema { found: u32 },
+    Schema {
+        /// The schema version found in the file.
+        found: u32,
+    },
+    /// The recorded architecture fails validation.
     #[error("value metadata describes an unusable architecture: {0}")]
     Arch(#[from] ArchError),
+    /// The weight bytes are not a burn record (the decoder's message).
     #[error("value weights are not a readable burn record: {0}")]
     Record(String),
+    /// The weights' shapes or values do not fit the recorded architecture (what differs).
     #[error("value weights do not match the metadata: {0}")]
     Mismatch(String),
+    /// The gait library the value is defined over could not be loaded or queried.
     #[error("gait library: {0}")]
     Library(LibraryError),
+    /// An asset file could not be read (path and I/O error).
     #[error("cannot read value asset: {0}")]
     Io(String),
+    /// The weights' SHA-256 differs from the one `value.json` records.
     #[error(
         "the weights do not match value.json (SHA-256 {found}, value.json records {expected}): \
          the file is corrupted or from another export. Restore the committed assets/value.bin \
          (git checkout assets/value.bin), or load the value.json written beside these weights \
          by `gaitreach export`"
     )]
-    Integrity { expected: String, found: String },
+    Integrity {
+        /// The SHA-256 recorded in `value.json` (hex).
+        expected: String,
+        /// The SHA-256 of the weights given (lower-case hex).
+        found: String,
+    },
+    /// The weights load but fail [`check_plausible`] (which test failed).
     #[error(
         "the weights load but do not behave like a value function ({0}); re-export them with \
          `gaitreach export`, or restore the committed assets/value.bin"
@@ -55,28 +73,37 @@ pub enum AssetError {
 /// Where an asset came from and how good it is (free-form figures in `quality`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Provenance {
+    /// The training command line, as typed (from the run's `config.toml` header).
     #[serde(default)]
     pub command: String,
+    /// The `gaitreach export` command line that wrote the asset.
     #[serde(default)]
     pub export_command: String,
+    /// The commit of the binary that trained the run (from the run's `config.toml` header).
     #[serde(default)]
     pub commit: String,
+    /// The training config's name.
     #[serde(default)]
     pub config_name: String,
     /// The training config as written (TOML text).
     #[serde(default)]
     pub config: String,
+    /// Training iterations done in all.
     #[serde(default)]
     pub iterations: u64,
+    /// Wall time spent training in all (s).
     #[serde(default)]
     pub wall_s: f64,
+    /// The burn backends that trained the run, joined by `+` in order.
     #[serde(default)]
     pub backend: String,
     /// Loss residuals on fresh samples, per name (`h1`..`h4`, per sub-interval).
     #[serde(default)]
     pub final_losses: BTreeMap<String, f64>,
+    /// The quality figures measured at export (a serialised `Quality`; null if absent).
     #[serde(default)]
     pub quality: serde_json::Value,
+    /// A free-form note given at export.
     #[serde(default)]
     pub note: String,
     /// SHA-256 of the walker file the value was trained for (empty in older files).
@@ -87,12 +114,15 @@ pub struct Provenance {
 /// `value.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AssetMeta {
+    /// Schema version of the layout (must equal [`VALUE_SCHEMA`]).
     pub schema: u32,
+    /// The network chain's architecture, which the weights must fit.
     pub arch: ValueArch,
     /// SHA-256 of `value.bin` (lower-case hex), written by `gaitreach export`. Files from
     /// before it was recorded have none and load unchecked.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_sha256: Option<String>,
+    /// Where the asset came from and how good it is.
     #[serde(default)]
     pub provenance: Provenance,
 }
@@ -106,6 +136,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 impl AssetMeta {
+    /// Metadata of the current schema with no recorded weights hash.
     pub fn new(arch: ValueArch, provenance: Provenance) -> Self {
         Self {
             schema: VALUE_SCHEMA,
@@ -131,6 +162,7 @@ impl AssetMeta {
         }
     }
 
+    /// Parses `value.json`, checking its schema version and validating the architecture.
     pub fn parse(text: &str) -> Result<Self, AssetError> {
         #[derive(Deserialize)]
         struct Head {

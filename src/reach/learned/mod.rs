@@ -31,6 +31,7 @@ pub struct LearnedValue {
 /// Value, time derivative and state gradient at one point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValueGrad {
+    /// `V(t, x; β)`.
     pub value: f64,
     /// `∂V/∂t`.
     pub dv_dt: f64,
@@ -41,24 +42,44 @@ pub struct ValueGrad {
 /// Why [`LearnedValue::checked_value`] gave no value.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum QueryError {
+    /// The state is non-finite or outside the box the networks were trained on.
     #[error(
         "the state {x:?} is outside the value function's domain [{lo:?}, {hi:?}] (the box it was trained on); query a finite state inside it"
     )]
     OutsideDomain {
+        /// The queried state `(q1, q2, dq1, dq2)` (rad, rad/s).
         x: [f64; 4],
+        /// Lower corner of the training box (rad, rad/s).
         lo: [f64; 4],
+        /// Upper corner of the training box (rad, rad/s).
         hi: [f64; 4],
     },
+    /// β lies outside the gait range the networks were trained for.
     #[error("β = {beta} is outside the value function's gait range [{lo}, {hi}]")]
-    BetaOutOfRange { beta: f64, lo: f64, hi: f64 },
+    BetaOutOfRange {
+        /// The queried β (rad).
+        beta: f64,
+        /// Smallest trained β (rad).
+        lo: f64,
+        /// Largest trained β (rad).
+        hi: f64,
+    },
+    /// `t` lies outside `[0, T]`.
     #[error("t = {t} is outside [0, {horizon}]")]
-    TimeOutOfRange { t: f64, horizon: f64 },
+    TimeOutOfRange {
+        /// The queried time (s).
+        t: f64,
+        /// The horizon `T` (s).
+        horizon: f64,
+    },
+    /// The networks gave a NaN or infinite value.
     #[error("the network gave a non-finite value at this query")]
     NonFinite,
 }
 
 /// The shipped asset (see `assets/value.json` for how it was made).
 pub const EMBEDDED_VALUE_JSON: &str = include_str!("../../../assets/value.json");
+/// The shipped weights (`assets/value.bin`, burnpack bytes of the network chain).
 pub const EMBEDDED_VALUE_BIN: &[u8] = include_bytes!("../../../assets/value.bin");
 
 impl LearnedValue {
@@ -121,10 +142,12 @@ impl LearnedValue {
         Self::from_bytes_with_library(&meta, &weights, lib)
     }
 
+    /// The asset's metadata (`value.json`).
     pub fn meta(&self) -> &AssetMeta {
         &self.meta
     }
 
+    /// The network chain's architecture.
     pub fn arch(&self) -> &ValueArch {
         &self.meta.arch
     }

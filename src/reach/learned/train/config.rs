@@ -7,10 +7,13 @@ use crate::reach::learned::{ArchError, OutputForm, ValueArch};
 /// Why a training config is unusable.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
+    /// The text is not TOML of the config's format (unknown fields included).
     #[error("not a valid training config (TOML): {0}")]
     Toml(#[from] toml::de::Error),
+    /// A setting is out of range or inconsistent with another (which rule it breaks).
     #[error("{0}")]
     Invalid(&'static str),
+    /// The architecture the config describes fails validation.
     #[error("unusable architecture: {0}")]
     Arch(#[from] ArchError),
 }
@@ -61,17 +64,23 @@ fn d_half() -> f64 {
 pub struct TrainConfig {
     /// Name (recorded in the asset).
     pub name: String,
+    /// Seed of the network initialisation and of the samplers.
     pub seed: u64,
+    /// Hidden width of every sine layer.
     pub width: usize,
     /// Sine layers (the first takes the 6 inputs).
     pub layers: usize,
+    /// How the network output becomes a value.
     pub form: OutputForm,
     /// Output scale (value units for `deep_reach`, 1/s for `exact_boundary`).
     pub scale: f64,
+    /// Sine frequency `w0` of the layers (default 30, as DeepReach).
     #[serde(default = "d_w0")]
     pub w0: f64,
+    /// Horizon `T` of the value function (s; default 0.5).
     #[serde(default = "d_horizon")]
     pub horizon: f64,
+    /// Number of Seq2seq sub-intervals of `[0, T]`, one network each (default 4).
     #[serde(default = "d_intervals")]
     pub intervals: usize,
     /// PDE samples per iteration (uniform over domain × β range × curriculum time).
@@ -93,15 +102,20 @@ pub struct TrainConfig {
     pub curriculum: f64,
     /// Adam learning rate; cosine-decayed to `lr · lr_final` over each sub-interval.
     pub lr: f64,
+    /// Final learning rate as a fraction of `lr`, reached at the end of each sub-interval
+    /// (default 0.1).
     #[serde(default = "d_lr_final")]
     pub lr_final: f64,
-    /// Loss weights λ1..λ4 (fixed).
+    /// Loss weights λ1..λ4 (fixed): λ1 weights h1, the HJ residual (default 1).
     #[serde(default = "d_one")]
     pub lambda_h1: f64,
+    /// Weight λ2 of h2, the boundary term (DeepReach form only; default 1).
     #[serde(default = "d_one")]
     pub lambda_h2: f64,
+    /// Weight λ3 of h3, the reset term on the switching surface (default 1).
     #[serde(default = "d_one")]
     pub lambda_h3: f64,
+    /// Weight λ4 of h4, the monotonicity terms `V ≤ l` and `V(t) ≤ V(t_k)` (default 1).
     #[serde(default = "d_one")]
     pub lambda_h4: f64,
     /// Optional lower-bound term `max(-r - V, 0)` (V is a minimum of `l ≥ -r` over a
@@ -111,8 +125,10 @@ pub struct TrainConfig {
     /// Torque bound `|u| ≤ u_max` in the Hamiltonian.
     #[serde(default = "d_torque")]
     pub torque_max: f64,
+    /// Iterations between checkpoints (default 200; a run also checkpoints on exit).
     #[serde(default = "d_ckpt")]
     pub checkpoint_every: u64,
+    /// Iterations between log lines (default 20).
     #[serde(default = "d_log")]
     pub log_every: u64,
     /// Fresh samples per sub-interval for the final loss residuals.
@@ -128,6 +144,7 @@ pub struct TrainConfig {
     /// (default) trains on the PDE losses alone.
     #[serde(default)]
     pub supervised: Vec<String>,
+    /// Weight of the supervised term (default 1).
     #[serde(default = "d_one")]
     pub lambda_sup: f64,
     /// Supervised rows per iteration.
@@ -137,6 +154,8 @@ pub struct TrainConfig {
     /// cell); a fraction `sup_near_fraction` of rows, the rest uniform over the grid box.
     #[serde(default = "d_sup_near_below")]
     pub sup_near_below: f64,
+    /// Fraction of supervised rows drawn near the grid BRT (see `sup_near_below`; default
+    /// 0.5).
     #[serde(default = "d_half")]
     pub sup_near_fraction: f64,
     /// Relative chance of each `supervised` file giving a row, one per file (empty, the
@@ -147,6 +166,7 @@ pub struct TrainConfig {
     /// witnesses; each row asks `V(t, x; β) ≤ J` (see `train::witness`).
     #[serde(default)]
     pub witness_bounds: Vec<String>,
+    /// Weight of the witness hinge (default 1).
     #[serde(default = "d_one")]
     pub lambda_wit: f64,
     /// Witness rows per iteration.
@@ -181,12 +201,14 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
+    /// Parses a TOML config and validates it.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let c: TrainConfig = toml::from_str(text)?;
         c.validate()?;
         Ok(c)
     }
 
+    /// Checks the settings' ranges, their consistency and the architecture they describe.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.batch == 0 || self.iterations == 0 {
             return Err(ConfigError::Invalid(
@@ -252,6 +274,7 @@ impl TrainConfig {
         self.iterations * self.intervals.saturating_sub(self.keep_intervals) as u64
     }
 
+    /// The network architecture of this config over the gait range `beta_range` (rad).
     pub fn arch(&self, beta_range: (f64, f64)) -> ValueArch {
         let mut a = ValueArch::new(self.width, self.layers, self.form, self.scale, beta_range);
         a.w0 = self.w0;

@@ -17,10 +17,15 @@ use burn::prelude::Device;
 
 /// What [`export_run`] wrote.
 pub struct Exported {
+    /// Path of the written weights, `to/value.bin`.
     pub bin: PathBuf,
+    /// Path of the written metadata, `to/value.json`.
     pub json: PathBuf,
+    /// The metadata written, weights hash and quality figures included.
     pub meta: AssetMeta,
+    /// The quality figures measured on the exported value.
     pub quality: Quality,
+    /// The exported value, loaded back through the asset loader.
     pub value: LearnedValue,
 }
 
