@@ -159,6 +159,15 @@ try {
       const sl = (await status(page)).slice;
       check(sl?.n === 96 && sl.current_velocities && sl.abandoned === 0,
         `current-velocities slice at 96x96, ${sl?.abandoned} restarts (${JSON.stringify(sl)})`);
+      // Its caption is live: the progress it shows moves (or says done) while it follows.
+      const captions = [];
+      for (let k = 0; k < 8; k++) {
+        captions.push((await status(page)).slice?.caption ?? '');
+        await page.waitForTimeout(400);
+      }
+      const percents = captions.map((c) => +(c.match(/(\d+) %/)?.[1] ?? (c.includes('done') ? 100 : -1)));
+      check(new Set(captions).size >= 2 && percents.some((p) => p > 0),
+        `the current-velocities caption shows live progress (${[...new Set(captions)].slice(0, 4).join(' | ')})`);
     }
     if (!variant) {
       // Honest time: the achieved rate on the overlay against the page's clock.

@@ -91,6 +91,8 @@ pub struct BrtSlicePanel {
     cache: SharedSliceCache,
     /// Which velocities the slice holds fixed.
     pub velocities: Velocities,
+    /// The progress part of the caption last drawn (`96×96, refining 40 %`, `… done`).
+    pub last_caption: String,
     /// Which gait the slice is of.
     pub beta: SliceBeta,
     /// Most queries per frame.
@@ -142,6 +144,7 @@ impl Default for BrtSlicePanel {
         Self {
             cache: SharedSliceCache::default(),
             velocities: Velocities::Gait,
+            last_caption: String::new(),
             beta: SliceBeta::Desired,
             budget: DEFAULT_BUDGET,
             frame_budget_ms: Some(SLICE_FRAME_MS),
@@ -456,6 +459,7 @@ impl BrtSlicePanel {
             format!("{n}×{n}, refining {:.0} %", 100.0 * cache.progress())
         };
         drop(cache);
+        self.last_caption.clone_from(&status);
         ui.label(format!(
             "q1 in [{:.1}, {:.1}] (across), q2 in [{:.1}, {:.1}] (up); β = {:.4}, dq = ({:+.2}, {:+.2}); {status}",
             spec.q1.0, spec.q1.1, spec.q2.0, spec.q2.1, spec.beta, spec.velocities[0], spec.velocities[1]

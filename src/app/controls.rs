@@ -223,7 +223,15 @@ impl ControlsPanel {
         if r.changed() {
             h.queue(Action::SetDesiredBeta(beta));
         }
-        ui.label(format!("active β = {:.4} rad", h.active_beta()));
+        // "Reset on β*" beside the active gait, above the note: the note's fixed height
+        // (which keeps the buttons below still) then ends the section instead of opening a
+        // gap above the button.
+        ui.horizontal(|ui| {
+            ui.label(format!("active β = {:.4} rad", h.active_beta()));
+            if ui.button("Reset on β*").clicked() {
+                h.queue(Action::ResetAt(h.desired_beta()));
+            }
+        });
         // The rule and what it does with β* now, in a fixed-height area: the text changes
         // every decision, the buttons below never move.
         let (tone, why) = super::feasibility::reason(h);
@@ -232,10 +240,6 @@ impl ControlsPanel {
             ui.weak(rule);
             ui.colored_label(tone.colour_on(ui.visuals()), why);
         });
-        if ui.button("Reset on β*").clicked() {
-            h.queue(Action::ResetAt(h.desired_beta()));
-        }
-
         ui.separator();
         ui.heading("Scenarios (paper)");
         // The evaluation's scenarios, the ones the report shows.

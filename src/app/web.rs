@@ -264,6 +264,7 @@ pub fn report_status(app: &GaitreachApp) {
         })),
         "queries_per_frame": live.slice.queries_this_frame(),
         "current_velocities": live.slice.velocities == super::brt_slice::Velocities::Current,
+        "caption": live.slice.last_caption,
     });
     let status = serde_json::json!({
         "frames": app.frames,

@@ -219,6 +219,36 @@ struct Setup {
     goal: Goal,
 }
 
+/// The controller `--check-controller` runs and the witness search's settings.
+fn search_settings(a: &Args) -> anyhow::Result<(OspConfig, SearchConfig)> {
+    let osp_cfg = OspConfig {
+        period_s: a.osp_period,
+        lookahead: a.osp_lookahead,
+        lookahead_segment_s: a.osp_segment,
+        shooting: a.osp_shooting,
+        shooting_first: a.osp_shooting_first,
+        shooting_retry: a.osp_shooting_retry,
+        ..OspConfig::default()
+    };
+    osp_cfg
+        .validate()
+        .map_err(|e| super::usage(e.to_string()))?;
+    let budget = a
+        .budgets
+        .iter()
+        .copied()
+        .max()
+        .map_or(a.budget, |b| b.max(a.budget));
+    let cfg = SearchConfig {
+        segment_s: a.segment,
+        levels: a.levels,
+        budget,
+        ..SearchConfig::default()
+    };
+    cfg.validate().map_err(|e| super::usage(e.to_string()))?;
+    Ok((osp_cfg, cfg))
+}
+
 impl Setup {
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.walker.open()?;
@@ -247,47 +277,23 @@ impl Setup {
                 a.beta
             )));
         }
-        let calib = match (&a.calibration, learned) {
-            (None, false) => super::value::load_calibration(
-                Some(&PathBuf::from("none")),
-                horizon,
-                &walker,
-                None,
-            )?,
-            (c, _) => {
-                super::value::load_calibration(c.as_ref(), horizon, &walker, value_sha.as_deref())?
-            }
+        // A grid value has no calibration of its own: δ = 0 unless one is given.
+        let calib_path = match (&a.calibration, learned) {
+            (None, false) => Some(PathBuf::from("none")),
+            (c, _) => c.clone(),
         };
+        let calib = super::value::load_calibration(
+            calib_path.as_ref(),
+            horizon,
+            &walker,
+            value_sha.as_deref(),
+        )?;
         if a.check_controller.is_some() && !learned {
             return Err(super::usage(
                 "--check-controller runs OSP on the learned value; drop --grid",
             ));
         }
-        let osp_cfg = OspConfig {
-            period_s: a.osp_period,
-            lookahead: a.osp_lookahead,
-            lookahead_segment_s: a.osp_segment,
-            shooting: a.osp_shooting,
-            shooting_first: a.osp_shooting_first,
-            shooting_retry: a.osp_shooting_retry,
-            ..OspConfig::default()
-        };
-        osp_cfg
-            .validate()
-            .map_err(|e| super::usage(e.to_string()))?;
-        let budget = a
-            .budgets
-            .iter()
-            .copied()
-            .max()
-            .map_or(a.budget, |b| b.max(a.budget));
-        let cfg = SearchConfig {
-            segment_s: a.segment,
-            levels: a.levels,
-            budget,
-            ..SearchConfig::default()
-        };
-        cfg.validate().map_err(|e| super::usage(e.to_string()))?;
+        let (osp_cfg, cfg) = search_settings(a)?;
         let goal = if a.success {
             Goal::Success(SuccessSpec {
                 beta: a.beta,

@@ -192,7 +192,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let sha = WalkerSpec::sha256(&text);
     place_walker(&a.out, &text)?;
     let mut state = open_state(&a, &sha)?;
-    let s = a.profile.settings();
+    let settings = a.profile.settings();
+    let plan = Plan {
+        dir: &a.out,
+        work: a.out.join("work"),
+        report: a.out.join("report"),
+        spec: &spec,
+        st: &settings,
+        profile: a.profile,
+    };
     let exe = std::env::current_exe()
         .map_err(|e| anyhow::anyhow!("cannot find this binary to run its stages: {e}"))?;
     let started = Instant::now();
@@ -204,7 +212,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.profile
     );
     for (k, stage) in STAGES.iter().enumerate() {
-        let steps = steps_for(stage, &a, &spec, &s)?;
+        let steps = plan.steps(stage)?;
         let todo: Vec<&Step> = steps
             .iter()
             .filter(|st| !state.steps.iter().any(|r| r.id == st.id))
@@ -350,181 +358,141 @@ fn teacher_path(work: &Path, beta: f64, fine: bool) -> PathBuf {
         .join(format!("b{beta:.5}_{}.grid", if fine { "h2" } else { "h" }))
 }
 
-fn steps_for(stage: &str, a: &Args, spec: &WalkerSpec, st: &Settings) -> anyhow::Result<Vec<Step>> {
-    let dir = &a.out;
-    let work = dir.join("work");
-    let walker = [s("--walker"), p(dir)];
-    let step = |id: &str, args: Vec<String>| Step {
-        id: id.to_string(),
-        args,
-    };
-    let with = |mut v: Vec<String>| {
-        v.extend(walker.iter().cloned());
-        v
-    };
-    let beta = eval_beta(spec);
-    let report = dir.join("report");
-    Ok(match stage {
-        "gaits" => vec![step("gaits", with(vec![s("gaits")]))],
-        "teachers" => {
-            let bx = spec.test_domain.grown(0.15, &spec.training_domain);
-            let corner = |v: [f64; 4]| v.map(num).join(",");
-            let mut out = Vec::new();
-            for b in teacher_betas(spec, st.teachers) {
-                let common = vec![
-                    s("grid"),
-                    s("--beta"),
-                    num(b),
-                    s("--horizon"),
-                    s("0.5"),
-                    format!("--lo={}", corner(bx.lo)),
-                    format!("--hi={}", corner(bx.hi)),
-                    s("--dt"),
-                    s("0.05"),
-                    s("--hold"),
-                    s("0.002"),
-                    s("--segments"),
-                    s("2"),
-                    s("--slice"),
-                    s("gait"),
-                    s("--save-times"),
-                    s("0.1,0.2,0.3,0.4"),
-                ];
-                let coarse = teacher_path(&work, b, false);
-                let mut c = common.clone();
-                c.extend([s("--grid"), s(st.teacher_grid), s("--out"), p(&coarse)]);
-                out.push(step(&format!("teacher-{b:.5}-h"), with(c)));
-                if let Some(fine) = st.fine_grid {
-                    let mut f = common;
-                    f.extend([
-                        s("--grid"),
-                        s(fine),
-                        s("--band"),
-                        p(&coarse),
-                        s("--band-below"),
-                        s("0.9"),
-                        s("--out"),
-                        p(&teacher_path(&work, b, true)),
-                    ]);
-                    out.push(step(&format!("teacher-{b:.5}-h2"), with(f)));
-                }
-            }
-            out
+/// What a stage's steps need: the bundle folder, the walker, the profile's settings.
+struct Plan<'a> {
+    dir: &'a Path,
+    work: PathBuf,
+    report: PathBuf,
+    spec: &'a WalkerSpec,
+    st: &'a Settings,
+    profile: Profile,
+}
+
+impl Plan<'_> {
+    /// A step of `args` with `--walker DIR` appended.
+    fn step(&self, id: &str, mut args: Vec<String>) -> Step {
+        args.extend([s("--walker"), p(self.dir)]);
+        Step {
+            id: id.to_string(),
+            args,
         }
-        "train" => {
-            let run = work.join("train");
-            let cfg = work.join("train.toml");
-            let fine = st.fine_grid.is_some();
-            let grids: Vec<String> = teacher_betas(spec, st.teachers)
-                .iter()
-                .map(|b| format!("  {:?},", p(&teacher_path(&work, *b, fine))))
-                .collect();
-            let text = format!(
-                "# Written by `gaitreach pipeline` for walker {:?}: the supervised recipe on its grid teachers.\n{}supervised = [\n{}\n]\n",
-                spec.name,
-                st.train,
-                grids.join("\n")
-            );
-            // A run with a checkpoint resumes; otherwise it starts from the config.
-            if run.join("checkpoint").exists() || run.join("checkpoint.old").exists() {
-                vec![step(
-                    "train",
-                    with(vec![s("train"), s("--quiet"), s("--resume"), p(&run)]),
-                )]
-            } else {
-                super::write_file(&cfg, &text)?;
-                vec![step(
-                    "train",
-                    with(vec![
-                        s("train"),
-                        s("--quiet"),
-                        s("--config"),
-                        p(&cfg),
-                        s("--out"),
-                        p(&run),
-                    ]),
-                )]
+    }
+
+    fn teachers(&self) -> Vec<Step> {
+        let spec = self.spec;
+        let bx = spec.test_domain.grown(0.15, &spec.training_domain);
+        let corner = |v: [f64; 4]| v.map(num).join(",");
+        let mut out = Vec::new();
+        for b in teacher_betas(spec, self.st.teachers) {
+            let mut common: Vec<String> = ["grid", "--beta"].map(s).to_vec();
+            common.push(num(b));
+            common.extend(["--horizon", "0.5", "--dt", "0.05", "--hold", "0.002"].map(s));
+            common.extend(["--segments", "2", "--slice", "gait"].map(s));
+            common.extend(["--save-times", "0.1,0.2,0.3,0.4"].map(s));
+            common.push(format!("--lo={}", corner(bx.lo)));
+            common.push(format!("--hi={}", corner(bx.hi)));
+            let coarse = teacher_path(&self.work, b, false);
+            let mut c = common.clone();
+            c.extend([s("--grid"), s(self.st.teacher_grid), s("--out"), p(&coarse)]);
+            out.push(self.step(&format!("teacher-{b:.5}-h"), c));
+            if let Some(fine) = self.st.fine_grid {
+                let mut f = common;
+                f.extend([s("--grid"), s(fine), s("--band"), p(&coarse)]);
+                f.extend([s("--band-below"), s("0.9")]);
+                f.extend([s("--out"), p(&teacher_path(&self.work, b, true))]);
+                out.push(self.step(&format!("teacher-{b:.5}-h2"), f));
             }
         }
-        "export" => vec![step(
-            "export",
-            with(vec![
-                s("export"),
-                s("--from"),
-                p(&work.join("train")),
-                s("--note"),
-                format!("gaitreach pipeline, profile {:?}", a.profile),
-            ]),
-        )],
-        "calibrate" => {
-            let mut v = vec![s("calibrate"), s("--all"), s("--resume")];
-            v.extend(st.calibrate.iter().map(|x| s(x)));
-            vec![step("calibrate", with(v))]
+        out
+    }
+
+    /// Training: a run with a checkpoint resumes; otherwise it starts from the config
+    /// written here (the profile's recipe on this walker's teachers).
+    fn train(&self) -> anyhow::Result<Vec<Step>> {
+        let run = self.work.join("train");
+        if run.join("checkpoint").exists() || run.join("checkpoint.old").exists() {
+            let args = vec![s("train"), s("--quiet"), s("--resume"), p(&run)];
+            return Ok(vec![self.step("train", args)]);
         }
-        "audit-reach" => vec![step(
-            "audit-reach",
-            with(vec![
-                s("audit"),
-                s("--beta"),
-                num(beta),
-                s("--samples"),
-                st.reach_samples.to_string(),
-                s("--seed"),
-                s("11"),
-                s("--budgets"),
-                s(st.budgets),
-                s("--budget"),
-                s(st.budgets.rsplit(',').next().unwrap_or(st.budgets)),
-                s("--checkpoint"),
-                p(&work.join("audit_reach.jsonl")),
-                s("--out"),
-                p(&report.join("audit_reach.json")),
-            ]),
-        )],
-        "audit-success" => vec![step(
-            "audit-success",
-            with(vec![
-                s("audit"),
-                s("--beta"),
-                num(beta),
-                s("--success"),
-                s("--samples"),
-                st.success_samples.to_string(),
-                s("--seed"),
-                s("11"),
-                s("--budgets"),
-                s(st.budgets),
-                s("--budget"),
-                s(st.budgets.rsplit(',').next().unwrap_or(st.budgets)),
-                s("--checkpoint"),
-                p(&work.join("audit_success.jsonl")),
-                s("--out"),
-                p(&report.join("limit_success.json")),
-                s("--plot"),
-                p(&report.join("limit_success_convergence.svg")),
-            ]),
-        )],
-        "report" => {
-            let mut v = vec![
-                s("eval"),
-                s("--suite"),
-                s("paper"),
-                s("--beta"),
-                num(beta),
-                s("--limit"),
-                p(&report.join("limit_success.json")),
-                s("--controllers"),
-                s(st.controllers),
-                s("--out"),
-                p(&report),
-            ];
-            if let Some(n) = st.subsample {
-                v.extend([s("--subsample"), n.to_string()]);
+        let cfg = self.work.join("train.toml");
+        let fine = self.st.fine_grid.is_some();
+        let grids: Vec<String> = teacher_betas(self.spec, self.st.teachers)
+            .iter()
+            .map(|b| format!("  {:?},", p(&teacher_path(&self.work, *b, fine))))
+            .collect();
+        let text = format!(
+            "# Written by `gaitreach pipeline` for walker {:?}: the supervised recipe on its grid teachers.\n{}supervised = [\n{}\n]\n",
+            self.spec.name,
+            self.st.train,
+            grids.join("\n")
+        );
+        super::write_file(&cfg, &text)?;
+        let args = ["train", "--quiet", "--config"].map(s).to_vec();
+        let args = [args, vec![p(&cfg), s("--out"), p(&run)]].concat();
+        Ok(vec![self.step("train", args)])
+    }
+
+    /// An audit of the evaluated gait: the reach goal, or `--success` (the limit row).
+    fn audit(&self, success: bool) -> Vec<Step> {
+        let st = self.st;
+        let (id, samples, name) = if success {
+            ("audit-success", st.success_samples, "limit_success")
+        } else {
+            ("audit-reach", st.reach_samples, "audit_reach")
+        };
+        let mut v = vec![s("audit"), s("--beta"), num(eval_beta(self.spec))];
+        if success {
+            v.push(s("--success"));
+        }
+        v.extend([s("--samples"), samples.to_string(), s("--seed"), s("11")]);
+        let last = st.budgets.rsplit(',').next().unwrap_or(st.budgets);
+        v.extend([s("--budgets"), s(st.budgets), s("--budget"), s(last)]);
+        v.extend([
+            s("--checkpoint"),
+            p(&self.work.join(format!("{name}.jsonl"))),
+        ]);
+        v.extend([s("--out"), p(&self.report.join(format!("{name}.json")))]);
+        if success {
+            let plot = self.report.join(format!("{name}_convergence.svg"));
+            v.extend([s("--plot"), p(&plot)]);
+        }
+        vec![self.step(id, v)]
+    }
+
+    fn report(&self) -> Vec<Step> {
+        let mut v = ["eval", "--suite", "paper", "--beta"].map(s).to_vec();
+        v.push(num(eval_beta(self.spec)));
+        v.extend([s("--limit"), p(&self.report.join("limit_success.json"))]);
+        v.extend([s("--controllers"), s(self.st.controllers)]);
+        v.extend([s("--out"), p(&self.report)]);
+        if let Some(n) = self.st.subsample {
+            v.extend([s("--subsample"), n.to_string()]);
+        }
+        vec![self.step("report", v)]
+    }
+
+    /// The steps of `stage`, made when it starts (from what the earlier stages wrote).
+    fn steps(&self, stage: &str) -> anyhow::Result<Vec<Step>> {
+        Ok(match stage {
+            "gaits" => vec![self.step("gaits", vec![s("gaits")])],
+            "teachers" => self.teachers(),
+            "train" => self.train()?,
+            "export" => {
+                let note = format!("gaitreach pipeline, profile {:?}", self.profile);
+                let v = vec![s("export"), s("--from"), p(&self.work.join("train"))];
+                vec![self.step("export", [v, vec![s("--note"), note]].concat())]
             }
-            vec![step("report", with(v))]
-        }
-        other => return Err(anyhow::anyhow!("unknown stage {other}")),
-    })
+            "calibrate" => {
+                let mut v = vec![s("calibrate"), s("--all"), s("--resume")];
+                v.extend(self.st.calibrate.iter().map(|x| s(x)));
+                vec![self.step("calibrate", v)]
+            }
+            "audit-reach" => self.audit(false),
+            "audit-success" => self.audit(true),
+            "report" => self.report(),
+            other => return Err(anyhow::anyhow!("unknown stage {other}")),
+        })
+    }
 }
 
 /// The per-stage wall times of every step run so far (this run and earlier ones).
