@@ -56,6 +56,18 @@ pub fn load_live(config: &AppConfig) -> Result<Live, StartError> {
     })
 }
 
+/// The outcome of the last load, in the error colour when it failed.
+pub fn outcome_label(ui: &mut egui::Ui, message: Option<&(bool, String)>) {
+    if let Some((ok, msg)) = message {
+        let c = if *ok {
+            ui.visuals().text_color()
+        } else {
+            ui.visuals().error_fg_color
+        };
+        ui.colored_label(c, msg);
+    }
+}
+
 /// Runs the loader on a file's bytes: size check, the loader, a sanity query.
 pub fn load_weights(
     loader: Option<&WeightLoader>,
@@ -174,14 +186,7 @@ impl WeightsUi {
         {
             self.message = Some((false, e.to_string()));
         }
-        if let Some((ok, msg)) = &self.message {
-            let c = if *ok {
-                ui.visuals().text_color()
-            } else {
-                ui.visuals().error_fg_color
-            };
-            ui.colored_label(c, msg);
-        }
+        outcome_label(ui, self.message.as_ref());
         ui.collapsing("Developer", |ui| {
             ui.weak("A synthetic V = l(x; β) − 0.4·t, not a reachability result: for trying the panels.");
             if ui.button("Use synthetic value").clicked() {

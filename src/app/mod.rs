@@ -348,9 +348,15 @@ impl GaitreachApp {
 /// theme's widgets; the theme selector asks for the next frame at once.)
 fn unfilled_panels(ui: &mut egui::Ui) {
     if ui.visuals().panel_fill != egui::Color32::TRANSPARENT {
-        ui.ctx()
-            .all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
+        // Solid scroll bars wherever a column overflows (the side panels at 1024×640):
+        // egui's floating ones are near invisible until hovered, so nothing told a user
+        // that the State and Value sections lay below the fold.
+        ui.ctx().all_styles_mut(|s| {
+            s.visuals.panel_fill = egui::Color32::TRANSPARENT;
+            s.spacing.scroll = egui::style::ScrollStyle::solid();
+        });
         ui.style_mut().visuals.panel_fill = egui::Color32::TRANSPARENT;
+        ui.style_mut().spacing.scroll = egui::style::ScrollStyle::solid();
     }
 }
 

@@ -232,14 +232,7 @@ impl WalkersUi {
         {
             self.message = Some((false, e.to_string()));
         }
-        if let Some((ok, msg)) = &self.message {
-            let c = if *ok {
-                ui.visuals().text_color()
-            } else {
-                ui.visuals().error_fg_color
-            };
-            ui.colored_label(c, msg);
-        }
+        super::assets::outcome_label(ui, self.message.as_ref());
     }
 }
 

@@ -312,8 +312,8 @@ pub fn report_status(app: &GaitreachApp) {
     }
 }
 
-/// Opens the browser's file chooser; the bytes land in `slot` when read.
-pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
+/// A file `<input>` element (not in the page: `click()` opens the chooser).
+fn file_input() -> Result<web_sys::HtmlInputElement, WebError> {
     let doc = document().ok_or(WebError::NoDocument)?;
     let input = doc
         .create_element("input")
@@ -321,6 +321,12 @@ pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
         .dyn_into::<web_sys::HtmlInputElement>()
         .map_err(|e| WebError::FileInput(format!("{e:?}")))?;
     input.set_type("file");
+    Ok(input)
+}
+
+/// Opens the browser's file chooser; the bytes land in `slot` when read.
+pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
+    let input = file_input()?;
     let inp = input.clone();
     let on_change = Closure::once_into_js(move || {
         let Some(file) = inp.files().and_then(|f| f.get(0)) else {
@@ -344,13 +350,7 @@ pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
 /// Opens the browser's file chooser for several files (a bundle's); their names and bytes
 /// land in `slot` once all are read.
 pub fn pick_files(slot: FilesSlot) -> Result<(), WebError> {
-    let doc = document().ok_or(WebError::NoDocument)?;
-    let input = doc
-        .create_element("input")
-        .map_err(|e| WebError::FileInput(format!("{e:?}")))?
-        .dyn_into::<web_sys::HtmlInputElement>()
-        .map_err(|e| WebError::FileInput(format!("{e:?}")))?;
-    input.set_type("file");
+    let input = file_input()?;
     input.set_multiple(true);
     let inp = input.clone();
     let on_change = Closure::once_into_js(move || {

@@ -94,6 +94,25 @@ impl Walker {
             || recorded.eq_ignore_ascii_case(&self.bundle.walker_sha256)
     }
 
+    /// Refuses the file `p` (recording walker SHA-256 `recorded`) unless it was `made`
+    /// (or `trained`) for this walker.
+    fn check_made_for(&self, p: &Path, recorded: &str, made: &str) -> anyhow::Result<()> {
+        if self.made_for(recorded) {
+            return Ok(());
+        }
+        Err(usage(format!(
+            "{} was {made} for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was {made} for",
+            p.display(),
+            self.name(files::WALKER),
+            if recorded.is_empty() {
+                "none"
+            } else {
+                recorded
+            },
+            self.bundle.walker_sha256
+        )))
+    }
+
     /// A path inside the bundle folder (`assets/` for the embedded one).
     pub fn path(&self, file: &str) -> PathBuf {
         self.dir
@@ -114,20 +133,7 @@ impl Walker {
             .map_err(|e| usage(format!("cannot read {}: {e}", p.display())))?;
         let lib = Library::from_json(&text).map_err(|e| usage(format!("{}: {e}", p.display())))?;
         // A library from before walker files records none: the paper walker's only.
-        let recorded = lib.walker_sha256();
-        if !self.made_for(recorded) {
-            return Err(usage(format!(
-                "{} was made for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was made for",
-                p.display(),
-                self.name(files::WALKER),
-                if recorded.is_empty() {
-                    "none"
-                } else {
-                    recorded
-                },
-                self.bundle.walker_sha256
-            )));
-        }
+        self.check_made_for(p, lib.walker_sha256(), "made")?;
         check_library_matches(&lib, &self.bundle.spec).map_err(|why| {
             usage(format!(
                 "{} does not match {}: {why}",
@@ -154,20 +160,7 @@ impl Walker {
                 let lib = self.library(None)?;
                 let lv = LearnedValue::from_path_with_library(p, lib)
                     .map_err(|e| usage(format!("{}: {e}", p.display())))?;
-                let recorded = &lv.meta().provenance.walker_sha256;
-                if !self.made_for(recorded) {
-                    return Err(usage(format!(
-                        "{} was trained for another walker than {} (walker SHA-256 {} against {}); pass the --walker it was trained for",
-                        p.display(),
-                        self.name(files::WALKER),
-                        if recorded.is_empty() {
-                            "none"
-                        } else {
-                            recorded
-                        },
-                        self.bundle.walker_sha256
-                    )));
-                }
+                self.check_made_for(p, &lv.meta().provenance.walker_sha256, "trained")?;
                 (lv, p.display().to_string())
             }
         };
