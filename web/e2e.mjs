@@ -256,27 +256,27 @@ try {
       const resumed = await status(page);
       check(resumed.t > after.t, 'Space resumes');
 
-      // The walker picker: the shipped short-legs bundle, then back to the paper's.
+      // The walker picker: the shipped bundles in turn, then back to the paper's.
       const paper = await status(page);
-      await page.evaluate(() => window.wasmBindings.select_walker('short-legs'));
-      await page.waitForFunction(() => {
-        window.wasmBindings.request_status();
-        const t = document.getElementById('status')?.textContent;
-        return t && JSON.parse(t).walker === 'short-legs';
-      }, null, { timeout: 30000, polling: 500 });
-      await page.waitForTimeout(1500);
-      const sl = await status(page);
+      const switchTo = async (name) => {
+        await page.evaluate((n) => window.wasmBindings.select_walker(n), name);
+        await page.waitForFunction((n) => {
+          window.wasmBindings.request_status();
+          const t = document.getElementById('status')?.textContent;
+          return t && JSON.parse(t).walker === n;
+        }, name, { timeout: 30000, polling: 500 });
+        await page.waitForTimeout(1500);
+        return status(page);
+      };
+      const sl = await switchTo('short-legs');
       check(sl.walker === 'short-legs' && sl.leg_length_m === 0.8 && sl.t > 0.5 && !sl.fall,
         `the picker switched to the short-legs bundle and it walks (walker ${sl.walker}, l = ${sl.leg_length_m} m, t = ${sl.t?.toFixed(2)} s, fall ${sl.fall})`);
-      check(Array.isArray(sl.beta_range) && sl.beta_range.length === 2 && Array.isArray(sl.feasible),
-        `the new walker's gait range ${JSON.stringify(sl.beta_range)} and its B_feas strip (${sl.feasible?.length ?? 'none'} feasible) follow its bundle`);
-      await page.evaluate(() => window.wasmBindings.select_walker('paper'));
-      await page.waitForFunction(() => {
-        window.wasmBindings.request_status();
-        const t = document.getElementById('status')?.textContent;
-        return t && JSON.parse(t).walker === 'paper';
-      }, null, { timeout: 30000, polling: 500 });
-      const back = await status(page);
+      const hh = await switchTo('heavy-hip');
+      check(hh.walker === 'heavy-hip' && hh.t > 0.5 && !hh.fall
+        && JSON.stringify(hh.beta_range) === '[0.08,0.16]' && Array.isArray(hh.feasible)
+        && hh.beta_star >= 0.08 && hh.beta_star <= 0.16,
+        `the heavy-hip bundle brings its own gait range ${JSON.stringify(hh.beta_range)} (paper ${JSON.stringify(paper.beta_range)}), β* ${hh.beta_star?.toFixed(4)} in it, B_feas over ${hh.feasible?.length ?? 'none'} feasible gaits, and walks (t = ${hh.t?.toFixed(2)} s)`);
+      const back = await switchTo('paper');
       check(back.leg_length_m === 1.0 && JSON.stringify(back.beta_range) === JSON.stringify(paper.beta_range),
         `and back to the paper walker (l = ${back.leg_length_m} m, β range ${JSON.stringify(back.beta_range)})`);
     }

@@ -36,14 +36,24 @@ impl Shipped {
 }
 
 /// The bundles shipped beside the embedded paper walker (`assets/walkers/NAME/`).
-pub const SHIPPED: &[Shipped] = &[Shipped {
-    name: "short-legs",
-    walker: include_str!("../../assets/walkers/short-legs/walker.toml"),
-    gaits: include_str!("../../assets/walkers/short-legs/gaits.json"),
-    value_json: include_str!("../../assets/walkers/short-legs/value.json"),
-    value_bin: include_bytes!("../../assets/walkers/short-legs/value.bin"),
-    calibration: include_str!("../../assets/walkers/short-legs/calibration.json"),
-}];
+pub const SHIPPED: &[Shipped] = &[
+    Shipped {
+        name: "short-legs",
+        walker: include_str!("../../assets/walkers/short-legs/walker.toml"),
+        gaits: include_str!("../../assets/walkers/short-legs/gaits.json"),
+        value_json: include_str!("../../assets/walkers/short-legs/value.json"),
+        value_bin: include_bytes!("../../assets/walkers/short-legs/value.bin"),
+        calibration: include_str!("../../assets/walkers/short-legs/calibration.json"),
+    },
+    Shipped {
+        name: "heavy-hip",
+        walker: include_str!("../../assets/walkers/heavy-hip/walker.toml"),
+        gaits: include_str!("../../assets/walkers/heavy-hip/gaits.json"),
+        value_json: include_str!("../../assets/walkers/heavy-hip/value.json"),
+        value_bin: include_bytes!("../../assets/walkers/heavy-hip/value.bin"),
+        calibration: include_str!("../../assets/walkers/heavy-hip/calibration.json"),
+    },
+];
 
 /// The embedded walker's name in the picker.
 pub const EMBEDDED_NAME: &str = "paper";
