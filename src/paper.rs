@@ -4,6 +4,17 @@
 
 /// The gait of the paper's evaluation (Section V) and the CLI's default β (rad).
 pub const BETA: f64 = 0.13;
+/// The gait a walker is evaluated at, from its gaits' β values (sorted): the paper's
+/// [`BETA`] where their range holds it, else the middle gait (`None` without gaits).
+pub fn evaluated_beta(betas: &[f64]) -> Option<f64> {
+    let (lo, hi) = (*betas.first()?, *betas.last()?);
+    Some(if (lo..=hi).contains(&BETA) {
+        BETA
+    } else {
+        betas[betas.len() / 2]
+    })
+}
+
 /// Horizon `T` of the value function and of the grid solver (s).
 pub const HORIZON_S: f64 = 0.5;
 /// OSP control period: the torque is chosen every period and held in between (s).

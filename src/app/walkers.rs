@@ -35,25 +35,22 @@ impl Shipped {
     }
 }
 
+/// A shipped bundle, its five files compiled in from `assets/walkers/NAME/`.
+macro_rules! shipped {
+    ($name:literal) => {
+        Shipped {
+            name: $name,
+            walker: include_str!(concat!("../../assets/walkers/", $name, "/walker.toml")),
+            gaits: include_str!(concat!("../../assets/walkers/", $name, "/gaits.json")),
+            value_json: include_str!(concat!("../../assets/walkers/", $name, "/value.json")),
+            value_bin: include_bytes!(concat!("../../assets/walkers/", $name, "/value.bin")),
+            calibration: include_str!(concat!("../../assets/walkers/", $name, "/calibration.json")),
+        }
+    };
+}
+
 /// The bundles shipped beside the embedded paper walker (`assets/walkers/NAME/`).
-pub const SHIPPED: &[Shipped] = &[
-    Shipped {
-        name: "short-legs",
-        walker: include_str!("../../assets/walkers/short-legs/walker.toml"),
-        gaits: include_str!("../../assets/walkers/short-legs/gaits.json"),
-        value_json: include_str!("../../assets/walkers/short-legs/value.json"),
-        value_bin: include_bytes!("../../assets/walkers/short-legs/value.bin"),
-        calibration: include_str!("../../assets/walkers/short-legs/calibration.json"),
-    },
-    Shipped {
-        name: "heavy-hip",
-        walker: include_str!("../../assets/walkers/heavy-hip/walker.toml"),
-        gaits: include_str!("../../assets/walkers/heavy-hip/gaits.json"),
-        value_json: include_str!("../../assets/walkers/heavy-hip/value.json"),
-        value_bin: include_bytes!("../../assets/walkers/heavy-hip/value.bin"),
-        calibration: include_str!("../../assets/walkers/heavy-hip/calibration.json"),
-    },
-];
+pub const SHIPPED: &[Shipped] = &[shipped!("short-legs"), shipped!("heavy-hip")];
 
 /// The embedded walker's name in the picker.
 pub const EMBEDDED_NAME: &str = "paper";

@@ -252,7 +252,7 @@ fn search_settings(a: &Args) -> anyhow::Result<(OspConfig, SearchConfig)> {
 impl Setup {
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.walker.open()?;
-        let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
+        let lib = walker.library(a.gaits.as_ref())?;
         lib.bracket(a.beta)
             .map_err(|e| super::usage(format!("--beta: {e}")))?;
         let family = TargetFamily::new(lib.clone());
@@ -264,7 +264,7 @@ impl Setup {
                     (Arc::from(v), g.display().to_string(), None)
                 }
                 None => {
-                    let (v, id, sha) = super::value::load_value(a.value.as_ref(), &walker)?;
+                    let (v, id, sha) = walker.shared_value(a.value.as_ref())?;
                     (v, id, Some(sha))
                 }
             };
@@ -282,12 +282,7 @@ impl Setup {
             (None, false) => Some(PathBuf::from("none")),
             (c, _) => c.clone(),
         };
-        let calib = super::value::load_calibration(
-            calib_path.as_ref(),
-            horizon,
-            &walker,
-            value_sha.as_deref(),
-        )?;
+        let calib = walker.calibration(calib_path.as_ref(), value_sha.as_deref(), horizon)?;
         if a.check_controller.is_some() && !learned {
             return Err(super::usage(
                 "--check-controller runs OSP on the learned value; drop --grid",

@@ -37,7 +37,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     check_args(&a)?;
     let walker = a.walker.open()?;
-    let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
+    let lib = walker.library(a.gaits.as_ref())?;
     let family = TargetFamily::new(lib.clone());
     let mut traces = Vec::new();
     let mut misses = Vec::new();

@@ -158,7 +158,7 @@ impl Setup {
         let grid = GridValue::new(file)?;
         let header = grid.file.header.clone();
         let walker = a.walker.open()?;
-        let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
+        let lib = walker.library(a.gaits.as_ref())?;
         let gait_velocity = lib
             .gait(header.beta)
             .map(|g| [g.fixed_point[2], g.fixed_point[3]])

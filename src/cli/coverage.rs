@@ -24,11 +24,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let walker = a.walker.open()?;
-    let (vf, value_id, sha) = super::value::load_value(a.value.as_ref(), &walker)?;
+    let (vf, value_id, sha) = walker.shared_value(a.value.as_ref())?;
     let horizon = vf.horizon();
-    let calib =
-        super::value::load_calibration(a.calibration.as_ref(), horizon, &walker, Some(&sha))?;
-    let lib = super::simulate::load_library(None, &walker)?;
+    let calib = walker.calibration(a.calibration.as_ref(), Some(&sha), horizon)?;
+    let lib = walker.library(None)?;
     let grid = Grid::new(GridSpec::over(&lib.test_domain()), &lib.params());
     let mut rows = Vec::new();
     for level in &calib.levels {

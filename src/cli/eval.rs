@@ -219,7 +219,7 @@ impl Loaded {
     /// Loads the library, the value (a grid file, a learned asset, or `none`) and δ.
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.assets.walker.open()?;
-        let lib = super::simulate::load_library(a.assets.gaits.as_ref(), &walker)?;
+        let lib = walker.library(a.assets.gaits.as_ref())?;
         let beta = a.beta.unwrap_or_else(|| super::export::default_beta(&lib));
         lib.bracket(beta)
             .map_err(|e| super::usage(format!("--beta: {e}")))?;
@@ -235,16 +235,15 @@ impl Loaded {
                 (Some(Arc::new(read_grid_value(p)?)), None)
             }
             other => {
-                let (v, _, sha) = super::value::load_value(other.as_ref(), &walker)?;
+                let (v, _, sha) = walker.shared_value(other.as_ref())?;
                 (Some(v), Some(sha))
             }
         };
-        let calib = super::value::load_calibration(
+        let calib = walker.calibration(
             a.assets.calibration.as_ref(),
+            sha.as_deref(),
             vf.as_ref()
                 .map_or(gaitreach::paper::HORIZON_S, |v| v.horizon()),
-            &walker,
-            sha.as_deref(),
         )?;
         let delta = a.delta.unwrap_or_else(|| calib.delta(spec.beta));
         Ok(Self {

@@ -74,13 +74,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 /// The paper's β when the library holds it, else the library's middle gait.
 pub fn default_beta(lib: &gaitreach::gait::Library) -> f64 {
-    let (lo, hi) = lib.range();
-    let b = gaitreach::paper::BETA;
-    if (lo..=hi).contains(&b) {
-        b
-    } else {
-        lib.betas()[lib.betas().len() / 2]
-    }
+    gaitreach::paper::evaluated_beta(&lib.betas()).unwrap_or(gaitreach::paper::BETA)
 }
 
 /// A run records the walker it was started for (`walker.sha256`, written by `train`);

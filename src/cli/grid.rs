@@ -235,7 +235,7 @@ impl Setup {
     /// Checks the gait and the hold, builds the box and the system, creates the output folder.
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.walker.open()?;
-        let lib = super::simulate::load_library(a.gaits.as_ref(), &walker)?;
+        let lib = walker.library(a.gaits.as_ref())?;
         let domain = walker.bundle.spec.training_domain;
         let (b0, b1) = lib.range();
         if !(a.beta >= b0 && a.beta <= b1) {

@@ -344,13 +344,7 @@ fn teacher_betas(spec: &WalkerSpec, n: usize) -> Vec<f64> {
 /// The evaluated gait: the paper's 0.13 when the family holds it, else its middle gait
 /// (the rule `eval` and `export` default to).
 fn eval_beta(spec: &WalkerSpec) -> f64 {
-    let b = gaitreach::paper::BETA;
-    if (spec.gaits.beta_min..=spec.gaits.beta_max).contains(&b) {
-        b
-    } else {
-        let betas = spec.gaits.betas();
-        betas[betas.len() / 2]
-    }
+    gaitreach::paper::evaluated_beta(&spec.gaits.betas()).unwrap_or(gaitreach::paper::BETA)
 }
 
 fn teacher_path(work: &Path, beta: f64, fine: bool) -> PathBuf {

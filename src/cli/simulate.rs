@@ -1,7 +1,5 @@
 //! `gaitreach simulate`: a closed-loop run from a given state, as text or JSON.
 
-use std::path::PathBuf;
-
 use std::sync::Arc;
 
 use gaitreach::control::registry::{self, Law, Setup};
@@ -71,14 +69,6 @@ pub struct Args {
     assets: super::value::AssetArgs,
 }
 
-/// The gait library: `--gaits` (checked against the walker) or the walker's.
-pub fn load_library(
-    path: Option<&PathBuf>,
-    walker: &super::walker::Walker,
-) -> anyhow::Result<Library> {
-    walker.library(path)
-}
-
 pub fn run(a: Args) -> anyhow::Result<()> {
     check_args(&a)?;
     let start = Start::load(&a)?;
@@ -124,7 +114,7 @@ impl Start {
     /// The library gait at `--beta` (or the `--coeffs` constraint) and the initial state.
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.assets.walker.open()?;
-        let lib = load_library(a.assets.gaits.as_ref(), &walker)?;
+        let lib = walker.library(a.assets.gaits.as_ref())?;
         let params = lib.params();
         let mut cfg = lib.sim_config();
         cfg.hold_s = a.hold;
@@ -195,7 +185,7 @@ fn add_value_law(
         return Err(super::usage("--period must lie in (0, 0.05] s"));
     }
     let walker = a.assets.walker.open()?;
-    let (vf, _, sha) = super::value::load_value(a.assets.value.as_ref(), &walker)?;
+    let (vf, _, sha) = walker.shared_value(a.assets.value.as_ref())?;
     let mut osp_cfg = spec.osp_config().unwrap_or_default();
     if let Some(p) = a.period {
         osp_cfg.period_s = p;
@@ -214,12 +204,8 @@ fn add_value_law(
             }
             setup.desired = Some(Desired::PerStep(v.clone()));
         }
-        setup.calibration = Some(super::value::load_calibration(
-            a.assets.calibration.as_ref(),
-            vf.horizon(),
-            &walker,
-            Some(&sha),
-        )?);
+        setup.calibration =
+            Some(walker.calibration(a.assets.calibration.as_ref(), Some(&sha), vf.horizon())?);
         setup.policy = a.switch_policy;
     }
     setup.value = Some(vf);

@@ -1,10 +1,9 @@
-//! Loading the value function for the subcommands that need one.
+//! The asset flags (`--value`, `--calibration`, `--gaits`, `--walker`) of the subcommands
+//! that take the whole set; they load through [`super::walker::Walker`].
 
 use std::path::PathBuf;
 
-use gaitreach::control::{Calibration, SharedValue};
-
-use super::walker::{Walker, WalkerArg};
+use super::walker::WalkerArg;
 
 /// The asset files a subcommand may take instead of the embedded ones.
 #[derive(clap::Args, Debug, Default)]
@@ -21,24 +20,4 @@ pub struct AssetArgs {
     pub gaits: Option<PathBuf>,
     #[command(flatten)]
     pub walker: WalkerArg,
-}
-
-/// The learned value function of the walker (`--value` or the bundle's), with a short
-/// identity for provenance records and the SHA-256 of its weights.
-pub fn load_value(
-    path: Option<&PathBuf>,
-    walker: &Walker,
-) -> anyhow::Result<(SharedValue, String, String)> {
-    walker.shared_value(path)
-}
-
-/// The calibration: the bundle's, a file, or none (δ = 0); checked against the value in
-/// use (the SHA-256 of its weights) when one is given.
-pub fn load_calibration(
-    path: Option<&PathBuf>,
-    horizon: f64,
-    walker: &Walker,
-    value_sha256: Option<&str>,
-) -> anyhow::Result<Calibration> {
-    walker.calibration(path, value_sha256, horizon)
 }

@@ -340,11 +340,7 @@ impl WalkerSpec {
             for j in 0..4 {
                 if !(b.lo[j].is_finite() && b.hi[j].is_finite() && b.lo[j] < b.hi[j]) {
                     return Err(field(
-                        if name == "test_domain" {
-                            "test_domain"
-                        } else {
-                            "training_domain"
-                        },
+                        name,
                         format!("lo {:?} hi {:?}", b.lo, b.hi),
                         &format!("axis {j}: lo must be finite and below hi"),
                     ));
