@@ -159,14 +159,17 @@ try {
       const sl = (await status(page)).slice;
       check(sl?.n === 96 && sl.current_velocities && sl.abandoned === 0,
         `current-velocities slice at 96x96, ${sl?.abandoned} restarts (${JSON.stringify(sl)})`);
-      // Its caption is live: the progress it shows moves (or says done) while it follows.
+      // Its caption is live: it shows the refresh's progress, or says done, or counts down
+      // to the next refresh (one a few seconds), and it changes; never a frozen "0 %".
       const captions = [];
-      for (let k = 0; k < 8; k++) {
+      for (let k = 0; k < 14; k++) {
         captions.push((await status(page)).slice?.caption ?? '');
         await page.waitForTimeout(400);
       }
       const percents = captions.map((c) => +(c.match(/(\d+) %/)?.[1] ?? (c.includes('done') ? 100 : -1)));
-      check(new Set(captions).size >= 2 && percents.some((p) => p > 0),
+      const waits = captions.map((c) => +(c.match(/in (\d+\.\d) s/)?.[1] ?? -1));
+      check(new Set(captions).size >= 2 && percents.some((p) => p > 0 || waits.some((w) => w >= 0))
+          && captions.every((c, k) => percents[k] >= 0 || (waits[k] >= 0 && waits[k] <= 4.0)),
         `the current-velocities caption shows live progress (${[...new Set(captions)].slice(0, 4).join(' | ')})`);
     }
     if (!variant) {

@@ -281,6 +281,19 @@ impl BrtSlicePanel {
         }
     }
 
+    /// Time (ms) until the web page's worker refreshes the slice for the newest velocities
+    /// (`None`: nothing waits, or native, where every frame refines).
+    fn refresh_wait_ms(&self) -> Option<f64> {
+        #[cfg(target_arch = "wasm32")]
+        {
+            self.worker.as_ref().and_then(|w| w.refresh_wait_ms())
+        }
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            None
+        }
+    }
+
     /// Starts the web page's slice worker and between-frames refiner of this panel's cache,
     /// once.
     #[cfg(target_arch = "wasm32")]
@@ -447,9 +460,16 @@ impl BrtSlicePanel {
             }
         }
         let n = LEVELS[level];
+        let wait = self.refresh_wait_ms();
         let cache = self.cache.borrow();
         let status = if cache.is_finished() {
             format!("{n}×{n}, done")
+        } else if let (true, Some(ms)) = (cache.is_refreshing(), wait) {
+            // The worker refreshes at most once a few seconds: say when, not "0 %".
+            format!(
+                "{n}×{n}, next update to the newest velocities in {:.1} s",
+                ms / 1000.0
+            )
         } else if cache.is_refreshing() {
             format!(
                 "{n}×{n}, updating to the newest velocities {:.0} %",

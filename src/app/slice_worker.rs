@@ -174,6 +174,20 @@ impl SliceWorker {
         self.shared.ready.get() && !self.shared.failed.get()
     }
 
+    /// Time (ms) the refresh for the robot's newest velocities still waits for its turn
+    /// (at most one a [`REFRESH_MS`]); `None` where nothing waits.
+    pub fn refresh_wait_ms(&self) -> Option<f64> {
+        let s = &self.shared;
+        if !self.is_up()
+            || !s.in_flight.borrow().is_empty()
+            || !s.cache.try_borrow().is_ok_and(|c| c.is_refreshing())
+        {
+            return None;
+        }
+        let left = s.last_refresh_ms.get()? + REFRESH_MS - now_ms();
+        (left > 0.0).then_some(left)
+    }
+
     /// The worker is gone (an error): the page computes alone.
     pub fn failed(&self) -> bool {
         self.shared.failed.get()
