@@ -118,7 +118,6 @@ pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).map_err(|e| usage(format!("cannot write {}: {e}", path.display())))
 }
 
-/// The command line as typed.
 /// The command as typed, for the files it writes; an absolute path inside the current
 /// directory is written relative to it (no machine paths in committed reports).
 pub fn command_line() -> String {

@@ -331,7 +331,7 @@ where
 
 /// `v` held piecewise at `dims` segments (each of `v`'s segments covers about
 /// `dims / v.len()` of the new ones).
-fn upsample(v: &[f64], dims: usize) -> Vec<f64> {
+pub(crate) fn upsample(v: &[f64], dims: usize) -> Vec<f64> {
     let n = v.len().max(1);
     (0..dims)
         .map(|k| v.get(k * n / dims).copied().unwrap_or(0.0))

@@ -59,11 +59,15 @@ pub enum Law {
     Osp {
         /// The paper's one-step rule alone (else the default shooting law).
         paper: bool,
+        /// With the rescue ([`OspConfig::rescuing`]).
+        rescue: bool,
     },
     /// That OSP under gait switching (Algorithm 1) with a selection policy.
     Switch {
         /// The paper's one-step rule alone (else the default shooting law).
         paper: bool,
+        /// With the rescue ([`OspConfig::rescuing`]).
+        rescue: bool,
         /// Which gait to take when β* is infeasible.
         policy: SwitchPolicy,
     },
@@ -106,18 +110,25 @@ pub const SPECS: &[ControllerSpec] = &[
     ControllerSpec {
         name: "osp-paper",
         label: "OSP, the paper's one-step rule",
-        law: Law::Osp { paper: true },
+        law: Law::Osp {
+            paper: true,
+            rescue: false,
+        },
     },
     ControllerSpec {
         name: "osp",
         label: "OSP on one gait (β* taken at the next strike, no check)",
-        law: Law::Osp { paper: false },
+        law: Law::Osp {
+            paper: false,
+            rescue: false,
+        },
     },
     ControllerSpec {
         name: "osp-switch",
         label: "OSP + gait switching (paper's rule)",
         law: Law::Switch {
             paper: false,
+            rescue: false,
             policy: SwitchPolicy::SmallestMargin,
         },
     },
@@ -126,6 +137,7 @@ pub const SPECS: &[ControllerSpec] = &[
         label: "OSP (one-step rule) + gait switching (paper's rule)",
         law: Law::Switch {
             paper: true,
+            rescue: false,
             policy: SwitchPolicy::SmallestMargin,
         },
     },
@@ -134,6 +146,7 @@ pub const SPECS: &[ControllerSpec] = &[
         label: "OSP + gait switching (nearest feasible to β*)",
         law: Law::Switch {
             paper: false,
+            rescue: false,
             policy: SwitchPolicy::NearestFeasible,
         },
     },
@@ -142,7 +155,25 @@ pub const SPECS: &[ControllerSpec] = &[
         label: "OSP + gait switching (paper's candidate, taken on a simulated path)",
         law: Law::Switch {
             paper: false,
+            rescue: false,
             policy: SwitchPolicy::Witnessed,
+        },
+    },
+    ControllerSpec {
+        name: "osp-rescue",
+        label: "OSP on one gait with the rescue search (batch evaluation)",
+        law: Law::Osp {
+            paper: false,
+            rescue: true,
+        },
+    },
+    ControllerSpec {
+        name: "osp-switch-rescue",
+        label: "OSP with the rescue search + gait switching (paper's rule; batch evaluation)",
+        law: Law::Switch {
+            paper: false,
+            rescue: true,
+            policy: SwitchPolicy::SmallestMargin,
         },
     },
 ];
@@ -231,6 +262,11 @@ impl ControllerSpec {
     pub fn base(&self) -> Option<&'static str> {
         match self.law {
             Law::Switch { paper: true, .. } => Some("osp-paper"),
+            Law::Switch {
+                paper: false,
+                rescue: true,
+                ..
+            } => Some("osp-rescue"),
             Law::Switch { paper: false, .. } => Some("osp"),
             _ => None,
         }
@@ -239,11 +275,13 @@ impl ControllerSpec {
     /// Its own OSP settings (`None` for controllers without OSP).
     pub fn osp_config(&self) -> Option<OspConfig> {
         match self.law {
-            Law::Osp { paper } | Law::Switch { paper, .. } => Some(if paper {
-                OspConfig::paper()
-            } else {
-                OspConfig::default()
-            }),
+            Law::Osp { paper, rescue } | Law::Switch { paper, rescue, .. } => {
+                Some(match (paper, rescue) {
+                    (true, _) => OspConfig::paper(),
+                    (false, true) => OspConfig::rescuing(),
+                    (false, false) => OspConfig::default(),
+                })
+            }
             _ => None,
         }
     }

@@ -9,7 +9,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::{Controller, IoLin, Observation, advance, command};
+use super::{Controller, IoLin, Observation, advance, command, step_hold};
 use crate::reach::TargetIndex;
 use crate::walker::{Params, Sim, SimConfig, State};
 
@@ -334,6 +334,97 @@ pub fn plan_walks(
         }
     }
     false
+}
+
+/// What a rescue plan must do from where it starts (OSP's rescue, [`walk_cost`]): enter `L`
+/// within `span_s` and before `entry_strikes` more foot strikes are past (the
+/// post-impact state of the last of them still counts), then, from the entry, π0 of the
+/// gait walks `confirm_strikes` more strikes without a fall. From a fresh step with 2 and
+/// 3 strikes this is the evaluation's success definition (`eval::SuccessSpec`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WalkGoal {
+    /// Latest entry after the start (s).
+    pub span_s: f64,
+    /// Foot strikes after the start by which `L` must be entered.
+    pub entry_strikes: usize,
+    /// Strikes π0 must then complete without a fall.
+    pub confirm_strikes: usize,
+}
+
+/// The cost of `plan` run from `start` toward `goal`: `-1` when it meets it; within
+/// `(0, 1e-3]` when it enters and π0 then falls, smaller the more strikes π0 completed and
+/// the longer it survived; `2e-3 + min l` when it never enters (the closest approach in
+/// the entry window). Entry is checked as the evaluation checks it: at every hold instant
+/// (before the entry window's last strike) and at the post-impact states of the strikes in
+/// the window. `holds`, when given, receives the hold instants up to the entry: a
+/// controller that follows the plan meets exactly these, bit for bit.
+pub fn walk_cost(
+    start: Start<'_>,
+    index: &TargetIndex,
+    weights: [f64; 4],
+    mut plan: PlanController<'_>,
+    goal: &WalkGoal,
+    mut holds: Option<&mut Vec<HoldInstant>>,
+) -> f64 {
+    if let Some(h) = holds.as_deref_mut() {
+        h.clear();
+    }
+    let mut sim = start.sim();
+    if sim.fall.is_some() {
+        return f64::INFINITY;
+    }
+    let mut l = RunningMin::new(index, weights, &start.x);
+    let mut entered = (l.best <= 0.0).then_some(sim.t);
+    let t_end = start.t + goal.span_s;
+    let hold = start.cfg.hold_s;
+    let missed = |l: &RunningMin<'_>| 2e-3 + l.best.max(0.0);
+    while entered.is_none() {
+        if sim.steps >= goal.entry_strikes || sim.t >= t_end - 1e-12 {
+            return missed(&l);
+        }
+        if let Some(h) = holds.as_deref_mut() {
+            h.push(HoldInstant {
+                t: sim.t,
+                t_in_step: sim.t_in_step,
+                x: sim.x.into(),
+            });
+        }
+        let u = command(&sim, &mut plan);
+        for strike in advance(&mut sim, u, hold) {
+            strike.notify(&mut plan);
+            l.flow_to(&strike.event.pre);
+            let post = l.jump_to(&strike.event.post);
+            if entered.is_none() && strike.step <= goal.entry_strikes && post <= 0.0 {
+                entered = Some(strike.event.t);
+            }
+        }
+        if sim.fall.is_some() {
+            if entered.is_none() {
+                return missed(&l);
+            }
+            break;
+        }
+        if entered.is_none()
+            && sim.steps < goal.entry_strikes
+            && l.flow_to(&sim.x.into()).is_some_and(|v| v <= 0.0)
+        {
+            entered = Some(sim.t);
+        }
+    }
+    let entry_t = entered.unwrap_or(sim.t);
+    let mut pi0 = plan.pi0.clone();
+    let from = sim.steps;
+    let target = from + goal.confirm_strikes;
+    while sim.fall.is_none() && sim.steps < target {
+        step_hold(&mut sim, &mut pi0);
+    }
+    if sim.fall.is_none() {
+        return -1.0;
+    }
+    let confirmed = sim.steps.saturating_sub(from) as f64;
+    let survived = (sim.t - entry_t).max(0.0);
+    let progress = (confirmed + 1.0 - (-survived).exp()) / (goal.confirm_strikes as f64 + 1.0);
+    1e-3 * (1.0 - progress).max(1e-6)
 }
 
 /// The plans every search tries first, in this order: π0 itself (a zero residual), then the

@@ -336,17 +336,29 @@ fn report_md(
         "osp-switch" => "n/a".to_string(),
         "osp-switch-nearest" => "n/a (our policy variant)".to_string(),
         "osp-switch-witness" => "n/a (our policy variant)".to_string(),
+        "osp-rescue" | "osp-switch-rescue" => {
+            "n/a (our variant: the limit's search, run by the controller)".to_string()
+        }
         "osp-grid" => "n/a (OSP on our grid reference's value)".to_string(),
         "io" | "nmpc" => "≈ 15.7 % (\"about 10 % lower\" than 25.7 %)".to_string(),
         _ => "—".to_string(),
     };
+    // Each success as a share of the limit's point estimate (the limit is a lower bound
+    // on what is recoverable, so these shares are upper bounds).
+    let of_limit = |r: &Rate| match &extras.limit {
+        Some(l) if l.success.rate > 0.0 && r.rate.is_finite() => {
+            format!("; {:.0} % of the limit", 100.0 * r.rate / l.success.rate)
+        }
+        _ => String::new(),
+    };
     for c in &res.controllers {
         let _ = writeln!(
             s,
-            "| success: {} | {} | {} |",
+            "| success: {} | {} | {}{} |",
             c.name,
             paper_of(&c.name),
-            c.success.pretty()
+            c.success.pretty(),
+            of_limit(&c.success)
         );
     }
     if let Some(l) = &extras.limit {

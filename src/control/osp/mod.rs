@@ -32,6 +32,7 @@ mod lookahead;
 mod one_step;
 mod plan;
 mod probes;
+mod rescue;
 
 use std::sync::Arc;
 
@@ -106,6 +107,19 @@ pub struct OspConfig {
     /// that no single hold costs more than a few plans.
     #[serde(default)]
     pub shooting_per_call: usize,
+    /// The rescue (0: off): rollouts its plan search may spend, once per walking step,
+    /// for a plan that enters the target before the second strike from there and after
+    /// which π0 walks three strikes (see `rescue.rs`). A batch-evaluation setting: up to
+    /// this many rollouts in one control call.
+    #[serde(default)]
+    pub rescue: usize,
+    /// The span of a rescue plan (s): the latest entry it looks for.
+    #[serde(default = "default_rescue_span_s")]
+    pub rescue_span_s: f64,
+}
+
+fn default_rescue_span_s() -> f64 {
+    1.2
 }
 
 fn default_lookahead_segment_s() -> f64 {
@@ -151,6 +165,8 @@ impl Default for OspConfig {
             shooting_segment_s: default_shooting_segment_s(),
             shooting_below: 0.0,
             shooting_per_call: 0,
+            rescue: 0,
+            rescue_span_s: default_rescue_span_s(),
         }
     }
 }
@@ -161,6 +177,16 @@ impl OspConfig {
     pub fn interactive() -> Self {
         Self {
             shooting_per_call: 8,
+            ..Self::default()
+        }
+    }
+
+    /// The default law with the rescue at the success limit's budget of 1,000 rollouts
+    /// (`reports/audit/README.md`: 19.00 % of the 600-state sample witnessed at 1,000,
+    /// 19.67 % at 8,000).
+    pub fn rescuing() -> Self {
+        Self {
+            rescue: 1000,
             ..Self::default()
         }
     }
@@ -194,6 +220,9 @@ impl OspConfig {
             .max(self.shooting_retry);
         if most > 10_000 {
             return Err(OspConfigError::ShootingPlans(most));
+        }
+        if self.rescue > 100_000 || (self.rescue > 0 && !within(self.rescue_span_s, 0.0, 5.0)) {
+            return Err(OspConfigError::Rescue(self.rescue, self.rescue_span_s));
         }
         if self.shooting > 0
             && !(within(self.shooting_period_s, 0.0, 0.5)
@@ -231,6 +260,9 @@ pub enum OspConfigError {
         "the shooting period must lie in (0, 0.5] s and its segments in [0.001, 0.5] s, got {0} and {1}"
     )]
     Shooting(f64, f64),
+    /// The rescue asks for more than 100000 rollouts, or its span (s) is outside (0, 5] s.
+    #[error("the rescue spends at most 100000 rollouts over a span in (0, 5] s, got {0} and {1}")]
+    Rescue(usize, f64),
 }
 
 /// What the controller decided at its last control instant.
@@ -289,6 +321,10 @@ pub struct Osp {
     noted: Option<NotedValue>,
     /// The plan search waits (see [`Osp::pause_search`]).
     search_paused: bool,
+    /// The step the rescue last searched in (once per step).
+    rescue_tried: Option<usize>,
+    /// The rescue plan followed, if any.
+    rescue_plan: Option<rescue::RescuePlan>,
 }
 
 /// A value `V(T, x; β)` known at time `t`: the same query, bit for bit, is not computed
@@ -323,6 +359,8 @@ impl Osp {
             scratch: RunTrace::default(),
             noted: None,
             search_paused: false,
+            rescue_tried: None,
+            rescue_plan: None,
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
             sim: lib.sim_config(),
@@ -384,6 +422,8 @@ impl Osp {
             self.plan = None;
             self.search = None;
             self.shot_checked = f64::NEG_INFINITY;
+            self.rescue_plan = None;
+            self.rescue_tried = None;
         }
         Ok(())
     }
@@ -391,6 +431,11 @@ impl Osp {
 
 impl Controller for Osp {
     fn control(&mut self, obs: &Observation) -> f64 {
+        if self.cfg.rescue > 0
+            && let Some(u) = self.rescue(obs)
+        {
+            return u;
+        }
         if self.cfg.shooting > 0
             && let Some(u) = self.shoot(obs)
         {

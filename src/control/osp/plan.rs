@@ -167,7 +167,7 @@ impl Osp {
     }
 
     /// A run from `obs` on this walker.
-    fn start_at(&self, obs: &Observation) -> Start<'_> {
+    pub(super) fn start_at(&self, obs: &Observation) -> Start<'_> {
         Start {
             params: &self.params,
             cfg: &self.sim,
@@ -178,7 +178,7 @@ impl Osp {
     }
 
     /// The plan `seq` (of `par`, from `t0`) as a controller of this gait.
-    fn plan_controller<'a>(
+    pub(super) fn plan_controller<'a>(
         &'a self,
         par: Parameterisation,
         seq: &'a [f64],
