@@ -42,6 +42,9 @@ fn main() {
     // (where it searches), against the paper's one-step rule on the same states.
     shooting_cost(&lib, &vf, &targets);
 
+    // The rescue's cost per decision (the search it runs once per step).
+    rescue_cost(&lib, &vf, &targets);
+
     // Control-period study.
     let n: usize = std::env::args()
         .skip_while(|a| a != "--study")
@@ -116,6 +119,42 @@ fn shooting_cost(lib: &Library, vf: &SharedValue, targets: &Arc<TargetFamily>) {
             st.states, st.mean_ms, st.calls, st.p99_ms, st.max_ms
         );
     }
+}
+
+/// The rescue's first control call (its plan search from the state) from 120 test-grid
+/// states, on one thread: the per-decision cost of `osp-rescue` where it searches.
+fn rescue_cost(lib: &Library, vf: &SharedValue, targets: &Arc<TargetFamily>) {
+    use gaitreach::control::Observation;
+    use gaitreach::eval::{Grid, GridSpec};
+    use gaitreach::walker::{Sim, State};
+    let states = Grid::new(GridSpec::paper(), &lib.params()).states;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let mut ms = Vec::new();
+    let mut found = 0;
+    for x in states.iter().step_by(states.len() / 120 + 1) {
+        let mut osp = Osp::new(vf.clone(), targets.clone(), 0.13, OspConfig::rescuing()).unwrap();
+        if osp.in_target(x) {
+            continue;
+        }
+        let obs = Observation::of(&Sim::new(lib.params(), lib.sim_config(), State::from(*x)));
+        let t0 = Instant::now();
+        pool.install(|| std::hint::black_box(osp.control(&obs)));
+        ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        found += osp.rescues().1;
+    }
+    ms.sort_by(f64::total_cmp);
+    let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+    println!(
+        "OSP rescue (budget {}), first call from {} test-grid states on one thread: median {:.1} ms, p95 {:.1} ms, max {:.1} ms; a plan found from {found}",
+        OspConfig::rescuing().rescue,
+        ms.len(),
+        q(0.5),
+        q(0.95),
+        q(1.0)
+    );
 }
 
 /// Value queries against the reference evaluation kept for this bench

@@ -423,6 +423,12 @@ impl Controller for GaitSwitching {
     }
     fn control(&mut self, obs: &Observation) -> f64 {
         self.step = obs.step;
+        // A rescue plan of the active gait (OSP's rescue, when on) is a simulated path to
+        // success: its gait is kept while it is followed.
+        if self.osp.rescue_now(obs) {
+            self.check_pending = false;
+            return self.osp.control(obs);
+        }
         let decision_due =
             self.osp.last.t.le(&(obs.t - self.osp.cfg.period_s + 1e-9)) || self.check_pending;
         if decision_due {

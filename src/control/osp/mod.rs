@@ -24,6 +24,9 @@
 //!   [`OspConfig::lookahead`] > 0;
 //! - `plan.rs`: the shooting law's plan search, selected by [`OspConfig::shooting`] > 0,
 //!   which acts where a simulated plan enters the target ([`Osp::plan_now`]);
+//! - `rescue.rs`: the rescue, selected by [`OspConfig::rescue`] > 0 (batch evaluation
+//!   only): once per step, the success limit's plan search for an entry after which π0
+//!   walks on, followed while the state is on its rollout ([`Osp::rescues`]);
 //!
 //! and `probes.rs` holds the latency probes the benches and the browser build share
 //! ([`latency_probe`], [`closed_loop_probe`]).
@@ -325,6 +328,8 @@ pub struct Osp {
     rescue_tried: Option<usize>,
     /// The rescue plan followed, if any.
     rescue_plan: Option<rescue::RescuePlan>,
+    /// Rescue searches run and those that found a plan.
+    rescue_counts: (usize, usize),
 }
 
 /// A value `V(T, x; β)` known at time `t`: the same query, bit for bit, is not computed
@@ -361,6 +366,7 @@ impl Osp {
             search_paused: false,
             rescue_tried: None,
             rescue_plan: None,
+            rescue_counts: (0, 0),
             controls: control_set(params.torque_limit_nm, cfg.n_controls),
             pi0: IoLin::new(params, gait.vc, gains),
             sim: lib.sim_config(),

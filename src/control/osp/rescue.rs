@@ -51,30 +51,51 @@ fn seed_of(x: &[f64; 4]) -> u64 {
 }
 
 impl Osp {
-    /// The rescue's torque at `obs`, or `None` where the other laws act (see the module
-    /// doc).
-    pub(super) fn rescue(&mut self, obs: &Observation) -> Option<f64> {
+    /// Rescue searches run so far, and how many found a plan.
+    pub fn rescues(&self) -> (usize, usize) {
+        self.rescue_counts
+    }
+
+    /// Whether the rescue follows a plan at `obs`: the plan it follows is still on its
+    /// path, or, where this step has not been searched yet, the search from `obs` finds
+    /// one. False with the rescue off and inside the target (π0 acts there). The control
+    /// call at the same instant follows that plan; gait switching asks first, and does not
+    /// leave a gait whose rescue plan is followed.
+    pub fn rescue_now(&mut self, obs: &Observation) -> bool {
+        if self.cfg.rescue == 0 {
+            return false;
+        }
         let x: [f64; 4] = obs.x.into();
         if self.in_target(&x) {
             self.rescue_plan = None;
-            return None;
+            return false;
         }
         if let Some(p) = &self.rescue_plan {
             if p.on_path(obs) {
-                return Some(self.plan_controller(p.par, &p.seq, p.t0).torque(obs));
+                return true;
             }
             self.rescue_plan = None;
         }
         if self.rescue_tried == Some(obs.step) {
-            return None;
+            return false;
         }
         self.rescue_tried = Some(obs.step);
-        let plan = self.rescue_search(obs)?;
-        let u = self
-            .plan_controller(plan.par, &plan.seq, plan.t0)
-            .torque(obs);
-        self.rescue_plan = Some(plan);
-        Some(u)
+        self.rescue_counts.0 += 1;
+        self.rescue_plan = self.rescue_search(obs);
+        if self.rescue_plan.is_some() {
+            self.rescue_counts.1 += 1;
+        }
+        self.rescue_plan.is_some()
+    }
+
+    /// The rescue's torque at `obs`, or `None` where the other laws act (see the module
+    /// doc).
+    pub(super) fn rescue(&mut self, obs: &Observation) -> Option<f64> {
+        if !self.rescue_now(obs) {
+            return None;
+        }
+        let p = self.rescue_plan.as_ref()?;
+        Some(self.plan_controller(p.par, &p.seq, p.t0).torque(obs))
     }
 
     /// The search from `obs`: a plan meeting the rescue's goal, with its rollout's holds.
