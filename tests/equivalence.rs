@@ -36,8 +36,9 @@ use serde::{Deserialize, Serialize};
 const STATES: usize = 200;
 /// Evaluated controllers (those of `gaitreach eval` on the embedded assets) and the stride
 /// each runs with over the 200 states: the switching controllers (≈ 0.25 s a state in
-/// release) run on every second state, to keep the whole test near 40 s on two cores.
-const CONTROLLERS: [(&str, usize); 8] = [
+/// release) run on every second state, the rescue variants (a plan search of up to 1,000
+/// rollouts a step) on every fourth, to keep the whole test near 40 s on two cores.
+const CONTROLLERS: [(&str, usize); 10] = [
     ("io", 1),
     ("nmpc", 1),
     ("osp-paper", 1),
@@ -46,6 +47,8 @@ const CONTROLLERS: [(&str, usize); 8] = [
     ("osp-switch", 2),
     ("osp-switch-nearest", 2),
     ("osp-switch-witness", 2),
+    ("osp-rescue", 4),
+    ("osp-switch-rescue", 4),
 ];
 
 /// One state's outcome, as stored.
