@@ -412,7 +412,7 @@ pub fn walk_cost(
         }
     }
     let entry_t = entered.unwrap_or(sim.t);
-    let mut pi0 = plan.pi0.clone();
+    let mut pi0 = *plan.pi0;
     let from = sim.steps;
     let target = from + goal.confirm_strikes;
     while sim.fall.is_none() && sim.steps < target {
