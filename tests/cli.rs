@@ -250,3 +250,49 @@ fn a_fresh_calibration_records_its_rounds() {
     assert!(v["levels"][0]["rounds"].as_array().unwrap().len() <= 2);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The paper suite's report on another walker is titled for it and leaves the paper's
+/// figures (which are for the paper's walker) out; on the paper's walker it keeps them.
+#[test]
+fn another_walkers_report_leaves_the_papers_figures_out() {
+    let dir = std::env::temp_dir().join(format!("gaitreach-report-{}", std::process::id()));
+    let report = |walker: Option<&str>, out: &str| {
+        let out = dir.join(out);
+        let out_s = out.to_str().unwrap().to_string();
+        let mut args = vec![
+            "eval",
+            "--subsample",
+            "12",
+            "--controllers",
+            "io",
+            "--no-experiments",
+            "--sensitivity",
+            "3",
+            "--out",
+            &out_s,
+        ];
+        if let Some(w) = walker {
+            args.extend(["--walker", w]);
+        }
+        let run = gaitreach(&args);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        std::fs::read_to_string(out.join("report.md")).unwrap()
+    };
+    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/walkers/short-legs");
+    let other = report(Some(walker), "short-legs");
+    assert!(
+        other.starts_with("# Walker `short-legs`"),
+        "{}",
+        &other[..200]
+    );
+    assert!(other.contains("| success: io | — |"));
+    assert!(!other.contains("25.7 %") && !other.contains("13.74 %"));
+    let paper = report(None, "paper");
+    assert!(paper.starts_with("# Paper reproduction"));
+    assert!(paper.contains("13.74 %"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -165,6 +165,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         sensitivity_wall_s: 0.0,
         experiments_wall_s: experiments.wall_s,
         limit: a.limit.as_deref().map(read_limit).transpose()?,
+        walker: loaded.walker.clone(),
     };
     add_sensitivity(&a, &loaded.lib, &entries, &opts, &mut extras)?;
     let commit = super::git_commit();
@@ -213,6 +214,8 @@ struct Loaded {
     delta: f64,
     /// The success test, at the evaluated gait.
     spec: SuccessSpec,
+    /// The walker's name when its body or rules are not the paper's.
+    walker: Option<String>,
 }
 
 impl Loaded {
@@ -220,6 +223,11 @@ impl Loaded {
     fn load(a: &Args) -> anyhow::Result<Self> {
         let walker = a.assets.walker.open()?;
         let lib = walker.library(a.assets.gaits.as_ref())?;
+        let paper = gaitreach::walker::WalkerSpec::embedded()?;
+        let own = &walker.bundle.spec;
+        let other_walker = (own.params() != paper.params()
+            || own.sim_config() != paper.sim_config())
+        .then(|| own.name.clone());
         let beta = a.beta.unwrap_or_else(|| super::export::default_beta(&lib));
         lib.bracket(beta)
             .map_err(|e| super::usage(format!("--beta: {e}")))?;
@@ -252,6 +260,7 @@ impl Loaded {
             calib,
             delta,
             spec,
+            walker: other_walker,
         })
     }
 }
