@@ -70,14 +70,37 @@ fn paper_grid_has_6600_states_and_drops_exactly_the_feet_below_ground() {
 #[test]
 fn fast_target_test_equals_the_exact_target_function() {
     let fam = TargetFamily::new(lib());
+    assert!(fam.is_sorted());
+    probe_agrees(&fam, &[0.13, 0.1304, 0.072, 0.145, 0.1]);
+}
+
+/// The heavy-hip walker's orbits are not monotone in q1: the probe sorts its samples, and
+/// still answers as the exact brute-force target does.
+#[test]
+fn fast_target_test_holds_for_orbits_not_monotone_in_q1() {
+    let heavy = Library::from_json(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/assets/walkers/heavy-hip/gaits.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let fam = TargetFamily::new(heavy);
+    assert!(!fam.is_sorted(), "the case this test is for");
+    probe_agrees(&fam, &[0.13, 0.08, 0.16, 0.1225, 0.1]);
+}
+
+/// `in_target` and a run's probe, asked about a few gaits in turn (as under switching) and
+/// out of range, against `l(x; β) <= 0`.
+fn probe_agrees(fam: &TargetFamily, betas: &[f64]) {
+    let (lo, hi) = fam.library().range();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
     let (mut inside, mut outside) = (0, 0);
-    // The run's probe, asked about a few gaits in turn (as under switching) and out of range.
-    let mut probe = TargetProbe::new(&fam);
-    let betas = [0.13, 0.1304, 0.072, 0.145, 0.1];
+    let mut probe = TargetProbe::new(fam);
     for k in 0..4000 {
         let beta = if k % 2 == 0 {
-            rng.random_range(0.072..0.145)
+            rng.random_range(lo..hi)
         } else {
             betas[(k / 2) % betas.len()]
         };
@@ -87,7 +110,7 @@ fn fast_target_test_equals_the_exact_target_function() {
             std::array::from_fn(|r| s[r] + rng.random_range(-0.06..0.06) * [0.5, 0.5, 2.0, 4.0][r]);
         let exact = fam.value(&x, beta).unwrap() <= 0.0;
         assert_eq!(
-            in_target(&fam, &State::from(x), beta),
+            in_target(fam, &State::from(x), beta),
             exact,
             "x {x:?} β {beta}"
         );
@@ -98,7 +121,7 @@ fn fast_target_test_equals_the_exact_target_function() {
         );
         if k % 97 == 0 {
             assert!(
-                !probe.contains(&State::from(x), 0.2),
+                !probe.contains(&State::from(x), hi + 0.05),
                 "β out of the library's range"
             );
         }

@@ -112,15 +112,20 @@ impl<'a> TargetProbe<'a> {
     }
 
     /// Whether `x` lies in `L(β)`.
+    ///
+    /// The window search needs the samples in decreasing `q1` only, not in orbit order: for
+    /// a library whose orbits are not monotone in `q1` (the heavy-hip walker's) the probe
+    /// holds them sorted so, instead of scanning every blended sample at every hold (which
+    /// made that walker's evaluation and success search about 50 times slower).
     pub fn contains(&mut self, x: &State, beta: f64) -> bool {
-        if !self.fam.is_sorted() {
-            return in_target(self.fam, x, beta);
-        }
         if self.beta != Some(beta.to_bits()) {
             self.beta = Some(beta.to_bits());
             self.samples.clear();
             if let Ok(t) = self.fam.at(beta) {
                 self.samples.extend((0..t.len()).map(|k| t.sample(k)));
+            }
+            if !self.fam.is_sorted() {
+                self.samples.sort_by(|a, b| b[0].total_cmp(&a[0]));
             }
         }
         let samples = &self.samples;
