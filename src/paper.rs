@@ -15,6 +15,11 @@ pub fn evaluated_beta(betas: &[f64]) -> Option<f64> {
     })
 }
 
+/// The success definition: the target must be entered by the post-impact state of this
+/// foot strike (Section V).
+pub const ENTRY_STRIKES: usize = 2;
+/// The success definition: strikes π0 must then complete without a fall.
+pub const CONFIRM_STRIKES: usize = 3;
 /// Horizon `T` of the value function and of the grid solver (s).
 pub const HORIZON_S: f64 = 0.5;
 /// OSP control period: the torque is chosen every period and held in between (s).

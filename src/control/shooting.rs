@@ -336,6 +336,45 @@ pub fn plan_walks(
     false
 }
 
+/// How a rollout toward the success goal ended, for [`success_rank`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WalkEnd {
+    /// Entered `L`, then π0 completed the confirmation strikes.
+    Walked,
+    /// Entered `L`, then π0 fell after `confirmed` strikes and `survived_s` seconds.
+    FellAfterEntry {
+        /// Strikes π0 completed after the entry.
+        confirmed: usize,
+        /// Time from the entry to the fall (s).
+        survived_s: f64,
+    },
+    /// Never entered `L` in the entry window; `min_l` is the closest approach.
+    Missed {
+        /// `min l` along the entry window.
+        min_l: f64,
+    },
+}
+
+/// The success goal's ranking cost, shared by the witness search (`eval::witness`) and
+/// OSP's rescue: `-1` for a success; within `(0, 1e-3]` for an entry that π0 then lost,
+/// smaller the more of the `confirm_strikes` it completed and the longer it survived;
+/// `2e-3 + max(min l, 0)` for no entry. The ranks let a search climb from an entry toward
+/// a confirmed one.
+pub fn success_rank(end: WalkEnd, confirm_strikes: usize) -> f64 {
+    match end {
+        WalkEnd::Walked => -1.0,
+        WalkEnd::FellAfterEntry {
+            confirmed,
+            survived_s,
+        } => {
+            let progress =
+                (confirmed as f64 + 1.0 - (-survived_s).exp()) / (confirm_strikes as f64 + 1.0);
+            1e-3 * (1.0 - progress).max(1e-6)
+        }
+        WalkEnd::Missed { min_l } => 2e-3 + min_l.max(0.0),
+    }
+}
+
 /// What a rescue plan must do from where it starts (OSP's rescue, [`walk_cost`]): enter `L`
 /// within `span_s` and before `entry_strikes` more foot strikes are past (the
 /// post-impact state of the last of them still counts), then, from the entry, π0 of the
@@ -351,10 +390,7 @@ pub struct WalkGoal {
     pub confirm_strikes: usize,
 }
 
-/// The cost of `plan` run from `start` toward `goal`: `-1` when it meets it; within
-/// `(0, 1e-3]` when it enters and π0 then falls, smaller the more strikes π0 completed and
-/// the longer it survived; `2e-3 + min l` when it never enters (the closest approach in
-/// the entry window). Entry is checked as the evaluation checks it: at every hold instant
+/// The cost of `plan` run from `start` toward `goal`, ranked by [`success_rank`]. Entry is checked as the evaluation checks it: at every hold instant
 /// (before the entry window's last strike) and at the post-impact states of the strikes in
 /// the window. `holds`, when given, receives the hold instants up to the entry: a
 /// controller that follows the plan meets exactly these, bit for bit.
@@ -377,7 +413,8 @@ pub fn walk_cost(
     let mut entered = (l.best <= 0.0).then_some(sim.t);
     let t_end = start.t + goal.span_s;
     let hold = start.cfg.hold_s;
-    let missed = |l: &RunningMin<'_>| 2e-3 + l.best.max(0.0);
+    let missed =
+        |l: &RunningMin<'_>| success_rank(WalkEnd::Missed { min_l: l.best }, goal.confirm_strikes);
     while entered.is_none() {
         if sim.steps >= goal.entry_strikes || sim.t >= t_end - 1e-12 {
             return missed(&l);
@@ -418,13 +455,15 @@ pub fn walk_cost(
     while sim.fall.is_none() && sim.steps < target {
         step_hold(&mut sim, &mut pi0);
     }
-    if sim.fall.is_none() {
-        return -1.0;
-    }
-    let confirmed = sim.steps.saturating_sub(from) as f64;
-    let survived = (sim.t - entry_t).max(0.0);
-    let progress = (confirmed + 1.0 - (-survived).exp()) / (goal.confirm_strikes as f64 + 1.0);
-    1e-3 * (1.0 - progress).max(1e-6)
+    let end = if sim.fall.is_none() {
+        WalkEnd::Walked
+    } else {
+        WalkEnd::FellAfterEntry {
+            confirmed: sim.steps.saturating_sub(from),
+            survived_s: (sim.t - entry_t).max(0.0),
+        }
+    };
+    success_rank(end, goal.confirm_strikes)
 }
 
 /// The plans every search tries first, in this order: π0 itself (a zero residual), then the

@@ -32,8 +32,8 @@ impl SuccessSpec {
     pub fn paper() -> Self {
         Self {
             beta: crate::paper::BETA,
-            entry_strikes: 2,
-            confirm_strikes: 3,
+            entry_strikes: crate::paper::ENTRY_STRIKES,
+            confirm_strikes: crate::paper::CONFIRM_STRIKES,
         }
     }
 }

@@ -29,7 +29,7 @@ use serde::Serialize;
 use super::success::{EntryPhase, SuccessSpec, evaluate_state};
 use crate::control::plan_search::search_plans;
 pub use crate::control::shooting::Parameterisation;
-use crate::control::shooting::{PlanController, RunningMin, Start};
+use crate::control::shooting::{PlanController, RunningMin, Start, WalkEnd, success_rank};
 use crate::control::{Controller, IoGains, IoLin, Observation};
 use crate::gait::LibraryError;
 use crate::reach::{TargetFamily, TargetIndex};
@@ -159,18 +159,17 @@ fn rollout_cost(
                 step: 0,
             };
             let out = evaluate_state(p.params, p.cfg, p.family, p.gains, &spec, &mut probe, x0);
-            let cost = match out.phase {
-                EntryPhase::Success => -1.0,
-                // Ranked within (0, 1e-3]: more strikes confirmed under π0, then longer
-                // survival after the entry, is closer to success.
-                EntryPhase::FellAfterEntry => {
-                    let survived = out.entry.map_or(0.0, |e| (out.sim_time - e.0).max(0.0));
-                    let progress = (out.confirmed as f64 + 1.0 - (-survived).exp())
-                        / (spec.confirm_strikes as f64 + 1.0);
-                    1e-3 * (1.0 - progress).max(1e-6)
-                }
-                EntryPhase::NoEntry | EntryPhase::FellBeforeEntry => 2e-3 + probe.l.best.max(0.0),
+            let end = match out.phase {
+                EntryPhase::Success => WalkEnd::Walked,
+                EntryPhase::FellAfterEntry => WalkEnd::FellAfterEntry {
+                    confirmed: out.confirmed,
+                    survived_s: out.entry.map_or(0.0, |e| (out.sim_time - e.0).max(0.0)),
+                },
+                EntryPhase::NoEntry | EntryPhase::FellBeforeEntry => WalkEnd::Missed {
+                    min_l: probe.l.best,
+                },
             };
+            let cost = success_rank(end, spec.confirm_strikes);
             (cost, out.entry.map(|e| e.0))
         }
     }

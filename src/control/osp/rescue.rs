@@ -17,11 +17,6 @@ use crate::control::Observation;
 use crate::control::plan_search::{PlanSearchConfig, search_plans, upsample};
 use crate::control::shooting::{HoldInstant, Parameterisation, WalkGoal, walk_cost};
 
-/// Foot strikes from the rescue's start by which the target must be entered.
-const ENTRY_STRIKES: usize = 2;
-/// Strikes π0 must then complete.
-const CONFIRM_STRIKES: usize = 3;
-
 /// A rescue plan being followed: its finest-segment values from `t0` and the hold
 /// instants its rollout passed before the entry.
 #[derive(Clone, Debug)]
@@ -109,18 +104,15 @@ impl Osp {
         };
         let goal = WalkGoal {
             span_s: self.cfg.rescue_span_s,
-            entry_strikes: ENTRY_STRIKES,
-            confirm_strikes: CONFIRM_STRIKES,
+            entry_strikes: crate::paper::ENTRY_STRIKES,
+            confirm_strikes: crate::paper::CONFIRM_STRIKES,
         };
         let dims = search.dims(fine);
         let start = self.start_at(obs);
-        let cost = |par: Parameterisation, seg: f64, seq: &[f64]| {
-            // Scored as it would be followed: held at the finest segments.
-            let fine_seq = if seg == fine {
-                seq.to_vec()
-            } else {
-                upsample(seq, dims)
-            };
+        let cost = |par: Parameterisation, _seg: f64, seq: &[f64]| {
+            // Scored as it would be followed: held at the finest segments (every level's
+            // segment is a whole number of them; the identity at the finest level).
+            let fine_seq = upsample(seq, dims);
             let plan = self.plan_controller(par, &fine_seq, obs.t);
             walk_cost(start, &self.index, self.targets.weights, plan, &goal, None)
         };
@@ -129,11 +121,7 @@ impl Osp {
         if !r.found {
             return None;
         }
-        let seq = if r.segment_s == fine {
-            r.sequence
-        } else {
-            upsample(&r.sequence, dims)
-        };
+        let seq = upsample(&r.sequence, dims);
         let mut holds = Vec::new();
         let plan = self.plan_controller(r.parameterisation, &seq, obs.t);
         let c = walk_cost(
