@@ -271,6 +271,10 @@ try {
         await page.waitForTimeout(1500);
         return status(page);
       };
+      // The picker lists what dist/ ships: walkers/index.json, fetched by the page.
+      const shipped = JSON.parse(fs.readFileSync(path.join(distDir, 'walkers', 'index.json'), 'utf8')).walkers;
+      check(JSON.stringify(paper.walker_choices) === JSON.stringify(['paper', ...shipped]),
+        `the walker picker lists the embedded walker and dist/walkers/index.json's bundles (${JSON.stringify(paper.walker_choices)})`);
       const sl = await switchTo('short-legs');
       check(sl.walker === 'short-legs' && sl.leg_length_m === 0.8 && sl.t > 0.5 && !sl.fall,
         `the picker switched to the short-legs bundle and it walks (walker ${sl.walker}, l = ${sl.leg_length_m} m, t = ${sl.t?.toFixed(2)} s, fall ${sl.fall})`);
@@ -278,7 +282,12 @@ try {
       check(hh.walker === 'heavy-hip' && hh.t > 0.5 && !hh.fall
         && JSON.stringify(hh.beta_range) === '[0.08,0.16]' && Array.isArray(hh.feasible)
         && hh.beta_star >= 0.08 && hh.beta_star <= 0.16,
-        `the heavy-hip bundle brings its own gait range ${JSON.stringify(hh.beta_range)} (paper ${JSON.stringify(paper.beta_range)}), β* ${hh.beta_star?.toFixed(4)} in it, B_feas over ${hh.feasible?.length ?? 'none'} feasible gaits, and walks (t = ${hh.t?.toFixed(2)} s)`);
+        `the heavy-hip bundle (fetched from dist/walkers/heavy-hip/) brings its own gait range ${JSON.stringify(hh.beta_range)} (paper ${JSON.stringify(paper.beta_range)}), β* ${hh.beta_star?.toFixed(4)} in it, B_feas over ${hh.feasible?.length ?? 'none'} feasible gaits, and walks (t = ${hh.t?.toFixed(2)} s)`);
+      // The slice worker builds the fetched bundle's value from its files.
+      await page.waitForTimeout(2500);
+      const hs = await status(page);
+      check((hs.slice?.worker?.cells_kept ?? 0) > 0,
+        `the slice worker computes the heavy-hip value's slice from the fetched files (cells kept ${hs.slice?.worker?.cells_kept}, finished ${hs.slice?.finished})`);
       const back = await switchTo('paper');
       check(back.leg_length_m === 1.0 && JSON.stringify(back.beta_range) === JSON.stringify(paper.beta_range),
         `and back to the paper walker (l = ${back.leg_length_m} m, β range ${JSON.stringify(back.beta_range)})`);

@@ -295,19 +295,22 @@ impl GaitreachApp {
             Stage::Ready(live) => {
                 live.show(ui);
                 if let Some(b) = live.walkers.ready.take() {
-                    self.switch_to(b, ui.ctx());
+                    let source = live.walkers.ready_source.take();
+                    self.switch_to(b, source, ui.ctx());
                 }
             }
         }
     }
 
-    /// Switches to a checked bundle: the app reloads on its library and value; the picker
-    /// (and its message) carries over. A bundle the app cannot run leaves the walker.
-    pub fn switch_to(&mut self, bundle: crate::bundle::Bundle, ctx: &egui::Context) {
-        let source = walkers::SHIPPED
-            .iter()
-            .find(|s| s.name == bundle.name() && bundle.origin.starts_with(s.name))
-            .map(|s| plugins::ValueSource::Shipped(s.name));
+    /// Switches to a checked bundle: the app reloads on its library and value (`source`:
+    /// the value's files, for the page's slice worker); the picker (and its message)
+    /// carries over. A bundle the app cannot run leaves the walker.
+    pub fn switch_to(
+        &mut self,
+        bundle: crate::bundle::Bundle,
+        source: Option<plugins::ValueSource>,
+        ctx: &egui::Context,
+    ) {
         let embedded = bundle.origin == "embedded";
         let name = bundle.name().to_string();
         let result = if embedded {
@@ -474,10 +477,7 @@ impl Live {
         self.walkers.poll();
         #[cfg(target_arch = "wasm32")]
         if let Some(name) = web::take_walker_request() {
-            match walkers::files_of(&name) {
-                Some(f) => self.walkers.offer(f),
-                None => self.walkers.message = Some((false, format!("no shipped walker {name:?}"))),
-            }
+            self.walkers.choose(&name);
         }
         match self.fixed_dt_s {
             // Tests: a fixed clock and no CPU budget, so runs repeat exactly.

@@ -38,8 +38,8 @@ pub enum ValueSource {
     Weights(Arc<[u8]>),
     /// [`super::SyntheticValue`] on the embedded gait library: `(horizon, rate)`.
     Synthetic(f64, f64),
-    /// The value of a bundle shipped with the app ([`super::walkers::SHIPPED`]), by name.
-    Shipped(&'static str),
+    /// A walker bundle's value: its `value.json` text and `value.bin` bytes.
+    Files(Arc<str>, Arc<[u8]>),
 }
 
 impl ValueModel {

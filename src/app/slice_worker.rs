@@ -314,14 +314,14 @@ fn on_message(shared: &Shared, data: &JsValue) {
 }
 
 fn model_message(source: &ValueSource) -> js_sys::Array {
-    let shipped;
+    let files;
     let (kind, horizon, rate, weights): (&str, f64, f64, &[u8]) = match source {
         ValueSource::Embedded => ("embedded", 0.0, 0.0, &[]),
         ValueSource::Weights(bytes) => ("weights", 0.0, 0.0, bytes),
         ValueSource::Synthetic(h, r) => ("synthetic", *h, *r, &[]),
-        ValueSource::Shipped(name) => {
-            shipped = format!("shipped:{name}");
-            (shipped.as_str(), 0.0, 0.0, &[])
+        ValueSource::Files(json, bin) => {
+            files = format!("files:{json}");
+            (files.as_str(), 0.0, 0.0, bin)
         }
     };
     let msg = js_sys::Array::new();
@@ -396,16 +396,10 @@ fn build_model(kind: &str, horizon: f64, rate: f64, weights: &[u8]) -> Result<Sh
                 lib, horizon, rate,
             )))
         }
-        other => match other.strip_prefix("shipped:") {
-            Some(name) => {
-                let files = super::walkers::files_of(name)
-                    .ok_or_else(|| format!("no shipped bundle {name:?}"))?;
-                let b = files.check().map_err(|e| e.to_string())?;
-                let v = b
-                    .value
-                    .ok_or_else(|| format!("bundle {name:?} has no value"))?;
-                Ok(std::sync::Arc::new(v))
-            }
+        other => match other.strip_prefix("files:") {
+            Some(json) => Ok(std::sync::Arc::new(
+                LearnedValue::from_bytes(json, weights).map_err(|e| e.to_string())?,
+            )),
             None => Err(format!("unknown model kind {other:?}")),
         },
     }

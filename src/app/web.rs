@@ -95,6 +95,9 @@ pub enum WebError {
     /// A chosen file could not be read (the browser's message).
     #[error("cannot read the file: {0}")]
     ReadFile(String),
+    /// A file the page ships could not be fetched (its URL and why).
+    #[error("cannot fetch {0}")]
+    Fetch(String),
 }
 
 fn document() -> Option<web_sys::Document> {
@@ -285,6 +288,7 @@ pub fn report_status(app: &GaitreachApp) {
         "speed_line": super::walker_view::speed_line(h),
         "layout": format!("{:?}", live.layout),
         "walker": live.walkers.current,
+        "walker_choices": live.walkers.choices(),
         "walker_message": live.walkers.message.as_ref().map(|m| m.1.clone()),
         "beta_range": h.library().range(),
         "leg_length_m": h.params().leg_length_m,
@@ -345,6 +349,46 @@ pub fn pick_file(slot: FileSlot) -> Result<(), WebError> {
     input.set_onchange(Some(on_change.unchecked_ref()));
     input.click();
     Ok(())
+}
+
+/// The bytes of `url` (relative to the page), fetched.
+async fn fetch_bytes(url: &str) -> Result<Vec<u8>, WebError> {
+    use wasm_bindgen_futures::JsFuture;
+    let fail = |why: String| WebError::Fetch(format!("{url}: {why}"));
+    let window = web_sys::window().ok_or_else(|| fail("no window".into()))?;
+    let response: web_sys::Response = JsFuture::from(window.fetch_with_str(url))
+        .await
+        .map_err(|e| fail(format!("{e:?}")))?
+        .dyn_into()
+        .map_err(|e| fail(format!("not a response: {e:?}")))?;
+    if !response.ok() {
+        return Err(fail(format!("HTTP {}", response.status())));
+    }
+    let buf = response
+        .array_buffer()
+        .map_err(|e| fail(format!("{e:?}")))?;
+    let buf = JsFuture::from(buf)
+        .await
+        .map_err(|e| fail(format!("{e:?}")))?;
+    Ok(js_sys::Uint8Array::new(&buf).to_vec())
+}
+
+/// Fetches the files `names` of the folder `dir` (relative to the page); their names and
+/// bytes land in `slot` once all are in, or the first failure.
+pub fn fetch_files(dir: String, names: Vec<&'static str>, slot: FilesSlot) {
+    wasm_bindgen_futures::spawn_local(async move {
+        let mut out = Vec::with_capacity(names.len());
+        for name in names {
+            match fetch_bytes(&format!("{dir}/{name}")).await {
+                Ok(bytes) => out.push((name.to_string(), bytes)),
+                Err(e) => {
+                    *slot.borrow_mut() = Some(Err(e));
+                    return;
+                }
+            }
+        }
+        *slot.borrow_mut() = Some(Ok(out));
+    });
 }
 
 /// Opens the browser's file chooser for several files (a bundle's); their names and bytes
