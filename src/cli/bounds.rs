@@ -1,6 +1,7 @@
 //! `gaitreach bounds`: replays the witnesses of reach audits (`gaitreach audit --out`)
 //! into a bounds file for the trainer's witness hinge (`witness_bounds` in a config).
 
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -42,11 +43,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut traces = Vec::new();
     let mut misses = Vec::new();
     let mut sources = Vec::new();
+    let mut witnessed = HashSet::new();
     for path in &a.audits {
         let r = replay_audit(&a, &family, path)?;
         traces.extend(r.traces);
         misses.extend(r.misses);
+        witnessed.extend(r.witnessed);
         sources.push(r.source);
+    }
+    let dropped = drop_witnessed_misses(&mut misses, &witnessed);
+    if dropped > 0 {
+        println!(
+            "{dropped} misses dropped: another of these audits has a witness for the same state, or the same miss"
+        );
     }
     if traces.is_empty() {
         return Err(super::usage(
@@ -89,12 +98,35 @@ fn check_args(a: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A state of one gait, by the bits of `(β, x)`: audits of the same seed draw the very same
+/// floats, so equal bits are the same state.
+type StateKey = (u64, [u64; 4]);
+
+fn state_key(beta: f64, x: &[f64; 4]) -> StateKey {
+    (beta.to_bits(), x.map(f64::to_bits))
+}
+
+/// Removes the misses that some audit witnessed (the union of the searches: a state is a
+/// miss only if no audit found a plan from it), and keeps one miss per state (the first).
+/// Returns how many it removed.
+fn drop_witnessed_misses(misses: &mut Vec<Miss>, witnessed: &HashSet<StateKey>) -> usize {
+    let before = misses.len();
+    let mut seen = HashSet::new();
+    misses.retain(|m| {
+        let key = state_key(m.beta, &m.x);
+        !witnessed.contains(&key) && seen.insert(key)
+    });
+    before - misses.len()
+}
+
 /// What one audit file adds to the bounds file.
 struct Replayed {
     /// Its witnesses, replayed (those that still enter L within the horizon).
     traces: Vec<BoundTrace>,
     /// The states it found no witness for.
     misses: Vec<Miss>,
+    /// The states it found a witness for.
+    witnessed: Vec<StateKey>,
     /// The file and the command that made it.
     source: String,
 }
@@ -141,9 +173,14 @@ fn replay_audit(a: &Args, family: &TargetFamily, path: &Path) -> anyhow::Result<
             rollouts: f.witnesses[i].rollouts,
         })
         .collect();
+    let witnessed = (0..f.states.len())
+        .filter(|&i| f.witnesses[i].found)
+        .map(|i| state_key(f.beta, &f.states[i]))
+        .collect();
     Ok(Replayed {
         traces: replayed,
         misses,
+        witnessed,
         source: format!("{} ({})", path.display(), f.command),
     })
 }
@@ -180,4 +217,35 @@ fn replay_witnesses(
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn miss(beta: f64, q1: f64) -> Miss {
+        Miss {
+            beta,
+            x: [q1, 0.2, -1.0, 0.5],
+            horizon: 0.5,
+            rollouts: 1000,
+        }
+    }
+
+    #[test]
+    fn a_miss_witnessed_by_another_audit_or_repeated_is_dropped() {
+        let mut misses = vec![
+            miss(0.13, 0.1),
+            miss(0.13, 0.2),
+            miss(0.12, 0.1),
+            miss(0.13, 0.2),
+        ];
+        let witnessed: HashSet<StateKey> = [state_key(0.13, &[0.1, 0.2, -1.0, 0.5])].into();
+        // The witnessed one, and the second copy of a miss.
+        assert_eq!(drop_witnessed_misses(&mut misses, &witnessed), 2);
+        // The same x at another gait is another state.
+        assert_eq!(misses.len(), 2);
+        assert_eq!(misses[0].x[0], 0.2);
+        assert_eq!(misses[1].beta, 0.12);
+    }
 }
