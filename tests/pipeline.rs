@@ -65,6 +65,27 @@ fn the_paper_walker_pipeline_reproduces_the_shipped_library_and_resumes() {
     // A complete bundle: it loads as one, and the report exists.
     let b = gaitreach::bundle::Bundle::from_dir(&dir).unwrap();
     assert!(b.is_complete());
+    // The contract docs/walkers.md states for a pipeline's value and calibration, on the
+    // reduced run: every gait certified, and each gait's own fixed point inside its
+    // certified set, V(T, x*; β) ≤ δ(β).
+    let (lib, value, calibration) = (
+        b.library.as_ref().unwrap(),
+        b.value.as_ref().unwrap(),
+        b.calibration.as_ref().unwrap(),
+    );
+    assert_eq!(calibration.levels.len(), lib.betas().len());
+    for level in &calibration.levels {
+        assert!(level.certified, "β = {} not certified", level.beta);
+        let g = lib.gait(level.beta).unwrap();
+        let x: [f64; 4] = g.fixed_point.into();
+        let v = value.checked_value(0.5, &x, level.beta).unwrap();
+        assert!(
+            v <= level.delta,
+            "β = {}: V(T) = {v} at the fixed point, above δ = {}",
+            level.beta,
+            level.delta
+        );
+    }
     assert!(dir.join("report/report.md").exists());
     assert!(dir.join("report/limit_success.json").exists());
 
