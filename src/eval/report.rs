@@ -332,7 +332,7 @@ fn report_md(
     let _ = writeln!(s, "| quantity | paper | ours |\n|---|---|---|");
     let brt = match &res.brt {
         Some(b) => format!(
-            "{} (V(T,x) ≤ 0); {} (V ≤ δ = {})",
+            "{} (V(T,x) ≤ 0); {} (V ≤ δ = {:.4})",
             b.inside.pretty(),
             b.inside_delta.pretty(),
             b.delta
