@@ -171,6 +171,21 @@ try {
       check(new Set(captions).size >= 2 && percents.some((p) => p > 0 || waits.some((w) => w >= 0))
           && captions.every((c, k) => percents[k] >= 0 || (waits[k] >= 0 && waits[k] <= 4.0)),
         `the current-velocities caption shows live progress (${[...new Set(captions)].slice(0, 4).join(' | ')})`);
+      // A bundle fetched from dist/ runs in the slice worker too: the worker builds its value
+      // from the bundle's files.
+      await page.evaluate(() => window.wasmBindings.select_walker('heavy-hip'));
+      await page.waitForFunction(() => {
+        window.wasmBindings.request_status();
+        const t = document.getElementById('status')?.textContent;
+        return t && JSON.parse(t).walker === 'heavy-hip';
+      }, null, { timeout: 30000, polling: 500 });
+      let hw = null;
+      for (let k = 0; k < 40 && !(hw?.slice?.worker?.cells_kept > 0); k++) {
+        await page.waitForTimeout(500);
+        hw = await status(page);
+      }
+      check(hw?.slice?.worker?.cells_kept > 0,
+        `the slice worker computes the fetched heavy-hip bundle's current-velocities slice from its files (${hw?.slice?.worker?.cells_kept} cells)`);
     }
     if (!variant) {
       // Honest time: the achieved rate on the overlay against the page's clock.
@@ -283,11 +298,11 @@ try {
         && JSON.stringify(hh.beta_range) === '[0.08,0.16]' && Array.isArray(hh.feasible)
         && hh.beta_star >= 0.08 && hh.beta_star <= 0.16,
         `the heavy-hip bundle (fetched from dist/walkers/heavy-hip/) brings its own gait range ${JSON.stringify(hh.beta_range)} (paper ${JSON.stringify(paper.beta_range)}), β* ${hh.beta_star?.toFixed(4)} in it, B_feas over ${hh.feasible?.length ?? 'none'} feasible gaits, and walks (t = ${hh.t?.toFixed(2)} s)`);
-      // The slice worker builds the fetched bundle's value from its files.
-      await page.waitForTimeout(2500);
-      const hs = await status(page);
-      check((hs.slice?.worker?.cells_kept ?? 0) > 0,
-        `the slice worker computes the heavy-hip value's slice from the fetched files (cells kept ${hs.slice?.worker?.cells_kept}, finished ${hs.slice?.finished})`);
+      // The fetched bundle's value answers: its gait slice is computed.
+      let hs = await status(page);
+      for (let k = 0; k < 20 && !hs.slice?.finished; k++) { await page.waitForTimeout(500); hs = await status(page); }
+      check(hs.slice?.finished === true && hs.slice?.n > 0,
+        `the heavy-hip bundle's BRT slice is computed from its fetched value (${hs.slice?.n}x${hs.slice?.n}, finished ${hs.slice?.finished})`);
       const back = await switchTo('paper');
       check(back.leg_length_m === 1.0 && JSON.stringify(back.beta_range) === JSON.stringify(paper.beta_range),
         `and back to the paper walker (l = ${back.leg_length_m} m, β range ${JSON.stringify(back.beta_range)})`);

@@ -38,8 +38,16 @@ pub enum ValueSource {
     Weights(Arc<[u8]>),
     /// [`super::SyntheticValue`] on the embedded gait library: `(horizon, rate)`.
     Synthetic(f64, f64),
-    /// A walker bundle's value: its `value.json` text and `value.bin` bytes.
-    Files(Arc<str>, Arc<[u8]>),
+    /// A walker bundle's value: its `value.json` text, `value.bin` bytes and the bundle's
+    /// `gaits.json` text (the target `l(x; β)` of the value is that library's).
+    Files {
+        /// `value.json`.
+        value_json: Arc<str>,
+        /// `value.bin`.
+        value_bin: Arc<[u8]>,
+        /// `gaits.json`.
+        gaits_json: Arc<str>,
+    },
 }
 
 impl ValueModel {

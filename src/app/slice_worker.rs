@@ -315,13 +315,19 @@ fn on_message(shared: &Shared, data: &JsValue) {
 
 fn model_message(source: &ValueSource) -> js_sys::Array {
     let files;
+    let mut library = None;
     let (kind, horizon, rate, weights): (&str, f64, f64, &[u8]) = match source {
         ValueSource::Embedded => ("embedded", 0.0, 0.0, &[]),
         ValueSource::Weights(bytes) => ("weights", 0.0, 0.0, bytes),
         ValueSource::Synthetic(h, r) => ("synthetic", *h, *r, &[]),
-        ValueSource::Files(json, bin) => {
-            files = format!("files:{json}");
-            (files.as_str(), 0.0, 0.0, bin)
+        ValueSource::Files {
+            value_json,
+            value_bin,
+            gaits_json,
+        } => {
+            files = format!("files:{value_json}");
+            library = Some(gaits_json.as_ref());
+            (files.as_str(), 0.0, 0.0, value_bin)
         }
     };
     let msg = js_sys::Array::new();
@@ -330,6 +336,7 @@ fn model_message(source: &ValueSource) -> js_sys::Array {
     msg.push(&horizon.into());
     msg.push(&rate.into());
     msg.push(&js_sys::Uint8Array::from(weights));
+    msg.push(&library.unwrap_or_default().into());
     msg
 }
 
@@ -381,7 +388,16 @@ pub fn worker_main() {
     let _ = scope.post_message(&js_sys::Array::of1(&"ready".into()));
 }
 
-fn build_model(kind: &str, horizon: f64, rate: f64, weights: &[u8]) -> Result<SharedValue, String> {
+/// The model a "model" message names: `kind`, the synthetic value's `horizon` and `rate`,
+/// the weights' bytes and, for a bundle's value (`files:` + its `value.json`), the
+/// bundle's `gaits.json`.
+fn build_model(
+    kind: &str,
+    horizon: f64,
+    rate: f64,
+    weights: &[u8],
+    gaits: &str,
+) -> Result<SharedValue, String> {
     use crate::reach::learned::{EMBEDDED_VALUE_JSON, LearnedValue};
     match kind {
         "embedded" => Ok(std::sync::Arc::new(
@@ -397,9 +413,13 @@ fn build_model(kind: &str, horizon: f64, rate: f64, weights: &[u8]) -> Result<Sh
             )))
         }
         other => match other.strip_prefix("files:") {
-            Some(json) => Ok(std::sync::Arc::new(
-                LearnedValue::from_bytes(json, weights).map_err(|e| e.to_string())?,
-            )),
+            Some(json) => {
+                let lib = crate::gait::Library::from_json(gaits).map_err(|e| e.to_string())?;
+                Ok(std::sync::Arc::new(
+                    LearnedValue::from_bytes_with_library(json, weights, lib)
+                        .map_err(|e| e.to_string())?,
+                ))
+            }
             None => Err(format!("unknown model kind {other:?}")),
         },
     }
@@ -418,8 +438,9 @@ fn worker_handle(data: &JsValue) -> Option<JsValue> {
                 .unwrap_or_default();
             let horizon = msg.get(2).as_f64().unwrap_or(0.0);
             let rate = msg.get(3).as_f64().unwrap_or(0.0);
+            let gaits = msg.get(5).as_string().unwrap_or_default();
             let t0 = js_sys::Date::now();
-            match build_model(&kind, horizon, rate, &weights) {
+            match build_model(&kind, horizon, rate, &weights, &gaits) {
                 Ok(model) => {
                     MODEL.with(|m| *m.borrow_mut() = Some(model));
                     let reply =

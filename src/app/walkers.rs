@@ -276,9 +276,14 @@ impl WalkersUi {
 
     /// Checks `files` and queues the bundle, or records why not (the running walker stays).
     pub fn offer(&mut self, files: BundleFiles) {
-        let source = files.value.as_ref().map(|(json, bin)| {
-            super::plugins::ValueSource::Files(json.as_str().into(), bin.as_slice().into())
-        });
+        let source = match (&files.value, &files.gaits) {
+            (Some((json, bin)), Some(gaits)) => Some(super::plugins::ValueSource::Files {
+                value_json: json.as_str().into(),
+                value_bin: bin.as_slice().into(),
+                gaits_json: gaits.as_str().into(),
+            }),
+            _ => None,
+        };
         match check_for_app(files) {
             Ok(b) => {
                 self.ready_source = source;
