@@ -294,8 +294,7 @@ impl GaitreachApp {
             }
             Stage::Ready(live) => {
                 live.show(ui);
-                if let Some(b) = live.walkers.ready.take() {
-                    let source = live.walkers.ready_source.take();
+                if let Some((b, source)) = live.walkers.ready.take() {
                     self.switch_to(b, source, ui.ctx());
                 }
             }

@@ -230,10 +230,9 @@ pub struct WalkersUi {
     pub current: String,
     /// The outcome of the last switch (ok, message).
     pub message: Option<(bool, String)>,
-    /// A checked bundle to switch to, for the app to pick up after this frame.
-    pub ready: Option<Bundle>,
-    /// The files of `ready`'s value, for the page's slice worker to build it again.
-    pub ready_source: Option<super::plugins::ValueSource>,
+    /// A checked bundle to switch to, for the app to pick up after this frame, with its
+    /// value's files (for the page's slice worker to build it again).
+    pub ready: Option<(Bundle, Option<super::plugins::ValueSource>)>,
     /// Native: the folder or `.zip` typed.
     pub path: String,
     /// The shipped bundles the picker lists beside the embedded walker (the browser: once
@@ -286,9 +285,8 @@ impl WalkersUi {
         };
         match check_for_app(files) {
             Ok(b) => {
-                self.ready_source = source;
                 self.message = Some((true, format!("loading walker {}", b.name())));
-                self.ready = Some(b);
+                self.ready = Some((b, source));
             }
             Err(e) => self.refuse(e),
         }
@@ -526,11 +524,9 @@ mod tests {
         std::fs::write(&good, short_legs_zip()).unwrap();
         let mut ui = WalkersUi::new("paper");
         ui.open_path(&good);
-        assert_eq!(
-            ui.ready.take().map(|b| b.name().to_string()).as_deref(),
-            Some("short-legs")
-        );
-        assert!(ui.ready_source.is_some());
+        let (b, source) = ui.ready.take().unwrap();
+        assert_eq!(b.name(), "short-legs");
+        assert!(source.is_some());
         // The browser's path: the chosen .zip among the picked files.
         let f = files_from_named("chosen files", vec![("b.ZIP".into(), short_legs_zip())]).unwrap();
         assert_eq!(check_for_app(f).unwrap().name(), "short-legs");

@@ -373,14 +373,17 @@ async fn fetch_bytes(url: &str) -> Result<Vec<u8>, WebError> {
     Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 
-/// Fetches the files `names` of the folder `dir` (relative to the page); their names and
-/// bytes land in `slot` once all are in, or the first failure.
-pub fn fetch_files(dir: String, names: Vec<&'static str>, slot: FilesSlot) {
+/// Runs `reads` one after another; their `(name, bytes)` land in `slot` once all are in,
+/// or the first failure.
+fn read_all_into<F>(slot: FilesSlot, reads: Vec<F>)
+where
+    F: std::future::Future<Output = Result<(String, Vec<u8>), WebError>> + 'static,
+{
     wasm_bindgen_futures::spawn_local(async move {
-        let mut out = Vec::with_capacity(names.len());
-        for name in names {
-            match fetch_bytes(&format!("{dir}/{name}")).await {
-                Ok(bytes) => out.push((name.to_string(), bytes)),
+        let mut out = Vec::with_capacity(reads.len());
+        for read in reads {
+            match read.await {
+                Ok(file) => out.push(file),
                 Err(e) => {
                     *slot.borrow_mut() = Some(Err(e));
                     return;
@@ -389,6 +392,19 @@ pub fn fetch_files(dir: String, names: Vec<&'static str>, slot: FilesSlot) {
         }
         *slot.borrow_mut() = Some(Ok(out));
     });
+}
+
+/// Fetches the files `names` of the folder `dir` (relative to the page); their names and
+/// bytes land in `slot` once all are in, or the first failure.
+pub fn fetch_files(dir: String, names: Vec<&'static str>, slot: FilesSlot) {
+    let reads = names
+        .into_iter()
+        .map(|name| {
+            let url = format!("{dir}/{name}");
+            async move { Ok((name.to_string(), fetch_bytes(&url).await?)) }
+        })
+        .collect();
+    read_all_into(slot, reads);
 }
 
 /// Opens the browser's file chooser for several files (a bundle's); their names and bytes
@@ -401,22 +417,17 @@ pub fn pick_files(slot: FilesSlot) -> Result<(), WebError> {
         let Some(list) = inp.files() else {
             return;
         };
-        let chosen: Vec<web_sys::File> = (0..list.length()).filter_map(|k| list.get(k)).collect();
-        wasm_bindgen_futures::spawn_local(async move {
-            let mut out = Vec::with_capacity(chosen.len());
-            for file in chosen {
+        let reads = (0..list.length())
+            .filter_map(|k| list.get(k))
+            .map(|file| async move {
                 let name = file.name();
-                match wasm_bindgen_futures::JsFuture::from(file.array_buffer()).await {
-                    Ok(buf) => out.push((name, js_sys::Uint8Array::new(&buf).to_vec())),
-                    Err(e) => {
-                        *slot.borrow_mut() =
-                            Some(Err(WebError::ReadFile(format!("{name}: {e:?}"))));
-                        return;
-                    }
-                }
-            }
-            *slot.borrow_mut() = Some(Ok(out));
-        });
+                let buf = wasm_bindgen_futures::JsFuture::from(file.array_buffer())
+                    .await
+                    .map_err(|e| WebError::ReadFile(format!("{name}: {e:?}")))?;
+                Ok((name, js_sys::Uint8Array::new(&buf).to_vec()))
+            })
+            .collect();
+        read_all_into(slot, reads);
     });
     input.set_onchange(Some(on_change.unchecked_ref()));
     input.click();
