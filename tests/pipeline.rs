@@ -101,7 +101,7 @@ fn the_paper_walker_pipeline_reproduces_the_shipped_library_and_resumes() {
     ]);
     let t = text(&again);
     assert!(again.status.success(), "{t}");
-    assert_eq!(t.matches(": done").count(), 8, "{t}");
+    assert_eq!(t.matches(": done").count(), 9, "{t}");
     assert!(!t.contains("(1/"), "a step ran again: {t}");
 
     // The bundle serves the other commands.

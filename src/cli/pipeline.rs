@@ -40,6 +40,7 @@ struct Settings {
     teacher_grid: &'static str,
     fine_grid: Option<&'static str>,
     train: &'static str,
+    refine: Refine,
     calibrate: &'static [&'static str],
     reach_samples: usize,
     success_samples: usize,
@@ -56,6 +57,11 @@ impl Profile {
                 teacher_grid: "25,81,27,28",
                 fine_grid: (self == Profile::Full).then_some("49,161,53,55"),
                 train: TRAIN_STANDARD,
+                refine: Refine {
+                    samples: 150,
+                    budget: 1000,
+                    config: REFINE_STANDARD,
+                },
                 calibrate: &["--outliers", "40", "--rounds", "8", "--start-delta", "0"],
                 reach_samples: 300,
                 success_samples: 300,
@@ -68,6 +74,11 @@ impl Profile {
                 teacher_grid: "9,17,9,9",
                 fine_grid: None,
                 train: TRAIN_QUICK,
+                refine: Refine {
+                    samples: 6,
+                    budget: 100,
+                    config: REFINE_QUICK,
+                },
                 calibrate: &[
                     "--eps", "0.3", "--conf", "0.05", "--rounds", "2", "--verify", "0",
                 ],
@@ -80,6 +91,65 @@ impl Profile {
         }
     }
 }
+
+/// The witness fine-tune of the `refine` stage (the shipped value's last two stages,
+/// `configs/witness3.toml` and `configs/witness4.toml`, in one): audits of the exported
+/// value at the teachers' gaits, `samples` uniform test-domain states and `samples` it
+/// calls inside, each searched with `budget` rollouts, become witness hinges (`V ≤ J`
+/// along each found plan) and miss hinges (`V ≥ 0` where no plan was found), and the last
+/// sub-interval is trained again on them.
+struct Refine {
+    samples: usize,
+    budget: usize,
+    config: &'static str,
+}
+
+/// The refine stage's fine-tune (`configs/witness4.toml`'s weights); `init` and the
+/// bounds file are added per bundle.
+const REFINE_STANDARD: &str = r#"name = "pipeline-refine"
+seed = 2034
+width = 64
+layers = 3
+form = "exact_boundary"
+scale = 10.0
+batch = 1024
+reset_batch = 256
+iterations = 4000
+keep_intervals = 3
+curriculum = 0.0
+lr = 1e-4
+lr_final = 0.05
+lambda_lower = 1.0
+checkpoint_every = 250
+log_every = 50
+eval_samples = 8192
+lambda_wit = 200.0
+wit_batch = 2048
+lambda_miss = 200.0
+miss_batch = 1024
+lambda_anchor = 50.0
+"#;
+
+const REFINE_QUICK: &str = r#"name = "pipeline-refine-quick"
+seed = 2
+width = 16
+layers = 2
+form = "exact_boundary"
+scale = 10.0
+batch = 256
+reset_batch = 64
+iterations = 10
+keep_intervals = 3
+lr = 1e-4
+checkpoint_every = 4
+log_every = 5
+eval_samples = 512
+lambda_wit = 50.0
+wit_batch = 128
+lambda_miss = 50.0
+miss_batch = 64
+lambda_anchor = 10.0
+"#;
 
 /// The training recipe of `configs/supervised.toml` (the shipped value's first stage),
 /// shortened; the grid teachers and the domain are added per walker.
@@ -134,8 +204,8 @@ pub struct Args {
     /// How much work each stage does.
     #[arg(long, value_enum, default_value = "standard")]
     profile: Profile,
-    /// Stop after this stage (gaits, teachers, train, export, calibrate, audit-reach,
-    /// audit-success, report).
+    /// Stop after this stage (gaits, teachers, train, export, refine, calibrate,
+    /// audit-reach, audit-success, report).
     #[arg(long)]
     until: Option<String>,
 }
@@ -165,11 +235,12 @@ struct Step {
 
 /// A stage: its name and its steps (made when the stage starts, from what the earlier
 /// stages wrote).
-const STAGES: [&str; 8] = [
+const STAGES: [&str; 9] = [
     "gaits",
     "teachers",
     "train",
     "export",
+    "refine",
     "calibrate",
     "audit-reach",
     "audit-success",
@@ -309,6 +380,24 @@ fn save_state(out: &Path, state: &State) -> anyhow::Result<()> {
     std::fs::rename(&tmp, &path).map_err(|e| usage(format!("cannot write {}: {e}", path.display())))
 }
 
+/// Copies the bundle's value (`value.json` and `value.bin`) into the folder `to`, the
+/// weights last so that a copy cut short is redone.
+fn copy_value(bundle: &Path, to: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(to)
+        .map_err(|e| usage(format!("cannot create {}: {e}", to.display())))?;
+    for name in [files::VALUE_JSON, files::VALUE_BIN] {
+        let (from, dest) = (bundle.join(name), to.join(name));
+        std::fs::copy(&from, &dest).map_err(|e| {
+            usage(format!(
+                "cannot copy {} to {}: {e}",
+                from.display(),
+                dest.display()
+            ))
+        })?;
+    }
+    Ok(())
+}
+
 /// A β for a command line: at most 10 decimals, without float noise (0.0939, not
 /// 0.09389999999999998).
 fn num(x: f64) -> String {
@@ -404,9 +493,8 @@ impl Plan<'_> {
     /// written here (the profile's recipe on this walker's teachers).
     fn train(&self) -> anyhow::Result<Vec<Step>> {
         let run = self.work.join("train");
-        if run.join("checkpoint").exists() || run.join("checkpoint.old").exists() {
-            let args = vec![s("train"), s("--quiet"), s("--resume"), p(&run)];
-            return Ok(vec![self.step("train", args)]);
+        if let Some(step) = self.resume_training("train", &run) {
+            return Ok(vec![step]);
         }
         let cfg = self.work.join("train.toml");
         let fine = self.st.fine_grid.is_some();
@@ -424,6 +512,70 @@ impl Plan<'_> {
         let args = ["train", "--quiet", "--config"].map(s).to_vec();
         let args = [args, vec![p(&cfg), s("--out"), p(&run)]].concat();
         Ok(vec![self.step("train", args)])
+    }
+
+    /// `gaitreach train --resume RUN` as step `id` when the run has a checkpoint.
+    fn resume_training(&self, id: &str, run: &Path) -> Option<Step> {
+        (run.join("checkpoint").exists() || run.join("checkpoint.old").exists())
+            .then(|| self.step(id, vec![s("train"), s("--quiet"), s("--resume"), p(run)]))
+    }
+
+    /// The refine stage ([`Refine`]): the audits, their bounds file, the fine-tune from the
+    /// exported value and its export over it.
+    fn refine(&self) -> anyhow::Result<Vec<Step>> {
+        let r = &self.st.refine;
+        let dir = self.work.join("refine");
+        let mut out = Vec::new();
+        let mut audits = Vec::new();
+        for (i, b) in teacher_betas(self.spec, self.st.teachers)
+            .iter()
+            .enumerate()
+        {
+            for (kind, seed) in [("uniform", 7100), ("inside", 7200)] {
+                let file = dir.join(format!("{kind}_b{b:.5}.json"));
+                let mut v = vec![s("audit"), s("--beta"), num(*b), s("--calibration")];
+                v.extend([s("none"), s("--uniform")]);
+                if kind == "inside" {
+                    v.push(s("--inside-only"));
+                }
+                v.extend([s("--samples"), r.samples.to_string(), s("--seed")]);
+                v.extend([(seed + i).to_string(), s("--budget"), r.budget.to_string()]);
+                v.extend([s("--out"), p(&file)]);
+                out.push(self.step(&format!("refine-audit-{kind}-{b:.5}"), v));
+                audits.push(p(&file));
+            }
+        }
+        let bounds = dir.join("bounds.json");
+        let v = [vec![s("bounds")], audits, vec![s("--out"), p(&bounds)]].concat();
+        out.push(self.step("refine-bounds", v));
+        let run = dir.join("train");
+        out.push(match self.resume_training("refine-train", &run) {
+            Some(step) => step,
+            None => {
+                // The fine-tune starts from the exported value, copied aside so that the
+                // export over it below cannot change what a restarted run starts from.
+                let init = dir.join("init");
+                if !init.join(files::VALUE_BIN).exists() {
+                    copy_value(self.dir, &init)?;
+                }
+                let cfg = dir.join("refine.toml");
+                let text = format!(
+                    "# Written by `gaitreach pipeline` for walker {:?}: the witness fine-tune of the exported value.\n{}init = {:?}\nwitness_bounds = [{:?}]\n",
+                    self.spec.name,
+                    r.config,
+                    p(&init.join(files::VALUE_JSON)),
+                    p(&bounds)
+                );
+                super::write_file(&cfg, &text)?;
+                let args = ["train", "--quiet", "--config"].map(s).to_vec();
+                let args = [args, vec![p(&cfg), s("--out"), p(&run)]].concat();
+                self.step("refine-train", args)
+            }
+        });
+        let note = format!("gaitreach pipeline, profile {:?}, refined", self.profile);
+        let v = vec![s("export"), s("--from"), p(&run), s("--note"), note];
+        out.push(self.step("refine-export", v));
+        Ok(out)
     }
 
     /// An audit of the evaluated gait: the reach goal, or `--success` (the limit row).
@@ -476,6 +628,7 @@ impl Plan<'_> {
                 let v = vec![s("export"), s("--from"), p(&self.work.join("train"))];
                 vec![self.step("export", [v, vec![s("--note"), note]].concat())]
             }
+            "refine" => self.refine()?,
             "calibrate" => {
                 let mut v = vec![s("calibrate"), s("--all"), s("--resume")];
                 v.extend(self.st.calibrate.iter().map(|x| s(x)));
