@@ -30,6 +30,11 @@ pub enum Profile {
     /// Finer grid teachers: 5 gaits at h, then h/2 on a narrow band around each BRT (the
     /// shipped value's teachers), with the standard training; about twice as long.
     Full,
+    /// The standard profile with the refine stage: a witness/miss-hinge fine-tune of the
+    /// exported value on audits of its own (experimental: on the paper's walker it grows
+    /// the raw BRT about threefold, but its lowest-valued states fail and the calibration
+    /// leaves most gaits uncertified; docs/walkers.md).
+    Refined,
     /// Minutes, for a test or a first look: tiny teachers and network, loose calibration.
     Quick,
 }
@@ -40,7 +45,7 @@ struct Settings {
     teacher_grid: &'static str,
     fine_grid: Option<&'static str>,
     train: &'static str,
-    refine: Refine,
+    refine: Option<Refine>,
     calibrate: &'static [&'static str],
     reach_samples: usize,
     success_samples: usize,
@@ -52,16 +57,16 @@ struct Settings {
 impl Profile {
     fn settings(self) -> Settings {
         match self {
-            Profile::Standard | Profile::Full => Settings {
+            Profile::Standard | Profile::Full | Profile::Refined => Settings {
                 teachers: if self == Profile::Full { 4 } else { 7 },
                 teacher_grid: "25,81,27,28",
                 fine_grid: (self == Profile::Full).then_some("49,161,53,55"),
                 train: TRAIN_STANDARD,
-                refine: Refine {
+                refine: (self == Profile::Refined).then_some(Refine {
                     samples: 150,
                     budget: 1000,
                     config: REFINE_STANDARD,
-                },
+                }),
                 calibrate: &["--outliers", "40", "--rounds", "8", "--start-delta", "0"],
                 reach_samples: 300,
                 success_samples: 300,
@@ -74,11 +79,11 @@ impl Profile {
                 teacher_grid: "9,17,9,9",
                 fine_grid: None,
                 train: TRAIN_QUICK,
-                refine: Refine {
+                refine: Some(Refine {
                     samples: 6,
                     budget: 100,
                     config: REFINE_QUICK,
-                },
+                }),
                 calibrate: &[
                     "--eps", "0.3", "--conf", "0.05", "--rounds", "2", "--verify", "0",
                 ],
@@ -288,7 +293,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .iter()
             .filter(|st| !state.steps.iter().any(|r| r.id == st.id))
             .collect();
-        if todo.is_empty() {
+        if steps.is_empty() {
+            println!("[{}/{}] {stage}: not in this profile", k + 1, STAGES.len());
+        } else if todo.is_empty() {
             println!("[{}/{}] {stage}: done", k + 1, STAGES.len());
         }
         for (j, st) in todo.iter().enumerate() {
@@ -521,9 +528,11 @@ impl Plan<'_> {
     }
 
     /// The refine stage ([`Refine`]): the audits, their bounds file, the fine-tune from the
-    /// exported value and its export over it.
+    /// exported value and its export over it; no steps in a profile without it.
     fn refine(&self) -> anyhow::Result<Vec<Step>> {
-        let r = &self.st.refine;
+        let Some(r) = &self.st.refine else {
+            return Ok(Vec::new());
+        };
         let dir = self.work.join("refine");
         let mut out = Vec::new();
         let mut audits = Vec::new();
