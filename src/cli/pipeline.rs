@@ -32,8 +32,8 @@ pub enum Profile {
     Full,
     /// The standard profile with the refine stage: a witness/miss-hinge fine-tune of the
     /// exported value on audits of its own (experimental: on the paper's walker it grows
-    /// the raw BRT about threefold, but its lowest-valued states fail and the calibration
-    /// leaves most gaits uncertified; docs/walkers.md).
+    /// the raw BRT about threefold, too far: OSP fails from about a fifth of its insides
+    /// and the calibration leaves most gaits uncertified; docs/walkers.md).
     Refined,
     /// Minutes, for a test or a first look: tiny teachers and network, loose calibration.
     Quick,
