@@ -63,6 +63,7 @@ impl Profile {
                 fine_grid: (self == Profile::Full).then_some("49,161,53,55"),
                 train: TRAIN_STANDARD,
                 refine: (self == Profile::Refined).then_some(Refine {
+                    rounds: 2,
                     samples: 150,
                     budget: 1000,
                     config: REFINE_STANDARD,
@@ -80,6 +81,7 @@ impl Profile {
                 fine_grid: None,
                 train: TRAIN_QUICK,
                 refine: Some(Refine {
+                    rounds: 2,
                     samples: 6,
                     budget: 100,
                     config: REFINE_QUICK,
@@ -102,8 +104,10 @@ impl Profile {
 /// value at the teachers' gaits, `samples` uniform test-domain states and `samples` it
 /// calls inside, each searched with `budget` rollouts, become witness hinges (`V ≤ J`
 /// along each found plan) and miss hinges (`V ≥ 0` where no plan was found), and the last
-/// sub-interval is trained again on them.
+/// sub-interval is trained again on them; each of the `rounds − 1` later rounds adds audits
+/// of the previous round's insides (`configs/witness4.toml`'s second round).
 struct Refine {
+    rounds: usize,
     samples: usize,
     budget: usize,
     config: &'static str,
@@ -527,64 +531,144 @@ impl Plan<'_> {
             .then(|| self.step(id, vec![s("train"), s("--quiet"), s("--resume"), p(run)]))
     }
 
-    /// The refine stage ([`Refine`]): the audits, their bounds file, the fine-tune from the
-    /// exported value and its export over it; no steps in a profile without it.
+    /// The refine stage ([`Refine`]), `rounds` fine-tunes in a row; no steps in a profile
+    /// without it. Round 1 audits the exported value (uniform states and its insides) and
+    /// fine-tunes a copy of it; each later round audits the previous round's insides, adds
+    /// them to every earlier audit (its unconfirmed insides become misses) and fine-tunes
+    /// the previous round's value. The last round's value is exported over the bundle's.
     fn refine(&self) -> anyhow::Result<Vec<Step>> {
         let Some(r) = &self.st.refine else {
             return Ok(Vec::new());
         };
-        let dir = self.work.join("refine");
         let mut out = Vec::new();
         let mut audits = Vec::new();
+        let mut prev: Option<PathBuf> = None;
+        for round in 1..=r.rounds {
+            let (tag, dir) = if round == 1 {
+                (s("refine"), self.work.join("refine"))
+            } else {
+                (
+                    format!("refine{round}"),
+                    self.work.join(format!("refine{round}")),
+                )
+            };
+            for (step, file) in self.refine_audits(r, round, &tag, &dir, prev.as_deref()) {
+                out.push(step);
+                audits.push(file);
+            }
+            let bounds = dir.join("bounds.json");
+            let v = [
+                vec![s("bounds")],
+                audits.clone(),
+                vec![s("--out"), p(&bounds)],
+            ]
+            .concat();
+            out.push(self.step(&format!("{tag}-bounds"), v));
+            let init = match &prev {
+                Some(value) => value.clone(),
+                None => {
+                    // Round 1 starts from the exported value, copied aside so that the
+                    // export over it at the end cannot change what a restarted run starts
+                    // from.
+                    let init = dir.join("init");
+                    if !init.join(files::VALUE_BIN).exists() {
+                        copy_value(self.dir, &init)?;
+                    }
+                    init
+                }
+            };
+            let run = dir.join("train");
+            out.push(self.refine_train(&tag, &dir, &init, &bounds)?);
+            let last = round == r.rounds;
+            let mut v = vec![s("export"), s("--from"), p(&run)];
+            if !last {
+                v.extend([s("--to"), p(&dir.join("value"))]);
+            }
+            let note = format!(
+                "gaitreach pipeline, profile {:?}, refine round {round} of {}",
+                self.profile, r.rounds
+            );
+            v.extend([s("--note"), note]);
+            out.push(self.step(
+                &format!("{tag}-{}", if last { "export" } else { "keep" }),
+                v,
+            ));
+            prev = Some(dir.join("value"));
+        }
+        Ok(out)
+    }
+
+    /// A refine round's audits at the teachers' gaits, each with its output file: round 1
+    /// of the bundle's value (uniform states and its insides), a later round of the previous
+    /// round's insides (`prev`, a value folder).
+    fn refine_audits(
+        &self,
+        r: &Refine,
+        round: usize,
+        tag: &str,
+        dir: &Path,
+        prev: Option<&Path>,
+    ) -> Vec<(Step, String)> {
+        let kinds: &[(&str, usize)] = if round == 1 {
+            &[("uniform", 7100), ("inside", 7200)]
+        } else {
+            &[("inside", 7100 + 100 * round)]
+        };
+        let mut out = Vec::new();
         for (i, b) in teacher_betas(self.spec, self.st.teachers)
             .iter()
             .enumerate()
         {
-            for (kind, seed) in [("uniform", 7100), ("inside", 7200)] {
+            for (kind, seed) in kinds {
                 let file = dir.join(format!("{kind}_b{b:.5}.json"));
                 let mut v = vec![s("audit"), s("--beta"), num(*b), s("--calibration")];
                 v.extend([s("none"), s("--uniform")]);
-                if kind == "inside" {
+                if *kind == "inside" {
                     v.push(s("--inside-only"));
                 }
                 v.extend([s("--samples"), r.samples.to_string(), s("--seed")]);
                 v.extend([(seed + i).to_string(), s("--budget"), r.budget.to_string()]);
+                if let Some(value) = prev {
+                    v.extend([s("--value"), p(&value.join(files::VALUE_JSON))]);
+                }
                 v.extend([s("--out"), p(&file)]);
-                out.push(self.step(&format!("refine-audit-{kind}-{b:.5}"), v));
-                audits.push(p(&file));
+                out.push((
+                    self.step(&format!("{tag}-audit-{kind}-{b:.5}"), v),
+                    p(&file),
+                ));
             }
         }
-        let bounds = dir.join("bounds.json");
-        let v = [vec![s("bounds")], audits, vec![s("--out"), p(&bounds)]].concat();
-        out.push(self.step("refine-bounds", v));
+        out
+    }
+
+    /// A refine round's fine-tune: `DIR/train` from `init`'s value on `bounds`, resumed
+    /// when it has a checkpoint.
+    fn refine_train(
+        &self,
+        tag: &str,
+        dir: &Path,
+        init: &Path,
+        bounds: &Path,
+    ) -> anyhow::Result<Step> {
+        let id = format!("{tag}-train");
         let run = dir.join("train");
-        out.push(match self.resume_training("refine-train", &run) {
-            Some(step) => step,
-            None => {
-                // The fine-tune starts from the exported value, copied aside so that the
-                // export over it below cannot change what a restarted run starts from.
-                let init = dir.join("init");
-                if !init.join(files::VALUE_BIN).exists() {
-                    copy_value(self.dir, &init)?;
-                }
-                let cfg = dir.join("refine.toml");
-                let text = format!(
-                    "# Written by `gaitreach pipeline` for walker {:?}: the witness fine-tune of the exported value.\n{}init = {:?}\nwitness_bounds = [{:?}]\n",
-                    self.spec.name,
-                    r.config,
-                    p(&init.join(files::VALUE_JSON)),
-                    p(&bounds)
-                );
-                super::write_file(&cfg, &text)?;
-                let args = ["train", "--quiet", "--config"].map(s).to_vec();
-                let args = [args, vec![p(&cfg), s("--out"), p(&run)]].concat();
-                self.step("refine-train", args)
-            }
-        });
-        let note = format!("gaitreach pipeline, profile {:?}, refined", self.profile);
-        let v = vec![s("export"), s("--from"), p(&run), s("--note"), note];
-        out.push(self.step("refine-export", v));
-        Ok(out)
+        if let Some(step) = self.resume_training(&id, &run) {
+            return Ok(step);
+        }
+        let Some(r) = &self.st.refine else {
+            return Err(anyhow::anyhow!("refine_train without a refine stage"));
+        };
+        let cfg = dir.join("refine.toml");
+        let text = format!(
+            "# Written by `gaitreach pipeline` for walker {:?}: a witness fine-tune ({tag}).\n{}init = {:?}\nwitness_bounds = [{:?}]\n",
+            self.spec.name,
+            r.config,
+            p(&init.join(files::VALUE_JSON)),
+            p(bounds)
+        );
+        super::write_file(&cfg, &text)?;
+        let args = ["train", "--quiet", "--config"].map(s).to_vec();
+        Ok(self.step(&id, [args, vec![p(&cfg), s("--out"), p(&run)]].concat()))
     }
 
     /// An audit of the evaluated gait: the reach goal, or `--success` (the limit row).
