@@ -30,10 +30,10 @@ pub enum Profile {
     /// Finer grid teachers: 5 gaits at h, then h/2 on a narrow band around each BRT (the
     /// shipped value's teachers), with the standard training; about twice as long.
     Full,
-    /// The standard profile with the refine stage: a witness/miss-hinge fine-tune of the
-    /// exported value on audits of its own (experimental: on the paper's walker it grows
-    /// the raw BRT about threefold, too far: OSP fails from about a fifth of its insides
-    /// and the calibration leaves most gaits uncertified; docs/walkers.md).
+    /// The standard profile with the refine stage: two rounds of witness/miss-hinge
+    /// fine-tunes of the exported value on audits of its own (on the paper's walker: the
+    /// raw BRT three times the standard profile's, OSP at 95 % of the shipped value's
+    /// successes, 19 of 21 gaits certified; docs/walkers.md).
     Refined,
     /// Minutes, for a test or a first look: tiny teachers and network, loose calibration.
     Quick,
