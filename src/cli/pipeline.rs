@@ -113,15 +113,27 @@ struct Refine {
     config: &'static str,
 }
 
+/// The network of the standard profile's value: its training and its fine-tune must agree
+/// (a fine-tune refuses an `init` of another shape).
+macro_rules! net_standard {
+    () => {
+        "width = 64\nlayers = 3\nform = \"exact_boundary\"\nscale = 10.0\n"
+    };
+}
+
+/// The network of the quick profile's value (see [`net_standard`]).
+macro_rules! net_quick {
+    () => {
+        "width = 16\nlayers = 2\nform = \"exact_boundary\"\nscale = 10.0\n"
+    };
+}
+
 /// The refine stage's fine-tune (`configs/witness4.toml`'s weights); `init` and the
 /// bounds file are added per bundle.
-const REFINE_STANDARD: &str = r#"name = "pipeline-refine"
-seed = 2034
-width = 64
-layers = 3
-form = "exact_boundary"
-scale = 10.0
-batch = 1024
+const REFINE_STANDARD: &str = concat!(
+    "name = \"pipeline-refine\"\nseed = 2034\n",
+    net_standard!(),
+    r#"batch = 1024
 reset_batch = 256
 iterations = 4000
 keep_intervals = 3
@@ -137,15 +149,13 @@ wit_batch = 2048
 lambda_miss = 200.0
 miss_batch = 1024
 lambda_anchor = 50.0
-"#;
+"#
+);
 
-const REFINE_QUICK: &str = r#"name = "pipeline-refine-quick"
-seed = 2
-width = 16
-layers = 2
-form = "exact_boundary"
-scale = 10.0
-batch = 256
+const REFINE_QUICK: &str = concat!(
+    "name = \"pipeline-refine-quick\"\nseed = 2\n",
+    net_quick!(),
+    r#"batch = 256
 reset_batch = 64
 iterations = 10
 keep_intervals = 3
@@ -158,17 +168,15 @@ wit_batch = 128
 lambda_miss = 50.0
 miss_batch = 64
 lambda_anchor = 10.0
-"#;
+"#
+);
 
 /// The training recipe of `configs/supervised.toml` (the shipped value's first stage),
 /// shortened; the grid teachers and the domain are added per walker.
-const TRAIN_STANDARD: &str = r#"name = "pipeline"
-seed = 2027
-width = 64
-layers = 3
-form = "exact_boundary"
-scale = 10.0
-batch = 1024
+const TRAIN_STANDARD: &str = concat!(
+    "name = \"pipeline\"\nseed = 2027\n",
+    net_standard!(),
+    r#"batch = 1024
 reset_batch = 256
 iterations = 4000
 curriculum = 0.3
@@ -182,15 +190,13 @@ lambda_sup = 200.0
 sup_batch = 3072
 sup_near_below = 0.3
 sup_near_fraction = 0.5
-"#;
+"#
+);
 
-const TRAIN_QUICK: &str = r#"name = "pipeline-quick"
-seed = 1
-width = 16
-layers = 2
-form = "exact_boundary"
-scale = 10.0
-batch = 256
+const TRAIN_QUICK: &str = concat!(
+    "name = \"pipeline-quick\"\nseed = 1\n",
+    net_quick!(),
+    r#"batch = 256
 reset_batch = 64
 iterations = 10
 lr = 1e-4
@@ -199,7 +205,8 @@ log_every = 5
 eval_samples = 512
 lambda_sup = 50.0
 sup_batch = 256
-"#;
+"#
+);
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -391,24 +398,6 @@ fn save_state(out: &Path, state: &State) -> anyhow::Result<()> {
     std::fs::rename(&tmp, &path).map_err(|e| usage(format!("cannot write {}: {e}", path.display())))
 }
 
-/// Copies the bundle's value (`value.json` and `value.bin`) into the folder `to`, the
-/// weights last so that a copy cut short is redone.
-fn copy_value(bundle: &Path, to: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(to)
-        .map_err(|e| usage(format!("cannot create {}: {e}", to.display())))?;
-    for name in [files::VALUE_JSON, files::VALUE_BIN] {
-        let (from, dest) = (bundle.join(name), to.join(name));
-        std::fs::copy(&from, &dest).map_err(|e| {
-            usage(format!(
-                "cannot copy {} to {}: {e}",
-                from.display(),
-                dest.display()
-            ))
-        })?;
-    }
-    Ok(())
-}
-
 /// A β for a command line: at most 10 decimals, without float noise (0.0939, not
 /// 0.09389999999999998).
 fn num(x: f64) -> String {
@@ -567,18 +556,18 @@ impl Plan<'_> {
             let init = match &prev {
                 Some(value) => value.clone(),
                 None => {
-                    // Round 1 starts from the exported value, copied aside so that the
-                    // export over it at the end cannot change what a restarted run starts
-                    // from.
+                    // Round 1 starts from the trained value, exported aside so that the
+                    // export over the bundle's at the end cannot change what a restarted
+                    // run starts from.
                     let init = dir.join("init");
-                    if !init.join(files::VALUE_BIN).exists() {
-                        copy_value(self.dir, &init)?;
-                    }
+                    let from = p(&self.work.join("train"));
+                    let v = vec![s("export"), s("--from"), from, s("--to"), p(&init)];
+                    out.push(self.step(&format!("{tag}-init"), v));
                     init
                 }
             };
             let run = dir.join("train");
-            out.push(self.refine_train(&tag, &dir, &init, &bounds)?);
+            out.push(self.refine_train(r, &tag, &dir, &run, &init, &bounds)?);
             let last = round == r.rounds;
             let mut v = vec![s("export"), s("--from"), p(&run)];
             if !last {
@@ -641,23 +630,21 @@ impl Plan<'_> {
         out
     }
 
-    /// A refine round's fine-tune: `DIR/train` from `init`'s value on `bounds`, resumed
-    /// when it has a checkpoint.
+    /// A refine round's fine-tune: the run `run` from `init`'s value on `bounds`, its
+    /// config written into `dir`; resumed when it has a checkpoint.
     fn refine_train(
         &self,
+        r: &Refine,
         tag: &str,
         dir: &Path,
+        run: &Path,
         init: &Path,
         bounds: &Path,
     ) -> anyhow::Result<Step> {
         let id = format!("{tag}-train");
-        let run = dir.join("train");
-        if let Some(step) = self.resume_training(&id, &run) {
+        if let Some(step) = self.resume_training(&id, run) {
             return Ok(step);
         }
-        let Some(r) = &self.st.refine else {
-            return Err(anyhow::anyhow!("refine_train without a refine stage"));
-        };
         let cfg = dir.join("refine.toml");
         let text = format!(
             "# Written by `gaitreach pipeline` for walker {:?}: a witness fine-tune ({tag}).\n{}init = {:?}\nwitness_bounds = [{:?}]\n",
@@ -668,7 +655,7 @@ impl Plan<'_> {
         );
         super::write_file(&cfg, &text)?;
         let args = ["train", "--quiet", "--config"].map(s).to_vec();
-        Ok(self.step(&id, [args, vec![p(&cfg), s("--out"), p(&run)]].concat()))
+        Ok(self.step(&id, [args, vec![p(&cfg), s("--out"), p(run)]].concat()))
     }
 
     /// An audit of the evaluated gait: the reach goal, or `--success` (the limit row).
