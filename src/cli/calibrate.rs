@@ -60,6 +60,12 @@ pub struct Args {
     /// OSP's shooting law: plans tried per replanning (0: the paper's one-step rule alone).
     #[arg(long, default_value_t = OspConfig::default().shooting)]
     shooting: usize,
+    /// OSP's shooting law: plans tried without a plan to start from.
+    #[arg(long, default_value_t = OspConfig::default().shooting_first)]
+    shooting_first: usize,
+    /// OSP's shooting law: plans tried after a search that found none entering.
+    #[arg(long, default_value_t = OspConfig::default().shooting_retry)]
+    shooting_retry: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Value weights (default: the walker's value.json).
@@ -131,7 +137,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Refuses out-of-range ε, confidence, period, draw budget and start level.
+/// Refuses out-of-range ε, confidence, OSP settings, draw budget and start level.
 fn check_args(a: &Args) -> anyhow::Result<()> {
     if !(a.eps > 0.0 && a.eps < 1.0 && a.conf > 0.0 && a.conf < 1.0) {
         return Err(super::usage("--eps and --conf must lie in (0, 1)"));
@@ -139,6 +145,9 @@ fn check_args(a: &Args) -> anyhow::Result<()> {
     if !(a.period > 0.0 && a.period <= 0.05) {
         return Err(super::usage("--period must lie in (0, 0.05] s"));
     }
+    osp_config(a)
+        .validate()
+        .map_err(|e| super::usage(e.to_string()))?;
     if a.max_draws == 0 {
         return Err(super::usage("--max-draws must be positive"));
     }
@@ -349,11 +358,13 @@ fn print_levels(calib: &Calibration) {
     }
 }
 
-/// The OSP law the rollouts run: the defaults with the command's period and shooting.
+/// The OSP law the rollouts run: the defaults with the command's period and shooting law.
 fn osp_config(a: &Args) -> OspConfig {
     OspConfig {
         period_s: a.period,
         shooting: a.shooting,
+        shooting_first: a.shooting_first,
+        shooting_retry: a.shooting_retry,
         ..Default::default()
     }
 }
