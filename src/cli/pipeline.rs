@@ -30,10 +30,10 @@ pub enum Profile {
     /// Finer grid teachers: 5 gaits at h, then h/2 on a narrow band around each BRT (the
     /// shipped value's teachers), with the standard training; about twice as long.
     Full,
-    /// The standard profile with the refine stage: two rounds of witness/miss-hinge
+    /// The standard profile with the refine stage: three rounds of witness/miss-hinge
     /// fine-tunes of the exported value on audits of its own (on the paper's walker: the
-    /// raw BRT three times the standard profile's, OSP at 95 % of the shipped value's
-    /// successes, 19 of 21 gaits certified; docs/walkers.md).
+    /// raw BRT three times the standard profile's, OSP at 97 % of the shipped value's
+    /// successes, 21 of 21 gaits certified; every tolerance of docs/walkers.md met).
     Refined,
     /// Minutes, for a test or a first look: tiny teachers and network, loose calibration.
     Quick,
@@ -63,7 +63,7 @@ impl Profile {
                 fine_grid: (self == Profile::Full).then_some("49,161,53,55"),
                 train: TRAIN_STANDARD,
                 refine: (self == Profile::Refined).then_some(Refine {
-                    rounds: 2,
+                    rounds: 3,
                     samples: 150,
                     budget: 1000,
                     config: REFINE_STANDARD,
