@@ -14,8 +14,9 @@
 //! compute):
 //! - worker → page: `["ready"]` once it listens, `[id, Float64Array values]` per job,
 //!   `["error", text]` when it cannot build a model;
-//! - page → worker: `["model", kind, horizon, rate, Uint8Array weights]` (kind `embedded`,
-//!   `weights` or `synthetic`, [`ValueSource`]), then `["job", id, n, start, count,
+//! - page → worker: `["model", kind, horizon, rate, Uint8Array weights, value_json,
+//!   gaits_json]` (kind `embedded`, `weights`, `synthetic` or `files`, [`ValueSource`]; the
+//!   two texts are a bundle's `value.json` and `gaits.json` for `files`, empty otherwise), then `["job", id, n, start, count,
 //!   Float64Array spec]` ([`super::slice::SliceCache::jobs_to_finish`]: all the jobs that finish the
 //!   computation, sent together, the next batch once they are all answered). A result is
 //!   kept only if the computation is still where the job started ([`super::slice::SliceCache::accept`]).
@@ -314,21 +315,22 @@ fn on_message(shared: &Shared, data: &JsValue) {
 }
 
 fn model_message(source: &ValueSource) -> js_sys::Array {
-    let files;
-    let mut library = None;
-    let (kind, horizon, rate, weights): (&str, f64, f64, &[u8]) = match source {
-        ValueSource::Embedded => ("embedded", 0.0, 0.0, &[]),
-        ValueSource::Weights(bytes) => ("weights", 0.0, 0.0, bytes),
-        ValueSource::Synthetic(h, r) => ("synthetic", *h, *r, &[]),
+    let (kind, horizon, rate, weights, value_json, gaits_json): (
+        &str,
+        f64,
+        f64,
+        &[u8],
+        &str,
+        &str,
+    ) = match source {
+        ValueSource::Embedded => ("embedded", 0.0, 0.0, &[], "", ""),
+        ValueSource::Weights(bytes) => ("weights", 0.0, 0.0, bytes, "", ""),
+        ValueSource::Synthetic(h, r) => ("synthetic", *h, *r, &[], "", ""),
         ValueSource::Files {
             value_json,
             value_bin,
             gaits_json,
-        } => {
-            files = format!("files:{value_json}");
-            library = Some(gaits_json.as_ref());
-            (files.as_str(), 0.0, 0.0, value_bin)
-        }
+        } => ("files", 0.0, 0.0, value_bin, value_json, gaits_json),
     };
     let msg = js_sys::Array::new();
     msg.push(&"model".into());
@@ -336,7 +338,8 @@ fn model_message(source: &ValueSource) -> js_sys::Array {
     msg.push(&horizon.into());
     msg.push(&rate.into());
     msg.push(&js_sys::Uint8Array::from(weights));
-    msg.push(&library.unwrap_or_default().into());
+    msg.push(&value_json.into());
+    msg.push(&gaits_json.into());
     msg
 }
 
@@ -388,40 +391,61 @@ pub fn worker_main() {
     let _ = scope.post_message(&js_sys::Array::of1(&"ready".into()));
 }
 
-/// The model a "model" message names: `kind`, the synthetic value's `horizon` and `rate`,
-/// the weights' bytes and, for a bundle's value (`files:` + its `value.json`), the
-/// bundle's `gaits.json`.
-fn build_model(
-    kind: &str,
+/// The model a "model" message names ([`model_message`]'s slots).
+struct ModelMessage {
+    kind: String,
+    /// The synthetic value's horizon and rate.
     horizon: f64,
     rate: f64,
-    weights: &[u8],
-    gaits: &str,
-) -> Result<SharedValue, String> {
+    /// `value.bin` bytes (`weights`, `files`).
+    weights: Vec<u8>,
+    /// A bundle's `value.json` and `gaits.json` (`files`).
+    value_json: String,
+    gaits_json: String,
+}
+
+impl ModelMessage {
+    fn read(msg: &js_sys::Array) -> Self {
+        let text = |i| msg.get(i).as_string().unwrap_or_default();
+        Self {
+            kind: text(1),
+            horizon: msg.get(2).as_f64().unwrap_or(0.0),
+            rate: msg.get(3).as_f64().unwrap_or(0.0),
+            weights: msg
+                .get(4)
+                .dyn_into::<js_sys::Uint8Array>()
+                .map(|a| a.to_vec())
+                .unwrap_or_default(),
+            value_json: text(5),
+            gaits_json: text(6),
+        }
+    }
+}
+
+/// The model `m` names.
+fn build_model(m: &ModelMessage) -> Result<SharedValue, String> {
     use crate::reach::learned::{EMBEDDED_VALUE_JSON, LearnedValue};
-    match kind {
+    match m.kind.as_str() {
         "embedded" => Ok(std::sync::Arc::new(
             LearnedValue::embedded().map_err(|e| e.to_string())?,
         )),
         "weights" => Ok(std::sync::Arc::new(
-            LearnedValue::from_bytes(EMBEDDED_VALUE_JSON, weights).map_err(|e| e.to_string())?,
+            LearnedValue::from_bytes(EMBEDDED_VALUE_JSON, &m.weights).map_err(|e| e.to_string())?,
         )),
         "synthetic" => {
             let lib = crate::gait::Library::embedded().map_err(|e| e.to_string())?;
             Ok(std::sync::Arc::new(super::SyntheticValue::new(
-                lib, horizon, rate,
+                lib, m.horizon, m.rate,
             )))
         }
-        other => match other.strip_prefix("files:") {
-            Some(json) => {
-                let lib = crate::gait::Library::from_json(gaits).map_err(|e| e.to_string())?;
-                Ok(std::sync::Arc::new(
-                    LearnedValue::from_bytes_with_library(json, weights, lib)
-                        .map_err(|e| e.to_string())?,
-                ))
-            }
-            None => Err(format!("unknown model kind {other:?}")),
-        },
+        "files" => {
+            let lib = crate::gait::Library::from_json(&m.gaits_json).map_err(|e| e.to_string())?;
+            Ok(std::sync::Arc::new(
+                LearnedValue::from_bytes_with_library(&m.value_json, &m.weights, lib)
+                    .map_err(|e| e.to_string())?,
+            ))
+        }
+        other => Err(format!("unknown model kind {other:?}")),
     }
 }
 
@@ -430,17 +454,8 @@ fn worker_handle(data: &JsValue) -> Option<JsValue> {
     let msg = data.clone().dyn_into::<js_sys::Array>().ok()?;
     match msg.get(0).as_string().as_deref() {
         Some("model") => {
-            let kind = msg.get(1).as_string().unwrap_or_default();
-            let weights = msg
-                .get(4)
-                .dyn_into::<js_sys::Uint8Array>()
-                .map(|a| a.to_vec())
-                .unwrap_or_default();
-            let horizon = msg.get(2).as_f64().unwrap_or(0.0);
-            let rate = msg.get(3).as_f64().unwrap_or(0.0);
-            let gaits = msg.get(5).as_string().unwrap_or_default();
             let t0 = js_sys::Date::now();
-            match build_model(&kind, horizon, rate, &weights, &gaits) {
+            match build_model(&ModelMessage::read(&msg)) {
                 Ok(model) => {
                     MODEL.with(|m| *m.borrow_mut() = Some(model));
                     let reply =
