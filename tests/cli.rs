@@ -215,7 +215,44 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("another value"));
+    // An OSP search budget out of range is refused before anything runs.
+    let out = gaitreach(&[
+        "calibrate",
+        "--beta",
+        "0.13",
+        "--shooting-first",
+        "20000",
+        "--out",
+        same.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("20000"));
     assert_eq!(std::fs::read_to_string(&same).unwrap(), shipped);
+    // A calibration of another OSP law is used (it is the user's file) with a warning
+    // that its levels certify that law, not the one the switching laws run.
+    let mut law: serde_json::Value = serde_json::from_str(shipped).unwrap();
+    law["generator"]["controller"] = "osp (another law)".into();
+    let other_law = dir.join("other_law.json");
+    std::fs::write(&other_law, law.to_string()).unwrap();
+    for (file, warns) in [(&same, false), (&other_law, true)] {
+        let out = gaitreach(&[
+            "coverage",
+            "--json",
+            "--calibration",
+            file.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            err.contains("certifies osp (another law)"),
+            warns,
+            "{file:?}: {err}"
+        );
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -304,3 +304,22 @@ fn a_switching_run_that_ran_as_its_base_is_the_base_bit_for_bit() {
         assert!(as_base < runs.len(), "{wrapper} never switched");
     }
 }
+
+/// The shipped calibration certifies the law the switching controllers and the app run:
+/// a change of `OspConfig::default()` (or of `OspConfig::interactive()`'s searches) needs
+/// `assets/calibration.json` made again under it, and this fixture re-recorded.
+#[test]
+fn the_shipped_calibration_certifies_the_default_law() {
+    use gaitreach::control::OspConfig;
+    let calib = Calibration::embedded().unwrap();
+    assert_eq!(calib.generator.controller, OspConfig::default().label());
+    assert_eq!(
+        OspConfig::interactive().label(),
+        OspConfig::default().label()
+    );
+    let stronger = OspConfig {
+        shooting_first: 2048,
+        ..OspConfig::default()
+    };
+    assert_ne!(stronger.label(), OspConfig::default().label());
+}

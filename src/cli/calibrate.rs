@@ -296,7 +296,7 @@ fn set_provenance(
         command: super::command_line(),
         commit: super::git_commit(),
         value: stamp.value_id,
-        controller: controller_label(osp),
+        controller: osp.label(),
         wall_time_s: 0.0,
         walker_sha256: stamp.walker_sha256,
         value_sha256: stamp.value_sha256,
@@ -367,23 +367,6 @@ fn osp_config(a: &Args) -> OspConfig {
         shooting_retry: a.shooting_retry,
         ..Default::default()
     }
-}
-
-/// The law as the calibration file names it (`generator.controller`).
-fn controller_label(osp: &OspConfig) -> String {
-    format!(
-        "osp (period {} s, {} torques, {})",
-        osp.period_s,
-        osp.n_controls,
-        if osp.shooting > 0 {
-            format!(
-                "shooting law: {} plans per replanning, {} without a plan, {} after a failed search, every {} s",
-                osp.shooting, osp.shooting_first, osp.shooting_retry, osp.shooting_period_s
-            )
-        } else {
-            "the paper's one-step rule".to_string()
-        }
-    )
 }
 
 /// `--verify-only`: fresh checks of the certified levels in `--out`, written as each ends.
@@ -470,12 +453,12 @@ fn read_checked_calibration(
             calib.generator.value
         )));
     }
-    if calib.generator.controller != controller_label(osp) {
+    if calib.generator.controller != osp.label() {
         return Err(super::usage(format!(
-            "{} certifies {}; this build's law with these flags is {} (give the calibration's --period and --shooting)",
+            "{} certifies {}; this build's law with these flags is {} (give the calibration's --period, --shooting, --shooting-first and --shooting-retry)",
             a.out.display(),
             calib.generator.controller,
-            controller_label(osp)
+            osp.label()
         )));
     }
     Ok(calib)

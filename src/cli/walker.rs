@@ -222,6 +222,20 @@ impl Walker {
                 })?;
             }
         }
+        warn_other_law(&calib, &shown);
         Ok(calib)
+    }
+}
+
+/// Warns when `calib` certifies another OSP law than the default one, which the switching
+/// laws and the app run (δ(β) is a certificate for the law it was made with only). A
+/// calibration from before the label was recorded names none and passes.
+fn warn_other_law(calib: &Calibration, shown: &str) {
+    let default = gaitreach::control::OspConfig::default().label();
+    let recorded = &calib.generator.controller;
+    if !recorded.is_empty() && *recorded != default {
+        eprintln!(
+            "warning: {shown} certifies {recorded}; the switching laws and the app run {default}, for which its levels are no certificate (recalibrate with `gaitreach calibrate --all`)"
+        );
     }
 }

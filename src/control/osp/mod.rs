@@ -202,6 +202,25 @@ impl OspConfig {
         }
     }
 
+    /// The law as a calibration names it (`generator.controller`): the settings that
+    /// change its rollouts. [`Self::interactive`] has the default law's label (it spreads
+    /// the same searches over control calls).
+    pub fn label(&self) -> String {
+        format!(
+            "osp (period {} s, {} torques, {})",
+            self.period_s,
+            self.n_controls,
+            if self.shooting > 0 {
+                format!(
+                    "shooting law: {} plans per replanning, {} without a plan, {} after a failed search, every {} s",
+                    self.shooting, self.shooting_first, self.shooting_retry, self.shooting_period_s
+                )
+            } else {
+                "the paper's one-step rule".to_string()
+            }
+        )
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), OspConfigError> {
         let within = |v: f64, lo: f64, hi: f64| v.is_finite() && v > lo && v <= hi;
