@@ -228,18 +228,37 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("20000"));
     assert_eq!(std::fs::read_to_string(&same).unwrap(), shipped);
-    // A calibration of another OSP law is used (it is the user's file) with a warning
-    // that its levels certify that law, not the one the switching laws run.
+    // The flags reach the law the file must name: the shipped file certifies 512 plans
+    // without a plan, so checking it as a 2048-plan law is refused.
+    let out = gaitreach(&[
+        "calibrate",
+        "--all",
+        "--verify-only",
+        "--verify",
+        "10",
+        "--shooting-first",
+        "2048",
+        "--out",
+        same.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("2048 without a plan"));
+    // A calibration of another OSP law than the one a command runs on its levels is used
+    // (it is the user's file) with a warning; the shipped one under the default law, none.
     let mut law: serde_json::Value = serde_json::from_str(shipped).unwrap();
     law["generator"]["controller"] = "osp (another law)".into();
     let other_law = dir.join("other_law.json");
     std::fs::write(&other_law, law.to_string()).unwrap();
     for (file, warns) in [(&same, false), (&other_law, true)] {
         let out = gaitreach(&[
-            "coverage",
-            "--json",
+            "simulate",
+            "--controller",
+            "osp-switch",
+            "--duration",
+            "0.05",
             "--calibration",
             file.to_str().unwrap(),
+            "--json",
         ]);
         assert!(
             out.status.success(),
@@ -247,11 +266,10 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
             String::from_utf8_lossy(&out.stderr)
         );
         let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(
-            err.contains("certifies osp (another law)"),
-            warns,
-            "{file:?}: {err}"
-        );
+        assert_eq!(err.contains("warning:"), warns, "{file:?}: {err}");
+        if warns {
+            assert!(err.contains("certifies osp (another law)"), "{err}");
+        }
     }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -306,8 +306,10 @@ fn a_switching_run_that_ran_as_its_base_is_the_base_bit_for_bit() {
 }
 
 /// The shipped calibration certifies the law the switching controllers and the app run:
-/// a change of `OspConfig::default()` (or of `OspConfig::interactive()`'s searches) needs
-/// `assets/calibration.json` made again under it, and this fixture re-recorded.
+/// a change of `OspConfig::default()`'s law (period, torques, shooting budgets) needs
+/// `assets/calibration.json` made again under it, and `tests/data/outcomes_200.json`
+/// re-recorded. The app's `interactive()` law is named as the default (its label leaves
+/// out how a live view spreads the searches over control calls).
 #[test]
 fn the_shipped_calibration_certifies_the_default_law() {
     use gaitreach::control::OspConfig;

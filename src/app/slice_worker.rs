@@ -12,12 +12,13 @@
 //!
 //! Protocol (JavaScript arrays, numbers as f64, so the values are the bits the page would
 //! compute):
-//! - worker → page: `["ready"]` once it listens, `[id, Float64Array values]` per job,
-//!   `["error", text]` when it cannot build a model;
+//! - worker → page: `["ready"]` once it listens, `["model", ms]` when it has built a model,
+//!   `[id, Float64Array values, busy ms]` per job, `["error", text]` when it cannot build a
+//!   model;
 //! - page → worker: `["model", kind, horizon, rate, Uint8Array weights, value_json,
 //!   gaits_json]` (kind `embedded`, `weights`, `synthetic` or `files`, [`ValueSource`]; the
-//!   two texts are a bundle's `value.json` and `gaits.json` for `files`, empty otherwise), then `["job", id, n, start, count,
-//!   Float64Array spec]` ([`super::slice::SliceCache::jobs_to_finish`]: all the jobs that finish the
+//!   two texts are a bundle's `value.json` and `gaits.json` for `files`, empty otherwise),
+//!   then `["job", id, n, start, count, Float64Array spec]` ([`super::slice::SliceCache::jobs_to_finish`]: all the jobs that finish the
 //!   computation, sent together, the next batch once they are all answered). A result is
 //!   kept only if the computation is still where the job started ([`super::slice::SliceCache::accept`]).
 

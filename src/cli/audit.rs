@@ -282,7 +282,8 @@ impl Setup {
             (None, false) => Some(PathBuf::from("none")),
             (c, _) => c.clone(),
         };
-        let calib = walker.calibration(calib_path.as_ref(), value_sha.as_deref(), horizon)?;
+        // δ only selects the states the report counts at that level; no law runs on it.
+        let calib = walker.calibration(calib_path.as_ref(), value_sha.as_deref(), horizon, None)?;
         if a.check_controller.is_some() && !learned {
             return Err(super::usage(
                 "--check-controller runs OSP on the learned value; drop --grid",

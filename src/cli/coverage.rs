@@ -26,7 +26,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let walker = a.walker.open()?;
     let (vf, value_id, sha) = walker.shared_value(a.value.as_ref())?;
     let horizon = vf.horizon();
-    let calib = walker.calibration(a.calibration.as_ref(), Some(&sha), horizon)?;
+    // The kept shares do not depend on the law the levels certify: no law to check.
+    let calib = walker.calibration(a.calibration.as_ref(), Some(&sha), horizon, None)?;
     let lib = walker.library(None)?;
     let grid = Grid::new(GridSpec::over(&lib.test_domain()), &lib.params());
     let mut rows = Vec::new();

@@ -252,6 +252,8 @@ impl Loaded {
             sha.as_deref(),
             vf.as_ref()
                 .map_or(gaitreach::paper::HORIZON_S, |v| v.horizon()),
+            // The switching controllers run the default law on the levels.
+            Some(&gaitreach::control::OspConfig::default()),
         )?;
         let delta = a.delta.unwrap_or_else(|| calib.delta(spec.beta));
         Ok(Self {

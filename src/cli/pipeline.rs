@@ -308,6 +308,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             println!("[{}/{}] {stage}: not in this profile", k + 1, STAGES.len());
         } else if todo.is_empty() {
             println!("[{}/{}] {stage}: done", k + 1, STAGES.len());
+        } else {
+            refuse_stale(&a.out, &state, k, &todo[0].id)?;
         }
         for (j, st) in todo.iter().enumerate() {
             println!(
@@ -318,23 +320,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 todo.len(),
                 st.args.join(" ")
             );
-            let t0 = Instant::now();
-            let status = Command::new(&exe)
-                .args(&st.args)
-                .status()
-                .map_err(|e| anyhow::anyhow!("cannot start {}: {e}", exe.display()))?;
-            if !status.success() {
-                return Err(usage(format!(
-                    "stage {stage} failed ({status}) at `gaitreach {}`; fix the cause and rerun the same pipeline command to resume",
-                    st.args.join(" ")
-                )));
-            }
-            state.steps.push(StepRecord {
-                stage: stage.to_string(),
-                id: st.id.clone(),
-                command: format!("gaitreach {}", st.args.join(" ")),
-                wall_s: t0.elapsed().as_secs_f64(),
-            });
+            state.steps.push(run_step(&exe, stage, st)?);
             save_state(&a.out, &state)?;
         }
         if a.until.as_deref() == Some(stage) {
@@ -344,6 +330,49 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     print_times(&state, started.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// Runs one step of `stage` as a child process of this binary; its record.
+fn run_step(exe: &Path, stage: &str, st: &Step) -> anyhow::Result<StepRecord> {
+    let t0 = Instant::now();
+    let status = Command::new(exe)
+        .args(&st.args)
+        .status()
+        .map_err(|e| anyhow::anyhow!("cannot start {}: {e}", exe.display()))?;
+    if !status.success() {
+        return Err(usage(format!(
+            "stage {stage} failed ({status}) at `gaitreach {}`; fix the cause and rerun the same pipeline command to resume",
+            st.args.join(" ")
+        )));
+    }
+    Ok(StepRecord {
+        stage: stage.to_string(),
+        id: st.id.clone(),
+        command: format!("gaitreach {}", st.args.join(" ")),
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Refuses to run a step of stage `k` (`first`: its first step to do) when later stages
+/// are recorded as done: they were made from what this stage made before, which the step
+/// will change (a profile that gained steps since the run, e.g. a third refine round).
+/// Nothing is run or deleted; the message says how to redo them.
+fn refuse_stale(out: &Path, state: &State, k: usize, first: &str) -> anyhow::Result<()> {
+    let later: Vec<&str> = STAGES[k + 1..]
+        .iter()
+        .copied()
+        .filter(|s| state.steps.iter().any(|r| r.stage == *s))
+        .collect();
+    if later.is_empty() {
+        return Ok(());
+    }
+    Err(usage(format!(
+        "{} records the stages {} as done, but stage {} has a step to do ({first}): this profile has changed since that run, and those stages would keep what they made from the old {}. Give a new --out, or drop their records from pipeline.json (and their outputs: calibration.json, work/*.jsonl, report/) to redo them",
+        out.join("pipeline.json").display(),
+        later.join(", "),
+        STAGES[k],
+        STAGES[k]
+    )))
 }
 
 /// Copies the walker file into the bundle; a bundle of another walker is refused.
@@ -743,4 +772,43 @@ fn print_times(state: &State, this_run_s: f64) {
         total / 60.0,
         this_run_s
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(stage: &str, id: &str) -> StepRecord {
+        StepRecord {
+            stage: stage.into(),
+            id: id.into(),
+            command: String::new(),
+            wall_s: 0.0,
+        }
+    }
+
+    /// A stage that gained a step (a third refine round) after later stages were done is
+    /// refused, naming them; a stage with nothing done after it (a resumed kill) is not.
+    #[test]
+    fn a_new_step_before_finished_stages_is_refused() {
+        let at = |s: &str| STAGES.iter().position(|x| *x == s).unwrap();
+        let mut state = State {
+            walker_sha256: String::new(),
+            profile: Some(Profile::Refined),
+            commit: String::new(),
+            steps: vec![record("refine", "refine2-export")],
+        };
+        let out = Path::new("runs/x");
+        assert!(refuse_stale(out, &state, at("refine"), "refine3-train").is_ok());
+        state.steps.push(record("calibrate", "calibrate"));
+        state.steps.push(record("report", "report"));
+        let e = refuse_stale(out, &state, at("refine"), "refine3-train")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("calibrate, report") && e.contains("refine3-train"),
+            "{e}"
+        );
+        assert!(refuse_stale(out, &state, at("report"), "report").is_ok());
+    }
 }

@@ -204,8 +204,12 @@ fn add_value_law(
             }
             setup.desired = Some(Desired::PerStep(v.clone()));
         }
-        setup.calibration =
-            Some(walker.calibration(a.assets.calibration.as_ref(), Some(&sha), vf.horizon())?);
+        setup.calibration = Some(walker.calibration(
+            a.assets.calibration.as_ref(),
+            Some(&sha),
+            vf.horizon(),
+            Some(&osp_cfg),
+        )?);
         setup.policy = a.switch_policy;
     }
     setup.value = Some(vf);

@@ -184,12 +184,14 @@ impl Walker {
     }
 
     /// The calibration: `none` (δ = 0), an explicit file, or the bundle's; a file is
-    /// checked against `value` (the value it is used with).
+    /// checked against `value` (the value it is used with), and against `law` (the OSP law
+    /// the command runs on its levels, if any) with a warning when it certifies another.
     pub fn calibration(
         &self,
         explicit: Option<&PathBuf>,
         value_sha256: Option<&str>,
         horizon: f64,
+        law: Option<&gaitreach::control::OspConfig>,
     ) -> anyhow::Result<Calibration> {
         let (calib, shown) = match explicit {
             Some(p) if p.as_os_str() == "none" => return Ok(Calibration::uncalibrated(horizon)),
@@ -222,20 +224,22 @@ impl Walker {
                 })?;
             }
         }
-        warn_other_law(&calib, &shown);
+        if let Some(law) = law {
+            warn_other_law(&calib, &shown, law);
+        }
         Ok(calib)
     }
 }
 
-/// Warns when `calib` certifies another OSP law than the default one, which the switching
-/// laws and the app run (δ(β) is a certificate for the law it was made with only). A
-/// calibration from before the label was recorded names none and passes.
-fn warn_other_law(calib: &Calibration, shown: &str) {
-    let default = gaitreach::control::OspConfig::default().label();
+/// Warns when `calib` certifies another OSP law than `law`, the one the command runs (δ(β)
+/// is a certificate for the law it was made with only). A calibration from before the
+/// label was recorded names none and passes.
+fn warn_other_law(calib: &Calibration, shown: &str, law: &gaitreach::control::OspConfig) {
+    let running = law.label();
     let recorded = &calib.generator.controller;
-    if !recorded.is_empty() && *recorded != default {
+    if !recorded.is_empty() && *recorded != running {
         eprintln!(
-            "warning: {shown} certifies {recorded}; the switching laws and the app run {default}, for which its levels are no certificate (recalibrate with `gaitreach calibrate --all`)"
+            "warning: {shown} certifies {recorded}; this command runs {running}, for which its levels are no certificate (recalibrate with `gaitreach calibrate --all` and that law's flags)"
         );
     }
 }

@@ -202,9 +202,11 @@ impl OspConfig {
         }
     }
 
-    /// The law as a calibration names it (`generator.controller`): the settings that
-    /// change its rollouts. [`Self::interactive`] has the default law's label (it spreads
-    /// the same searches over control calls).
+    /// The law as a calibration names it (`generator.controller`): the control period,
+    /// the torque count and the shooting law's budgets, the settings `gaitreach calibrate`
+    /// can vary. Not in it: lookahead, the rescue, and `shooting_per_call` (so
+    /// [`Self::interactive`], the default law with its searches spread over control calls
+    /// for a live view, has the default's label).
     pub fn label(&self) -> String {
         format!(
             "osp (period {} s, {} torques, {})",
