@@ -196,6 +196,25 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
             ],
             "one-step rule",
         ),
+        // An OSP search budget out of range is refused before anything runs.
+        (
+            vec!["calibrate", "--beta", "0.13", "--shooting-first", "20000"],
+            "20000",
+        ),
+        // The flags reach the law the file must name: the shipped file certifies 512
+        // plans without a plan, so checking it as a 2048-plan law is refused.
+        (
+            vec![
+                "calibrate",
+                "--all",
+                "--verify-only",
+                "--verify",
+                "10",
+                "--shooting-first",
+                "2048",
+            ],
+            "2048 without a plan",
+        ),
     ] {
         let mut args = args.clone();
         args.extend(["--out", same.to_str().unwrap()]);
@@ -215,34 +234,7 @@ fn calibrate_refuses_to_mix_guarantees_or_values() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("another value"));
-    // An OSP search budget out of range is refused before anything runs.
-    let out = gaitreach(&[
-        "calibrate",
-        "--beta",
-        "0.13",
-        "--shooting-first",
-        "20000",
-        "--out",
-        same.to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("20000"));
     assert_eq!(std::fs::read_to_string(&same).unwrap(), shipped);
-    // The flags reach the law the file must name: the shipped file certifies 512 plans
-    // without a plan, so checking it as a 2048-plan law is refused.
-    let out = gaitreach(&[
-        "calibrate",
-        "--all",
-        "--verify-only",
-        "--verify",
-        "10",
-        "--shooting-first",
-        "2048",
-        "--out",
-        same.to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("2048 without a plan"));
     // A calibration of another OSP law than the one a command runs on its levels is used
     // (it is the user's file) with a warning; the shipped one under the default law, none.
     let mut law: serde_json::Value = serde_json::from_str(shipped).unwrap();

@@ -562,14 +562,12 @@ impl Plan<'_> {
         let mut audits = Vec::new();
         let mut prev: Option<PathBuf> = None;
         for round in 1..=r.rounds {
-            let (tag, dir) = if round == 1 {
-                (s("refine"), self.work.join("refine"))
+            let tag = if round == 1 {
+                s("refine")
             } else {
-                (
-                    format!("refine{round}"),
-                    self.work.join(format!("refine{round}")),
-                )
+                format!("refine{round}")
             };
+            let dir = self.work.join(&tag);
             for (step, file) in self.refine_audits(r, round, &tag, &dir, prev.as_deref()) {
                 out.push(step);
                 audits.push(file);
